@@ -1,0 +1,513 @@
+//! The show configuration: one TOML schema read by every process.
+//!
+//! [`ShowConfig::default`] is the `paper` profile of method-spec §5.6; [`ShowConfig::release`]
+//! is the `release` profile. Each field documents its unit. [`ShowConfig::validate`] names the
+//! first bad field and value. [`ShowConfig::hash`] is what the processes compare before an
+//! episode starts, so two processes with different settings never fly one show together.
+//!
+//! Units: "model units" are the normalised shape space of the generative model (a `shape_unit`
+//! airplane spans about ±3.3); the show is in metres, `metres = model units × show.scale_m`.
+//! Flow time runs from t = 1 (noise) to t = 0 (data) over the K ticks of an episode.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::error::{Error, Result};
+
+/// Which reconstruction of the method the defaults follow (method-spec §0, §5.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// The setting behind the paper's tables (default).
+    Paper,
+    /// What the public reference code and checkpoint do.
+    Release,
+}
+
+/// The flow-time grid of the sampler (method-spec §5.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Grid {
+    /// t_k = 1 − k/K, k = 0..K−1 (Algorithm 2; last evaluation at t = 1/K).
+    Paper,
+    /// t_k = 1 − k/(K−1) (K points from 1 to 0; the step stays 1/K).
+    Release,
+}
+
+/// Built-in target formations, in model units (centred at the origin).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BuiltinShape {
+    /// Sphere surface of radius 1.5 (50 m at the paper scale).
+    Sphere,
+    /// Torus with major radius 1.5 and minor radius 0.5, around the vertical axis.
+    Torus,
+    /// Surface of a cube of side 3.
+    Cube,
+}
+
+impl BuiltinShape {
+    /// Lower-case name as used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            BuiltinShape::Sphere => "sphere",
+            BuiltinShape::Torus => "torus",
+            BuiltinShape::Cube => "cube",
+        }
+    }
+}
+
+/// Coordinate frame of a point file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    /// Model units, model axes (Y up), as written by `generator dataset` and the model.
+    Model,
+    /// Show frame: metres, Z up (show-formats.md §1).
+    Show,
+}
+
+/// How drones are paired with target points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Assignment {
+    /// Minimum total squared distance (an exact linear assignment).
+    Optimal,
+    /// Drone i flies to target point i.
+    Index,
+}
+
+/// Largest swarm for which an optimal assignment is computed (O(n³) worst case).
+pub const MAX_OPTIMAL_ASSIGNMENT: u32 = 12_000;
+
+/// Where the generator's velocity field comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FieldConfig {
+    /// A built-in target formation (used when `target` is not set).
+    pub shape: BuiltinShape,
+    /// A target point file (.npy float32/float64 [N, 3] or CSV x,y,z); overrides `shape`.
+    pub target: Option<PathBuf>,
+    /// Frame of `target`.
+    pub target_frame: Frame,
+    /// Pairing of drones and target points.
+    pub assignment: Assignment,
+}
+
+impl Default for FieldConfig {
+    fn default() -> Self {
+        Self {
+            shape: BuiltinShape::Sphere,
+            target: None,
+            target_frame: Frame::Model,
+            assignment: Assignment::Optimal,
+        }
+    }
+}
+
+/// Sampling settings (method-spec §1, §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SampleConfig {
+    /// Flow-time grid.
+    pub grid: Grid,
+    /// CFM minimum noise σ_min (default 1e-4).
+    pub sigma_min: f32,
+}
+
+impl Default for SampleConfig {
+    fn default() -> Self {
+        Self {
+            grid: Grid::Paper,
+            sigma_min: 1e-4,
+        }
+    }
+}
+
+/// Where the drones start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[derive(Default)]
+pub struct StartConfig {
+    /// A start point file in the show frame (metres). When unset, X_T ~ N(0, I) in model units,
+    /// drawn from the episode seed (method-spec §5.1).
+    pub path: Option<PathBuf>,
+}
+
+/// The navigator's collision-avoidance stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Avoidance {
+    /// Pass-through: the new velocity is the field (the open-loop CFM baseline).
+    None,
+}
+
+/// Navigator settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NavigatorConfig {
+    /// Avoidance stage between the field and the integrator.
+    pub avoidance: Avoidance,
+}
+
+impl Default for NavigatorConfig {
+    fn default() -> Self {
+        Self {
+            avoidance: Avoidance::None,
+        }
+    }
+}
+
+/// ORCA-3D agent parameters, in model units and flow time (method-spec §5.6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OrcaConfig {
+    /// Neighbour search radius (model units; paper 0.1).
+    pub neighbor_dist: f32,
+    /// Neighbours considered per agent (paper 100).
+    pub max_neighbors: u32,
+    /// Time horizon τ (flow time; paper 0.05).
+    pub time_horizon: f32,
+    /// Agent radius (model units; paper 0.06, the combined radius is twice this).
+    pub radius: f32,
+    /// Speed limit (model units per unit flow time; paper 6, i.e. 0.06 per tick at K = 100).
+    pub max_speed: f32,
+}
+
+impl Default for OrcaConfig {
+    fn default() -> Self {
+        Self {
+            neighbor_dist: 0.1,
+            max_neighbors: 100,
+            time_horizon: 0.05,
+            radius: 0.06,
+            max_speed: 6.0,
+        }
+    }
+}
+
+/// Show scale and safety metric settings (method-spec §8.1, §8.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsConfig {
+    /// Show scale s: metres per model unit (paper 100/3).
+    pub scale_m: f32,
+    /// Safety distance κ in model units (paper 0.06 = 2 m at the paper scale).
+    pub kappa: f32,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        Self {
+            scale_m: 100.0 / 3.0,
+            kappa: 0.06,
+        }
+    }
+}
+
+impl MetricsConfig {
+    /// κ in metres.
+    pub fn kappa_m(&self) -> f32 {
+        self.kappa * self.scale_m
+    }
+}
+
+/// Inter-process settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcConfig {
+    /// How long the navigator waits for the generator's field before it holds position and
+    /// reports the gap (ms).
+    pub field_deadline_ms: u64,
+    /// How long a silent generator is tolerated in total before the navigator gives up (ms).
+    pub peer_timeout_ms: u64,
+    /// How long the navigator waits for its peers to come up (ms).
+    pub startup_timeout_ms: u64,
+    /// Frames a subscriber may queue before the oldest is overwritten (the monitor's slack).
+    pub subscriber_buffer: u32,
+    /// Whether the navigator waits for a monitor before it starts an episode.
+    pub require_monitor: bool,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self {
+            field_deadline_ms: 1_000,
+            peer_timeout_ms: 10_000,
+            startup_timeout_ms: 30_000,
+            subscriber_buffer: 32,
+            require_monitor: true,
+        }
+    }
+}
+
+/// The complete show configuration shared by all processes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShowConfig {
+    /// Which profile the defaults came from (informational once loaded).
+    pub profile: Profile,
+    /// Number of drones M.
+    pub drones: u32,
+    /// Sampling steps K per episode (Δt = 1/K).
+    pub steps: u32,
+    /// Episodes flown one after another (each with its own seed).
+    pub episodes: u32,
+    /// Base seed; episode e uses [`crate::episode::episode_seed`]`(seed, e)`.
+    pub seed: u64,
+    /// Sampler settings.
+    pub sample: SampleConfig,
+    /// Start positions.
+    pub start: StartConfig,
+    /// Field source.
+    pub field: FieldConfig,
+    /// Navigator settings.
+    pub navigator: NavigatorConfig,
+    /// ORCA parameters.
+    pub orca: OrcaConfig,
+    /// Scale and safety metrics.
+    pub metrics: MetricsConfig,
+    /// Inter-process settings.
+    pub ipc: IpcConfig,
+}
+
+impl Default for ShowConfig {
+    fn default() -> Self {
+        Self {
+            profile: Profile::Paper,
+            drones: 2048,
+            steps: 100,
+            episodes: 1,
+            seed: 998,
+            sample: SampleConfig::default(),
+            start: StartConfig::default(),
+            field: FieldConfig::default(),
+            navigator: NavigatorConfig::default(),
+            orca: OrcaConfig::default(),
+            metrics: MetricsConfig::default(),
+            ipc: IpcConfig::default(),
+        }
+    }
+}
+
+fn bad(field: &'static str, value: impl std::fmt::Display, expected: &'static str) -> Error {
+    Error::Config {
+        field,
+        value: value.to_string(),
+        expected,
+    }
+}
+
+fn positive(field: &'static str, v: f32) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, v, "must be a finite number > 0"))
+    }
+}
+
+impl ShowConfig {
+    /// The `release` profile of method-spec §5.6.
+    pub fn release() -> Self {
+        Self {
+            profile: Profile::Release,
+            steps: 50,
+            sample: SampleConfig {
+                grid: Grid::Release,
+                ..SampleConfig::default()
+            },
+            orca: OrcaConfig {
+                neighbor_dist: 0.5,
+                max_neighbors: 50,
+                radius: 0.03,
+                ..OrcaConfig::default()
+            },
+            ..Self::default()
+        }
+    }
+
+    /// Parses a TOML document; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &Path) -> Result<Self> {
+        toml::from_str(text).map_err(|e| Error::ConfigParse {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Reads and parses a TOML file (not validated: call [`Self::validate`]).
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            action: "reading config",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// The TOML text of this config (what travels in an episode start).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("every ShowConfig field serialises to TOML")
+    }
+
+    /// Writes the TOML text to `path`.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.to_toml()).map_err(|source| Error::Io {
+            action: "writing config",
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// A stable 64-bit hash of every value (SHA-256 of the canonical JSON, first 8 bytes).
+    pub fn hash(&self) -> u64 {
+        let json = serde_json::to_vec(self).expect("every ShowConfig field serialises to JSON");
+        let digest = Sha256::digest(&json);
+        let mut first = [0u8; 8];
+        first.copy_from_slice(&digest[..8]);
+        u64::from_le_bytes(first)
+    }
+
+    /// Flow-time step Δt = 1/K.
+    pub fn dt(&self) -> f32 {
+        1.0 / self.steps as f32
+    }
+
+    /// Flow time t_k at which tick k evaluates the field (method-spec §5.2).
+    pub fn t_flow(&self, k: u32) -> f32 {
+        let kf = k as f32;
+        let steps = self.steps as f32;
+        match self.sample.grid {
+            Grid::Paper => 1.0 - kf / steps,
+            Grid::Release if self.steps > 1 => 1.0 - kf / (steps - 1.0),
+            Grid::Release => 1.0,
+        }
+    }
+
+    /// Checks every value; the error names the first bad field, its value and the rule.
+    pub fn validate(&self) -> Result<()> {
+        if self.drones == 0 || self.drones > 1_000_000 {
+            return Err(bad("drones", self.drones, "must be in 1..=1000000"));
+        }
+        if self.steps == 0 || self.steps > 100_000 {
+            return Err(bad("steps", self.steps, "must be in 1..=100000"));
+        }
+        if self.episodes == 0 {
+            return Err(bad("episodes", self.episodes, "must be ≥ 1"));
+        }
+        let s = self.sample.sigma_min;
+        if !(s.is_finite() && s > 0.0 && s < 1.0) {
+            return Err(bad("sample.sigma_min", s, "must be in (0, 1)"));
+        }
+        if self.field.assignment == Assignment::Optimal && self.drones > MAX_OPTIMAL_ASSIGNMENT {
+            return Err(bad(
+                "field.assignment",
+                "optimal",
+                "the optimal assignment is limited to 12000 drones (O(n³)); use \"index\"",
+            ));
+        }
+        positive("orca.neighbor_dist", self.orca.neighbor_dist)?;
+        positive("orca.time_horizon", self.orca.time_horizon)?;
+        positive("orca.radius", self.orca.radius)?;
+        positive("orca.max_speed", self.orca.max_speed)?;
+        if self.orca.max_neighbors == 0 {
+            return Err(bad("orca.max_neighbors", 0, "must be ≥ 1"));
+        }
+        positive("metrics.scale_m", self.metrics.scale_m)?;
+        positive("metrics.kappa", self.metrics.kappa)?;
+        if self.ipc.field_deadline_ms == 0 {
+            return Err(bad("ipc.field_deadline_ms", 0, "must be ≥ 1"));
+        }
+        if self.ipc.peer_timeout_ms < self.ipc.field_deadline_ms {
+            return Err(bad(
+                "ipc.peer_timeout_ms",
+                self.ipc.peer_timeout_ms,
+                "must be ≥ ipc.field_deadline_ms",
+            ));
+        }
+        if self.ipc.startup_timeout_ms == 0 {
+            return Err(bad("ipc.startup_timeout_ms", 0, "must be ≥ 1"));
+        }
+        if !(2..=4096).contains(&self.ipc.subscriber_buffer) {
+            return Err(bad(
+                "ipc.subscriber_buffer",
+                self.ipc.subscriber_buffer,
+                "must be in 2..=4096",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_profile_is_valid_and_matches_method_spec() {
+        let c = ShowConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.steps, 100);
+        assert_eq!(c.orca.radius, 0.06);
+        assert_eq!(c.orca.max_neighbors, 100);
+        assert!((c.metrics.kappa_m() - 2.0).abs() < 1e-5);
+        ShowConfig::release().validate().unwrap();
+    }
+
+    #[test]
+    fn config_round_trips_through_toml_with_the_same_hash() {
+        let mut c = ShowConfig::release();
+        c.field.target = Some("shape.npy".into());
+        c.start.path = Some("start.csv".into());
+        c.metrics.scale_m = 100.0 / 3.0;
+        let text = c.to_toml();
+        let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
+        assert_eq!(back, c);
+        assert_eq!(back.hash(), c.hash());
+    }
+
+    #[test]
+    fn any_changed_value_changes_the_hash() {
+        let a = ShowConfig::default();
+        let mut b = a.clone();
+        b.orca.radius = 0.0601;
+        assert_ne!(a.hash(), b.hash());
+        let mut c = a.clone();
+        c.seed += 1;
+        assert_ne!(a.hash(), c.hash());
+    }
+
+    #[test]
+    fn validate_names_the_bad_field_and_value() {
+        let mut c = ShowConfig::default();
+        c.orca.radius = -0.1;
+        let e = c.validate().unwrap_err().to_string();
+        assert_eq!(e, "orca.radius = -0.1: must be a finite number > 0");
+        let mut c = ShowConfig::default();
+        c.drones = 0;
+        assert!(c.validate().unwrap_err().to_string().starts_with("drones = 0"));
+        let mut c = ShowConfig::default();
+        c.metrics.scale_m = f32::NAN;
+        assert!(c.validate().unwrap_err().to_string().starts_with("metrics.scale_m = NaN"));
+    }
+
+    #[test]
+    fn unknown_or_mistyped_keys_are_parse_errors_naming_the_file() {
+        let e = ShowConfig::from_toml("dronez = 5", Path::new("show.toml")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("show.toml") && msg.contains("dronez"), "{msg}");
+        let e = ShowConfig::from_toml("[orca]\nradius = \"big\"", Path::new("x.toml"));
+        assert!(e.unwrap_err().to_string().contains("radius"));
+    }
+
+    #[test]
+    fn time_grids_follow_method_spec_5_2() {
+        let c = ShowConfig::default();
+        assert_eq!(c.t_flow(0), 1.0);
+        assert!((c.t_flow(99) - 0.01).abs() < 1e-6);
+        let r = ShowConfig::release();
+        assert_eq!(r.t_flow(0), 1.0);
+        assert!(r.t_flow(49).abs() < 1e-6);
+    }
+}

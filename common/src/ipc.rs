@@ -1,0 +1,100 @@
+//! Per-run iceoryx2 settings: the run id that prefixes every service and shared-memory file,
+//! and an optional root directory, so parallel runs and tests never see each other.
+
+use std::path::PathBuf;
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+
+use crate::error::{Error, Result};
+
+/// The iceoryx2 node type every process uses (inter-process, shared memory).
+pub type IpcNode = Node<ipc::Service>;
+
+/// Where one run's services live.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcSettings {
+    run_id: String,
+    root: Option<PathBuf>,
+}
+
+impl IpcSettings {
+    /// `run_id`: 1–48 characters of `[A-Za-z0-9_-]`; `root`: iceoryx2's root directory (its
+    /// default when `None`).
+    pub fn new(run_id: &str, root: Option<PathBuf>) -> Result<Self> {
+        let ok = !run_id.is_empty()
+            && run_id.len() <= 48
+            && run_id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok {
+            return Err(Error::Config {
+                field: "run-id",
+                value: run_id.to_string(),
+                expected: "1–48 characters of A–Z, a–z, 0–9, '_' or '-'",
+            });
+        }
+        Ok(Self {
+            run_id: run_id.to_string(),
+            root,
+        })
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    /// The iceoryx2 root directory, when one was set.
+    pub fn root(&self) -> Option<&std::path::Path> {
+        self.root.as_deref()
+    }
+
+    /// The iceoryx2 configuration of this run: its file prefix and root path.
+    pub fn iceoryx_config(&self) -> Result<Config> {
+        let mut config = Config::default();
+        let prefix = format!("gs_{}_", self.run_id);
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| Error::ipc(format!("file prefix {prefix:?}"), e))?;
+        if let Some(root) = &self.root {
+            std::fs::create_dir_all(root).map_err(|source| Error::Io {
+                action: "creating iceoryx2 root",
+                path: root.clone(),
+                source,
+            })?;
+            let text = root.to_string_lossy();
+            let path = Path::new(text.as_bytes())
+                .map_err(|e| Error::ipc(format!("root path {text:?}"), e))?;
+            config.global.set_root_path(&path);
+        }
+        Ok(config)
+    }
+
+    /// Creates this process's node, named after its role. The node handles SIGINT and SIGTERM
+    /// by making every WaitSet return, so a process can shut down cleanly.
+    pub fn create_node(&self, role: &str) -> Result<IpcNode> {
+        let config = self.iceoryx_config()?;
+        let name = NodeName::new(&format!("{role}-{}", self.run_id))
+            .map_err(|e| Error::ipc("node name", e))?;
+        NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| Error::ipc(format!("create node {role}"), e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_ids_are_restricted_to_safe_characters() {
+        assert!(IpcSettings::new("test-1_a", None).is_ok());
+        for bad in ["", "a/b", "white space", &"x".repeat(49)] {
+            let e = IpcSettings::new(bad, None).unwrap_err().to_string();
+            assert!(e.starts_with("run-id = "), "{e}");
+        }
+    }
+}

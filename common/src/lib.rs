@@ -1,0 +1,29 @@
+//! Everything the three genswarms processes must agree on: the messages they exchange over
+//! iceoryx2 ([`msg`], [`planes`]), where those messages travel ([`topic`], [`ipc`]), the show
+//! configuration every process validates and hashes ([`config`]), the shared episode
+//! definition ([`episode`]) and the point files users hand in ([`points`]).
+//!
+//! Only this crate names a service, lays out a payload or defines a default, so a change to the
+//! protocol is a change here and nowhere else.
+//!
+//! ```no_run
+//! use genswarms_common::{config::ShowConfig, ipc::IpcSettings, topic::{FrameTopic, Topics}};
+//! let config = ShowConfig::default();
+//! config.validate().expect("the paper profile is valid");
+//! let ipc = IpcSettings::new("demo", None).expect("a valid run id");
+//! let node = ipc.create_node("navigator").expect("iceoryx2 node");
+//! let topics = Topics::new(&ipc);
+//! let state = topics.open_frames(&node, FrameTopic::State, &config.ipc).expect("state service");
+//! ```
+
+pub mod clock;
+pub mod config;
+pub mod episode;
+pub mod error;
+pub mod ipc;
+pub mod msg;
+pub mod planes;
+pub mod points;
+pub mod topic;
+
+pub use error::{Error, Result};

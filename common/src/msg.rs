@@ -1,0 +1,268 @@
+//! The payload headers exchanged between the processes.
+//!
+//! Every header is `#[repr(C)]`, [`ZeroCopySend`], built from fixed-size fields with explicit
+//! padding, and pinned by a `size_of` assertion so a layout change breaks the build rather than a
+//! live show. Bulk data travels as one `[f32]` slice next to the header, laid out as planes
+//! (see [`crate::planes`]).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bits of [`FrameHeader::flags`].
+pub mod flags {
+    /// The frame is the last tick of its episode.
+    pub const LAST_TICK: u32 = 1 << 0;
+    /// Some drones received a non-finite field value this tick; they were given a zero
+    /// preferred velocity instead ([`super::FrameHeader::quarantined`] counts them).
+    pub const QUARANTINED: u32 = 1 << 1;
+    /// The navigator held position because its field did not arrive in time.
+    pub const HELD: u32 = 1 << 2;
+    /// The frame is the initial cloud X_T (tick 0 of the state topic).
+    pub const INITIAL: u32 = 1 << 3;
+}
+
+/// The stages of one tick whose timestamps travel in [`FrameHeader::stamps`], in
+/// `CLOCK_MONOTONIC` nanoseconds ([`crate::clock::monotonic_ns`]).
+///
+/// A state frame k carries the stamps of the cycle that produced it (k − 1 → k) plus its own
+/// publication time; a field frame copies the state's publication time and adds the generator's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(usize)]
+pub enum Stage {
+    /// The navigator published the state.
+    StatePublished = 0,
+    /// The generator received it.
+    StateReceived = 1,
+    /// The generator finished computing the field.
+    FieldComputed = 2,
+    /// The generator published the field.
+    FieldPublished = 3,
+    /// The navigator received the field.
+    FieldReceived = 4,
+    /// The navigator's avoidance stage finished.
+    AvoidanceDone = 5,
+    /// The navigator finished integrating.
+    Integrated = 6,
+}
+
+/// Number of stamp slots in a frame header.
+pub const STAGE_SLOTS: usize = 8;
+
+/// Header of a state or field frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("genswarms.FrameHeader")]
+#[repr(C)]
+pub struct FrameHeader {
+    /// Episode id (0-based, counted by the navigator).
+    pub episode: u64,
+    /// Publisher sequence number, +1 per frame over the publisher's lifetime; gaps mean loss.
+    pub seq: u64,
+    /// Hash of the episode's show config ([`crate::config::ShowConfig::hash`]).
+    pub config_hash: u64,
+    /// Tick k: state k holds X_k (k = 0 is X_T); field k is v(X_k, t_k).
+    pub tick: u32,
+    /// Number of ticks K of the episode.
+    pub steps: u32,
+    /// Flow time t_k at which the field is evaluated (1 = noise).
+    pub t_flow: f32,
+    /// Number of drones n; the payload holds exactly `planes · n` values.
+    pub n: u32,
+    /// [`flags`] bits.
+    pub flags: u32,
+    /// Drones whose field value was non-finite this tick (see [`flags::QUARANTINED`]).
+    pub quarantined: u32,
+    /// Stage timestamps, indexed by [`Stage`]; 0 where unknown.
+    pub stamps: [u64; STAGE_SLOTS],
+}
+
+const _: () = assert!(core::mem::size_of::<FrameHeader>() == 112);
+
+impl FrameHeader {
+    /// Records `stage` at the current monotonic time.
+    pub fn stamp(&mut self, stage: Stage) {
+        self.stamps[stage as usize] = crate::clock::monotonic_ns();
+    }
+
+    /// Returns the timestamp of `stage` (0 if it was not recorded).
+    pub fn stamp_of(&self, stage: Stage) -> u64 {
+        self.stamps[stage as usize]
+    }
+
+    /// Whether `bit` (one of [`flags`]) is set.
+    pub fn has(&self, bit: u32) -> bool {
+        self.flags & bit != 0
+    }
+}
+
+/// What an episode-control message announces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ControlKind {
+    /// An episode starts; the payload is the full show config (TOML, UTF-8).
+    Start = 1,
+    /// The episode ended after its last tick.
+    End = 2,
+    /// The navigator is done: peers finish their work and exit.
+    Shutdown = 3,
+}
+
+impl ControlKind {
+    /// Decodes the wire value, `None` for an unknown one.
+    pub fn from_wire(v: u32) -> Option<Self> {
+        match v {
+            1 => Some(Self::Start),
+            2 => Some(Self::End),
+            3 => Some(Self::Shutdown),
+            _ => None,
+        }
+    }
+}
+
+/// Header of an episode-control message; its `[u8]` payload is the config text for
+/// [`ControlKind::Start`] and empty otherwise.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("genswarms.ControlHeader")]
+#[repr(C)]
+pub struct ControlHeader {
+    /// [`ControlKind`] as `u32`.
+    pub kind: u32,
+    /// Number of ticks K.
+    pub steps: u32,
+    /// Episode id.
+    pub episode: u64,
+    /// Hash of the config in the payload ([`crate::config::ShowConfig::hash`]).
+    pub config_hash: u64,
+    /// Seed of this episode ([`crate::episode::episode_seed`]).
+    pub seed: u64,
+    /// Number of drones.
+    pub n: u32,
+    /// Explicit padding.
+    pub _pad: u32,
+}
+
+const _: () = assert!(core::mem::size_of::<ControlHeader>() == 40);
+
+/// The role of a process in the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// Publishes the velocity field.
+    Generator,
+    /// Integrates and publishes the swarm state.
+    Navigator,
+    /// Records and measures.
+    Monitor,
+}
+
+impl Role {
+    /// Lower-case name, used for node names and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Generator => "generator",
+            Role::Navigator => "navigator",
+            Role::Monitor => "monitor",
+        }
+    }
+
+    fn code(self) -> usize {
+        match self {
+            Role::Generator => 0,
+            Role::Navigator => 1,
+            Role::Monitor => 2,
+        }
+    }
+
+    fn from_code(c: usize) -> Option<Self> {
+        match c {
+            0 => Some(Role::Generator),
+            1 => Some(Role::Navigator),
+            2 => Some(Role::Monitor),
+            _ => None,
+        }
+    }
+}
+
+/// What a peer tells the navigator on the `peers` event service.
+///
+/// Encoded in the event id as `16 · kind + role`, decoded with an `Unknown` fallback so a
+/// stray id is reported rather than misread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeerEvent {
+    /// The peer's ports exist; it waits for a start (repeated until one arrives).
+    Ready(Role),
+    /// The peer accepted the episode config (hash matches its own).
+    Accept(Role),
+    /// The peer refused the episode config (hash differs from its own).
+    Refuse(Role),
+    /// The peer is leaving (shutdown or a fatal error).
+    Bye(Role),
+    /// An id this version does not know.
+    Unknown(usize),
+}
+
+impl From<PeerEvent> for iceoryx2::prelude::EventId {
+    fn from(e: PeerEvent) -> Self {
+        let v = match e {
+            PeerEvent::Ready(r) => 16 + r.code(),
+            PeerEvent::Accept(r) => 32 + r.code(),
+            PeerEvent::Refuse(r) => 48 + r.code(),
+            PeerEvent::Bye(r) => 64 + r.code(),
+            PeerEvent::Unknown(v) => v,
+        };
+        iceoryx2::prelude::EventId::new(v)
+    }
+}
+
+impl From<iceoryx2::prelude::EventId> for PeerEvent {
+    fn from(id: iceoryx2::prelude::EventId) -> Self {
+        let v = id.as_value();
+        let Some(role) = Role::from_code(v % 16) else {
+            return PeerEvent::Unknown(v);
+        };
+        match v / 16 {
+            1 => PeerEvent::Ready(role),
+            2 => PeerEvent::Accept(role),
+            3 => PeerEvent::Refuse(role),
+            4 => PeerEvent::Bye(role),
+            _ => PeerEvent::Unknown(v),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use iceoryx2::prelude::EventId;
+
+    #[test]
+    fn every_peer_event_round_trips_through_its_event_id() {
+        for role in [Role::Generator, Role::Navigator, Role::Monitor] {
+            for e in [
+                PeerEvent::Ready(role),
+                PeerEvent::Accept(role),
+                PeerEvent::Refuse(role),
+                PeerEvent::Bye(role),
+            ] {
+                let id: EventId = e.into();
+                assert_eq!(PeerEvent::from(id), e);
+            }
+        }
+        assert_eq!(PeerEvent::from(EventId::new(7)), PeerEvent::Unknown(7));
+        assert_eq!(PeerEvent::from(EventId::new(16 + 9)), PeerEvent::Unknown(25));
+    }
+
+    #[test]
+    fn control_kind_round_trips_and_rejects_unknown() {
+        for k in [ControlKind::Start, ControlKind::End, ControlKind::Shutdown] {
+            assert_eq!(ControlKind::from_wire(k as u32), Some(k));
+        }
+        assert_eq!(ControlKind::from_wire(0), None);
+        assert_eq!(ControlKind::from_wire(99), None);
+    }
+
+    #[test]
+    fn stamps_are_indexed_by_stage() {
+        let mut h = FrameHeader::default();
+        h.stamp(Stage::FieldComputed);
+        assert!(h.stamp_of(Stage::FieldComputed) > 0);
+        assert_eq!(h.stamp_of(Stage::StatePublished), 0);
+    }
+}

@@ -1,0 +1,204 @@
+//! Point files: `.npy` (float32 or float64, shape [N, 3]) and CSV (`x,y,z` per line, an
+//! optional header line, `#` comments). Used for targets, start positions and trajectories.
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+
+fn points_err(path: &Path, message: impl Into<String>) -> Error {
+    Error::Points {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// Reads an N×3 point file (.npy or .csv, by extension). Rejects empty files, wrong shapes and
+/// non-finite values with a message naming the file.
+pub fn read_points(path: &Path) -> Result<Vec<[f32; 3]>> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let pts = match ext.as_deref() {
+        Some("npy") => read_npy(path)?,
+        Some("csv") | Some("txt") | Some("xyz") => read_csv(path)?,
+        _ => {
+            return Err(points_err(
+                path,
+                "unknown extension: expected .npy or .csv (x,y,z per line)",
+            ));
+        }
+    };
+    if pts.is_empty() {
+        return Err(points_err(path, "holds no points"));
+    }
+    if let Some(i) = pts.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+        return Err(points_err(path, format!("point {i} is not finite: {:?}", pts[i])));
+    }
+    Ok(pts)
+}
+
+fn read_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|source| Error::Io {
+        action: "reading",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn read_npy(path: &Path) -> Result<Vec<[f32; 3]>> {
+    let bytes = read_file(path)?;
+    let npy = npyz::NpyFile::new(&bytes[..])
+        .map_err(|e| points_err(path, format!("not a valid .npy file: {e}")))?;
+    let shape = npy.shape().to_vec();
+    if shape.len() != 2 || shape[1] != 3 {
+        return Err(points_err(path, format!("shape {shape:?}: expected [N, 3]")));
+    }
+    if npy.order() != npyz::Order::C {
+        return Err(points_err(path, "Fortran order is not supported: save with C order"));
+    }
+    let dtype = npy.dtype();
+    let descr = dtype.descr();
+    let flat: Vec<f32> = match descr.trim_matches('\'') {
+        "<f4" => npy
+            .into_vec::<f32>()
+            .map_err(|e| points_err(path, format!("truncated float32 data: {e}")))?,
+        "<f8" => npy
+            .into_vec::<f64>()
+            .map_err(|e| points_err(path, format!("truncated float64 data: {e}")))?
+            .into_iter()
+            .map(|v| v as f32)
+            .collect(),
+        other => {
+            return Err(points_err(
+                path,
+                format!("dtype {other}: expected little-endian float32 or float64"),
+            ));
+        }
+    };
+    Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+fn read_csv(path: &Path) -> Result<Vec<[f32; 3]>> {
+    let bytes = read_file(path)?;
+    let text =
+        std::str::from_utf8(&bytes).map_err(|_| points_err(path, "is not UTF-8 text"))?;
+    let mut pts = Vec::new();
+    for (lineno, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line.split([',', ';', ' ', '\t']).filter(|f| !f.is_empty()).collect();
+        let parsed: std::result::Result<Vec<f32>, _> = fields.iter().map(|f| f.parse::<f32>()).collect();
+        match parsed {
+            Ok(v) if v.len() == 3 => pts.push([v[0], v[1], v[2]]),
+            Ok(v) => {
+                return Err(points_err(
+                    path,
+                    format!("line {}: {} values, expected 3 (x,y,z)", lineno + 1, v.len()),
+                ));
+            }
+            // A header line is allowed before the first point.
+            Err(_) if pts.is_empty() && lineno == 0 => continue,
+            Err(e) => {
+                return Err(points_err(path, format!("line {}: {e}: {line:?}", lineno + 1)));
+            }
+        }
+    }
+    Ok(pts)
+}
+
+/// Writes a float32 `.npy` array of the given shape (C order); `data` must hold the product of
+/// the shape's entries.
+pub fn write_npy_f32(path: &Path, shape: &[u64], data: &[f32]) -> Result<()> {
+    let expected: u64 = shape.iter().product();
+    assert_eq!(expected as usize, data.len(), "npy shape and data length agree");
+    let io = |source| Error::Io {
+        action: "writing",
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut buf = std::io::BufWriter::new(file);
+    use npyz::WriterBuilder;
+    let mut writer = npyz::WriteOptions::<f32>::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(&mut buf)
+        .begin_nd()
+        .map_err(io)?;
+    writer.extend(data.iter().copied()).map_err(io)?;
+    writer.finish().map_err(io)?;
+    Ok(())
+}
+
+/// Writes N×3 points as a float32 `.npy` or a CSV file (by extension).
+pub fn write_points(path: &Path, pts: &[[f32; 3]]) -> Result<()> {
+    let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if is_csv {
+        let mut s = String::from("x,y,z\n");
+        for p in pts {
+            s.push_str(&format!("{},{},{}\n", p[0], p[1], p[2]));
+        }
+        std::fs::write(path, s).map_err(|source| Error::Io {
+            action: "writing",
+            path: path.to_path_buf(),
+            source,
+        })
+    } else {
+        let flat: Vec<f32> = pts.iter().flatten().copied().collect();
+        write_npy_f32(path, &[pts.len() as u64, 3], &flat)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("genswarms-points-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    #[test]
+    fn npy_and_csv_round_trip() {
+        let pts = vec![[1.5, -2.0, 3.25], [0.0, 1e-3, -7.0]];
+        for name in ["a.npy", "a.csv"] {
+            let p = tmp(name);
+            write_points(&p, &pts).unwrap();
+            assert_eq!(read_points(&p).unwrap(), pts, "{name}");
+        }
+    }
+
+    #[test]
+    fn malformed_files_give_errors_naming_the_file() {
+        let p = tmp("bad.csv");
+        std::fs::write(&p, "x,y,z\n1,2\n").unwrap();
+        let e = read_points(&p).unwrap_err().to_string();
+        assert!(e.contains("bad.csv") && e.contains("line 2"), "{e}");
+
+        let p = tmp("empty.csv");
+        std::fs::write(&p, "x,y,z\n").unwrap();
+        assert!(read_points(&p).unwrap_err().to_string().contains("no points"));
+
+        let p = tmp("nan.csv");
+        std::fs::write(&p, "1,2,nan\n").unwrap();
+        assert!(read_points(&p).unwrap_err().to_string().contains("not finite"));
+
+        let p = tmp("junk.npy");
+        std::fs::write(&p, b"not numpy at all").unwrap();
+        assert!(read_points(&p).unwrap_err().to_string().contains("not a valid .npy"));
+
+        let p = tmp("shape.npy");
+        write_npy_f32(&p, &[2, 2], &[0.0; 4]).unwrap();
+        assert!(read_points(&p).unwrap_err().to_string().contains("expected [N, 3]"));
+
+        let p = tmp("missing.npy");
+        assert!(read_points(&p).unwrap_err().to_string().contains("missing.npy"));
+
+        let p = tmp("points.obj");
+        assert!(read_points(&p).unwrap_err().to_string().contains("unknown extension"));
+    }
+}

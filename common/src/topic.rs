@@ -1,0 +1,444 @@
+//! Every service of the pipeline, in one place: its name under the run prefix, its header and
+//! payload types, its QoS, and the ports that publish and receive on it.
+//!
+//! | service   | pattern             | from → to                      | payload                  |
+//! |-----------|---------------------|--------------------------------|--------------------------|
+//! | `state`   | pub-sub + event     | navigator → generator, monitor | [`FrameHeader`] + 6·n f32 (x, y, z, vx, vy, vz planes, metres and m per unit flow time) |
+//! | `field`   | pub-sub + event     | generator → navigator, monitor | [`FrameHeader`] + 3·n f32 (desired velocity planes) |
+//! | `control` | pub-sub + event     | navigator → generator, monitor | [`ControlHeader`] + config TOML bytes |
+//! | `peers`   | event               | generator, monitor → navigator | [`PeerEvent`] ids        |
+//!
+//! The services enable safe overflow: a subscriber that falls `ipc.subscriber_buffer` frames
+//! behind loses the oldest frame instead of blocking the publisher. In lockstep the generator
+//! and navigator consume every frame before the next is sent, so only a slow monitor can lose
+//! frames, and it counts them from the gaps in [`FrameHeader::seq`].
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::port_factory::event::PortFactory as EventService;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
+
+use crate::config::IpcConfig;
+use crate::error::{Error, Result};
+use crate::ipc::{IpcNode, IpcSettings};
+use crate::msg::{ControlHeader, FrameHeader, PeerEvent};
+
+/// Values per drone in a state frame (position and velocity planes).
+pub const STATE_PLANES: usize = 6;
+/// Values per drone in a field frame (velocity planes).
+pub const FIELD_PLANES: usize = 3;
+/// Largest config text an episode start can carry (bytes).
+pub const MAX_CONFIG_BYTES: usize = 64 * 1024;
+
+type Svc = ipc::Service;
+
+/// The service names of one run.
+#[derive(Debug, Clone)]
+pub struct Topics {
+    base: String,
+}
+
+/// One of the pipeline's frame topics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameTopic {
+    /// Swarm state, published by the navigator.
+    State,
+    /// Velocity field, published by the generator.
+    Field,
+}
+
+impl FrameTopic {
+    /// Short name, used in service names and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            FrameTopic::State => "state",
+            FrameTopic::Field => "field",
+        }
+    }
+
+    /// f32 values per drone in a frame of this topic.
+    pub fn planes(self) -> usize {
+        match self {
+            FrameTopic::State => STATE_PLANES,
+            FrameTopic::Field => FIELD_PLANES,
+        }
+    }
+}
+
+/// A frame topic's pub-sub service and its wake-up event service.
+#[derive(Debug)]
+pub struct FrameService {
+    topic: FrameTopic,
+    pubsub: PubSubService<Svc, [f32], FrameHeader>,
+    event: EventService<Svc>,
+}
+
+/// The control topic's pub-sub and event services.
+#[derive(Debug)]
+pub struct ControlService {
+    pubsub: PubSubService<Svc, [u8], ControlHeader>,
+    event: EventService<Svc>,
+}
+
+fn service_name(full: &str) -> Result<ServiceName> {
+    ServiceName::new(full).map_err(|e| Error::ipc(format!("service name {full}"), e))
+}
+
+fn open_event(node: &IpcNode, full: &str) -> Result<EventService<Svc>> {
+    node.service_builder(&service_name(full)?)
+        .event()
+        .max_notifiers(8)
+        .max_listeners(8)
+        .open_or_create()
+        .map_err(|e| Error::ipc(format!("open event service {full}"), e))
+}
+
+impl Topics {
+    /// The names of the run `ipc` (`genswarms/<run>/…`).
+    pub fn new(ipc: &IpcSettings) -> Self {
+        Self {
+            base: format!("genswarms/{}", ipc.run_id()),
+        }
+    }
+
+    /// Full service name of `leaf` in this run.
+    pub fn name(&self, leaf: &str) -> String {
+        format!("{}/{leaf}", self.base)
+    }
+
+    /// Opens (or creates) a frame topic's services with the pipeline's QoS.
+    pub fn open_frames(
+        &self,
+        node: &IpcNode,
+        topic: FrameTopic,
+        qos: &IpcConfig,
+    ) -> Result<FrameService> {
+        let full = self.name(topic.name());
+        let pubsub = node
+            .service_builder(&service_name(&full)?)
+            .publish_subscribe::<[f32]>()
+            .user_header::<FrameHeader>()
+            .enable_safe_overflow(true)
+            .history_size(0)
+            .subscriber_max_buffer_size(qos.subscriber_buffer as usize)
+            .subscriber_max_borrowed_samples(2)
+            .max_subscribers(8)
+            .max_publishers(2)
+            .open_or_create()
+            .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
+        let event = open_event(node, &full)?;
+        Ok(FrameService {
+            topic,
+            pubsub,
+            event,
+        })
+    }
+
+    /// Opens (or creates) the episode-control services.
+    pub fn open_control(&self, node: &IpcNode) -> Result<ControlService> {
+        let full = self.name("control");
+        let pubsub = node
+            .service_builder(&service_name(&full)?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<ControlHeader>()
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .subscriber_max_buffer_size(8)
+            .max_subscribers(8)
+            .max_publishers(2)
+            .open_or_create()
+            .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
+        let event = open_event(node, &full)?;
+        Ok(ControlService { pubsub, event })
+    }
+
+    /// Opens (or creates) the peers' event service.
+    pub fn open_peers(&self, node: &IpcNode) -> Result<PeerService> {
+        Ok(PeerService {
+            event: open_event(node, &self.name("peers"))?,
+        })
+    }
+}
+
+/// Publishes frames on one topic: loan, copy once into shared memory, send, notify.
+#[derive(Debug)]
+pub struct FramePublisher {
+    topic: FrameTopic,
+    publisher: Publisher<Svc, [f32], FrameHeader>,
+    notifier: Notifier<Svc>,
+    seq: u64,
+}
+
+impl FrameService {
+    /// A publisher for frames of up to `max_drones` (it grows if a later frame is larger).
+    pub fn publisher(&self, max_drones: usize) -> Result<FramePublisher> {
+        let what = || format!("create {} publisher", self.topic.name());
+        let publisher = self
+            .pubsub
+            .publisher_builder()
+            .initial_max_slice_len(max_drones.max(1) * self.topic.planes())
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| Error::ipc(what(), e))?;
+        let notifier = self
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| Error::ipc(what(), e))?;
+        Ok(FramePublisher {
+            topic: self.topic,
+            publisher,
+            notifier,
+            seq: 0,
+        })
+    }
+
+    /// A subscriber and its wake-up listener.
+    pub fn subscriber(&self, buffer: usize) -> Result<FrameSubscriber> {
+        let what = || format!("create {} subscriber", self.topic.name());
+        let subscriber = self
+            .pubsub
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| Error::ipc(what(), e))?;
+        let listener = self
+            .event
+            .listener_builder()
+            .create()
+            .map_err(|e| Error::ipc(what(), e))?;
+        Ok(FrameSubscriber {
+            topic: self.topic,
+            subscriber,
+            listener,
+        })
+    }
+}
+
+impl FramePublisher {
+    /// Sends one frame: `header` (its `seq` and `n` are filled in here) and `data`, which must
+    /// hold exactly `planes · n` values. Returns the sequence number used.
+    pub fn publish(&mut self, mut header: FrameHeader, data: &[f32]) -> Result<u64> {
+        let planes = self.topic.planes();
+        debug_assert_eq!(data.len() % planes, 0);
+        header.n = (data.len() / planes) as u32;
+        header.seq = self.seq;
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(data.len())
+            .map_err(|e| Error::ipc(format!("loan {} frame", self.topic.name()), e))?;
+        *sample.user_header_mut() = header;
+        let sample = sample.write_from_slice(data);
+        sample
+            .send()
+            .map_err(|e| Error::ipc(format!("send {} frame", self.topic.name()), e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| Error::ipc(format!("notify {} frame", self.topic.name()), e))?;
+        self.seq += 1;
+        Ok(header.seq)
+    }
+}
+
+/// A received frame, validated: its payload holds exactly `planes · n` values.
+pub type FrameSample = Sample<Svc, [f32], FrameHeader>;
+
+/// Receives frames of one topic.
+#[derive(Debug)]
+pub struct FrameSubscriber {
+    topic: FrameTopic,
+    subscriber: Subscriber<Svc, [f32], FrameHeader>,
+    listener: Listener<Svc>,
+}
+
+impl FrameSubscriber {
+    /// The wake-up listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<Svc> {
+        &self.listener
+    }
+
+    /// Consumes pending wake-ups (call after the WaitSet reports this listener).
+    pub fn clear_wakeups(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+
+    /// The next queued frame, if any. A frame whose payload disagrees with its header is
+    /// rejected with [`Error::Frame`] (and dropped).
+    pub fn receive(&self) -> Result<Option<FrameSample>> {
+        let sample = self
+            .subscriber
+            .receive()
+            .map_err(|e| Error::ipc(format!("receive {} frame", self.topic.name()), e))?;
+        let Some(sample) = sample else {
+            return Ok(None);
+        };
+        let n = sample.user_header().n as usize;
+        let len = sample.payload().len();
+        if len != n * self.topic.planes() {
+            return Err(Error::Frame {
+                topic: self.topic.name(),
+                message: format!(
+                    "header says n = {n} but the payload holds {len} values (expected {})",
+                    n * self.topic.planes()
+                ),
+            });
+        }
+        Ok(Some(sample))
+    }
+}
+
+/// An episode-control message, as received.
+pub type ControlSample = Sample<Svc, [u8], ControlHeader>;
+
+/// Sends episode-control messages.
+#[derive(Debug)]
+pub struct ControlPublisher {
+    publisher: Publisher<Svc, [u8], ControlHeader>,
+    notifier: Notifier<Svc>,
+}
+
+/// Receives episode-control messages.
+#[derive(Debug)]
+pub struct ControlSubscriber {
+    subscriber: Subscriber<Svc, [u8], ControlHeader>,
+    listener: Listener<Svc>,
+}
+
+impl ControlService {
+    /// The navigator's control publisher.
+    pub fn publisher(&self) -> Result<ControlPublisher> {
+        let publisher = self
+            .pubsub
+            .publisher_builder()
+            .initial_max_slice_len(MAX_CONFIG_BYTES)
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| Error::ipc("create control publisher", e))?;
+        let notifier = self
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| Error::ipc("create control notifier", e))?;
+        Ok(ControlPublisher {
+            publisher,
+            notifier,
+        })
+    }
+
+    /// A peer's control subscriber.
+    pub fn subscriber(&self) -> Result<ControlSubscriber> {
+        let subscriber = self
+            .pubsub
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .map_err(|e| Error::ipc("create control subscriber", e))?;
+        let listener = self
+            .event
+            .listener_builder()
+            .create()
+            .map_err(|e| Error::ipc("create control listener", e))?;
+        Ok(ControlSubscriber {
+            subscriber,
+            listener,
+        })
+    }
+}
+
+impl ControlPublisher {
+    /// Sends `header` with `payload` (the config text for a start, empty otherwise).
+    pub fn publish(&self, header: ControlHeader, payload: &[u8]) -> Result<()> {
+        if payload.len() > MAX_CONFIG_BYTES {
+            return Err(Error::Frame {
+                topic: "control",
+                message: format!("config of {} bytes exceeds {MAX_CONFIG_BYTES}", payload.len()),
+            });
+        }
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(payload.len())
+            .map_err(|e| Error::ipc("loan control message", e))?;
+        *sample.user_header_mut() = header;
+        sample
+            .write_from_slice(payload)
+            .send()
+            .map_err(|e| Error::ipc("send control message", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| Error::ipc("notify control message", e))?;
+        Ok(())
+    }
+}
+
+impl ControlSubscriber {
+    /// The wake-up listener, to attach to a WaitSet.
+    pub fn listener(&self) -> &Listener<Svc> {
+        &self.listener
+    }
+
+    /// Consumes pending wake-ups.
+    pub fn clear_wakeups(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+
+    /// The next control message, if any.
+    pub fn receive(&self) -> Result<Option<ControlSample>> {
+        self.subscriber
+            .receive()
+            .map_err(|e| Error::ipc("receive control message", e))
+    }
+}
+
+/// The peers' event service (generator and monitor → navigator).
+#[derive(Debug)]
+pub struct PeerService {
+    event: EventService<Svc>,
+}
+
+/// Sends [`PeerEvent`]s.
+#[derive(Debug)]
+pub struct PeerNotifier {
+    notifier: Notifier<Svc>,
+}
+
+impl PeerService {
+    /// A peer's notifier.
+    pub fn notifier(&self) -> Result<PeerNotifier> {
+        let notifier = self
+            .event
+            .notifier_builder()
+            .create()
+            .map_err(|e| Error::ipc("create peers notifier", e))?;
+        Ok(PeerNotifier { notifier })
+    }
+
+    /// The navigator's listener.
+    pub fn listener(&self) -> Result<Listener<Svc>> {
+        self.event
+            .listener_builder()
+            .create()
+            .map_err(|e| Error::ipc("create peers listener", e))
+    }
+}
+
+impl PeerNotifier {
+    /// Sends `event`; returns how many listeners received it (0: the navigator is not up).
+    pub fn send(&self, event: PeerEvent) -> Result<usize> {
+        self.notifier
+            .notify_with_custom_event_id(event.into())
+            .map_err(|e| Error::ipc("notify peers", e))
+    }
+}
+
+/// Drains a listener and decodes every pending [`PeerEvent`].
+pub fn drain_peer_events(listener: &Listener<Svc>, mut f: impl FnMut(PeerEvent)) -> Result<()> {
+    listener
+        .try_wait(|activation| f(PeerEvent::from(activation.id)))
+        .map_err(|e| Error::ipc("wait on peers listener", e))?;
+    Ok(())
+}
