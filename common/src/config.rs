@@ -17,7 +17,7 @@ use sha2::{Digest, Sha256};
 use crate::error::{Error, Result};
 
 /// Which reconstruction of the method the defaults follow (method-spec §0, §5.6).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Profile {
     /// The setting behind the paper's tables (default).
@@ -27,7 +27,7 @@ pub enum Profile {
 }
 
 /// The flow-time grid of the sampler (method-spec §5.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Grid {
     /// t_k = 1 − k/K, k = 0..K−1 (Algorithm 2; last evaluation at t = 1/K).
@@ -37,7 +37,7 @@ pub enum Grid {
 }
 
 /// Built-in target formations, in model units (centred at the origin).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum BuiltinShape {
     /// Sphere surface of radius 1.5 (50 m at the paper scale).
@@ -60,7 +60,7 @@ impl BuiltinShape {
 }
 
 /// Coordinate frame of a point file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Frame {
     /// Model units, model axes (Y up), as written by `generator dataset` and the model.
@@ -70,7 +70,7 @@ pub enum Frame {
 }
 
 /// How drones are paired with target points.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Assignment {
     /// Minimum total squared distance (an exact linear assignment).
@@ -137,7 +137,7 @@ pub struct StartConfig {
 }
 
 /// The navigator's collision-avoidance stage.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Avoidance {
     /// Pass-through: the new velocity is the field (the open-loop CFM baseline).
@@ -486,10 +486,20 @@ mod tests {
         assert_eq!(e, "orca.radius = -0.1: must be a finite number > 0");
         let mut c = ShowConfig::default();
         c.drones = 0;
-        assert!(c.validate().unwrap_err().to_string().starts_with("drones = 0"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("drones = 0")
+        );
         let mut c = ShowConfig::default();
         c.metrics.scale_m = f32::NAN;
-        assert!(c.validate().unwrap_err().to_string().starts_with("metrics.scale_m = NaN"));
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("metrics.scale_m = NaN")
+        );
     }
 
     #[test]

@@ -111,7 +111,10 @@ mod tests {
         let a = initial_positions(&c, 0).unwrap();
         assert_eq!(a, initial_positions(&c, 0).unwrap());
         assert_ne!(a, initial_positions(&c, 1).unwrap());
-        let d = ShowConfig { seed: 1, ..c.clone() };
+        let d = ShowConfig {
+            seed: 1,
+            ..c.clone()
+        };
         assert_ne!(a, initial_positions(&d, 0).unwrap());
     }
 
@@ -125,7 +128,11 @@ mod tests {
         let s = c.metrics.scale_m as f64;
         let n = a.len() as f64;
         let mean = a.iter().map(|&v| v as f64 / s).sum::<f64>() / n;
-        let var = a.iter().map(|&v| (v as f64 / s - mean).powi(2)).sum::<f64>() / n;
+        let var = a
+            .iter()
+            .map(|&v| (v as f64 / s - mean).powi(2))
+            .sum::<f64>()
+            / n;
         assert!(mean.abs() < 0.02, "mean {mean}");
         assert!((var - 1.0).abs() < 0.03, "var {var}");
     }

@@ -16,6 +16,7 @@
 //! let state = topics.open_frames(&node, FrameTopic::State, &config.ipc).expect("state service");
 //! ```
 
+pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod episode;
@@ -24,6 +25,7 @@ pub mod ipc;
 pub mod msg;
 pub mod planes;
 pub mod points;
+pub mod session;
 pub mod topic;
 
 pub use error::{Error, Result};

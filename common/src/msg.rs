@@ -246,7 +246,10 @@ mod tests {
             }
         }
         assert_eq!(PeerEvent::from(EventId::new(7)), PeerEvent::Unknown(7));
-        assert_eq!(PeerEvent::from(EventId::new(16 + 9)), PeerEvent::Unknown(25));
+        assert_eq!(
+            PeerEvent::from(EventId::new(16 + 9)),
+            PeerEvent::Unknown(25)
+        );
     }
 
     #[test]

@@ -33,7 +33,10 @@ pub fn read_points(path: &Path) -> Result<Vec<[f32; 3]>> {
         return Err(points_err(path, "holds no points"));
     }
     if let Some(i) = pts.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-        return Err(points_err(path, format!("point {i} is not finite: {:?}", pts[i])));
+        return Err(points_err(
+            path,
+            format!("point {i} is not finite: {:?}", pts[i]),
+        ));
     }
     Ok(pts)
 }
@@ -52,10 +55,16 @@ fn read_npy(path: &Path) -> Result<Vec<[f32; 3]>> {
         .map_err(|e| points_err(path, format!("not a valid .npy file: {e}")))?;
     let shape = npy.shape().to_vec();
     if shape.len() != 2 || shape[1] != 3 {
-        return Err(points_err(path, format!("shape {shape:?}: expected [N, 3]")));
+        return Err(points_err(
+            path,
+            format!("shape {shape:?}: expected [N, 3]"),
+        ));
     }
     if npy.order() != npyz::Order::C {
-        return Err(points_err(path, "Fortran order is not supported: save with C order"));
+        return Err(points_err(
+            path,
+            "Fortran order is not supported: save with C order",
+        ));
     }
     let dtype = npy.dtype();
     let descr = dtype.descr();
@@ -81,28 +90,38 @@ fn read_npy(path: &Path) -> Result<Vec<[f32; 3]>> {
 
 fn read_csv(path: &Path) -> Result<Vec<[f32; 3]>> {
     let bytes = read_file(path)?;
-    let text =
-        std::str::from_utf8(&bytes).map_err(|_| points_err(path, "is not UTF-8 text"))?;
+    let text = std::str::from_utf8(&bytes).map_err(|_| points_err(path, "is not UTF-8 text"))?;
     let mut pts = Vec::new();
     for (lineno, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = line.split([',', ';', ' ', '\t']).filter(|f| !f.is_empty()).collect();
-        let parsed: std::result::Result<Vec<f32>, _> = fields.iter().map(|f| f.parse::<f32>()).collect();
+        let fields: Vec<&str> = line
+            .split([',', ';', ' ', '\t'])
+            .filter(|f| !f.is_empty())
+            .collect();
+        let parsed: std::result::Result<Vec<f32>, _> =
+            fields.iter().map(|f| f.parse::<f32>()).collect();
         match parsed {
             Ok(v) if v.len() == 3 => pts.push([v[0], v[1], v[2]]),
             Ok(v) => {
                 return Err(points_err(
                     path,
-                    format!("line {}: {} values, expected 3 (x,y,z)", lineno + 1, v.len()),
+                    format!(
+                        "line {}: {} values, expected 3 (x,y,z)",
+                        lineno + 1,
+                        v.len()
+                    ),
                 ));
             }
             // A header line is allowed before the first point.
             Err(_) if pts.is_empty() && lineno == 0 => continue,
             Err(e) => {
-                return Err(points_err(path, format!("line {}: {e}: {line:?}", lineno + 1)));
+                return Err(points_err(
+                    path,
+                    format!("line {}: {e}: {line:?}", lineno + 1),
+                ));
             }
         }
     }
@@ -113,7 +132,11 @@ fn read_csv(path: &Path) -> Result<Vec<[f32; 3]>> {
 /// the shape's entries.
 pub fn write_npy_f32(path: &Path, shape: &[u64], data: &[f32]) -> Result<()> {
     let expected: u64 = shape.iter().product();
-    assert_eq!(expected as usize, data.len(), "npy shape and data length agree");
+    assert_eq!(
+        expected as usize,
+        data.len(),
+        "npy shape and data length agree"
+    );
     let io = |source| Error::Io {
         action: "writing",
         path: path.to_path_buf(),
@@ -135,7 +158,9 @@ pub fn write_npy_f32(path: &Path, shape: &[u64], data: &[f32]) -> Result<()> {
 
 /// Writes N×3 points as a float32 `.npy` or a CSV file (by extension).
 pub fn write_points(path: &Path, pts: &[[f32; 3]]) -> Result<()> {
-    let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    let is_csv = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
     if is_csv {
         let mut s = String::from("x,y,z\n");
         for p in pts {
@@ -181,24 +206,54 @@ mod tests {
 
         let p = tmp("empty.csv");
         std::fs::write(&p, "x,y,z\n").unwrap();
-        assert!(read_points(&p).unwrap_err().to_string().contains("no points"));
+        assert!(
+            read_points(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("no points")
+        );
 
         let p = tmp("nan.csv");
         std::fs::write(&p, "1,2,nan\n").unwrap();
-        assert!(read_points(&p).unwrap_err().to_string().contains("not finite"));
+        assert!(
+            read_points(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("not finite")
+        );
 
         let p = tmp("junk.npy");
         std::fs::write(&p, b"not numpy at all").unwrap();
-        assert!(read_points(&p).unwrap_err().to_string().contains("not a valid .npy"));
+        assert!(
+            read_points(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("not a valid .npy")
+        );
 
         let p = tmp("shape.npy");
         write_npy_f32(&p, &[2, 2], &[0.0; 4]).unwrap();
-        assert!(read_points(&p).unwrap_err().to_string().contains("expected [N, 3]"));
+        assert!(
+            read_points(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("expected [N, 3]")
+        );
 
         let p = tmp("missing.npy");
-        assert!(read_points(&p).unwrap_err().to_string().contains("missing.npy"));
+        assert!(
+            read_points(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("missing.npy")
+        );
 
         let p = tmp("points.obj");
-        assert!(read_points(&p).unwrap_err().to_string().contains("unknown extension"));
+        assert!(
+            read_points(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("unknown extension")
+        );
     }
 }

@@ -356,7 +356,10 @@ impl ControlPublisher {
         if payload.len() > MAX_CONFIG_BYTES {
             return Err(Error::Frame {
                 topic: "control",
-                message: format!("config of {} bytes exceeds {MAX_CONFIG_BYTES}", payload.len()),
+                message: format!(
+                    "config of {} bytes exceeds {MAX_CONFIG_BYTES}",
+                    payload.len()
+                ),
             });
         }
         let mut sample = self

@@ -1,1 +1,51 @@
-//! placeholder
+//! The generator process: it turns the swarm state it receives into a velocity field, and its
+//! binary also launches whole shows.
+//!
+//! - [`field`]: the [`field::FieldSource`] trait, the one place a new field plugs in;
+//! - [`target`]: the conditional flow-matching field toward a known formation;
+//! - [`assign`], [`shapes`]: drone-to-target pairing and the built-in formations;
+//! - [`node`]: the iceoryx2 loop (state in, field out, lockstep);
+//! - [`show`]: the launcher that runs monitor, navigator and generator as child processes.
+//!
+//! ```no_run
+//! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
+//! use genswarms_generator::{node, target::TargetField};
+//! let config = ShowConfig::default();
+//! let source = TargetField::from_config(&config).expect("a valid target");
+//! let ipc = IpcSettings::new("demo", None).expect("a valid run id");
+//! node::run(&ipc, &config, Box::new(source)).expect("the show ran");
+//! ```
+
+pub mod assign;
+pub mod field;
+pub mod node;
+pub mod shapes;
+pub mod show;
+pub mod target;
+
+use std::path::PathBuf;
+
+/// Errors of the generator library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The target holds fewer points than there are drones.
+    #[error("target {path}: holds {points} points but the show has {drones} drones")]
+    TooFewTargets {
+        /// The target's origin.
+        path: PathBuf,
+        /// Points it holds.
+        points: usize,
+        /// Drones in the show.
+        drones: usize,
+    },
+    /// A shared-crate error (config, files, iceoryx2).
+    #[error(transparent)]
+    Common(#[from] genswarms_common::Error),
+    /// A handshake error.
+    #[error(transparent)]
+    Session(#[from] genswarms_common::session::SessionError),
+}
+
+/// Result alias of the generator library.
+pub type Result<T> = std::result::Result<T, Error>;

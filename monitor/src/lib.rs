@@ -1,1 +1,46 @@
-//! placeholder
+//! The monitor process: it watches the swarm without ever slowing it, computes live safety
+//! metrics and records everything to an MCAP file that Foxglove opens.
+//!
+//! - [`node`]: the iceoryx2 side (copy frames out of shared memory, count losses);
+//! - [`live`]: the worker thread (metrics, recording, episode summaries);
+//! - [`metrics`]: nearest-neighbour distances, collision share, speeds;
+//! - [`record`]: the MCAP writer and its embedded schemas.
+//!
+//! ```no_run
+//! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
+//! use genswarms_monitor::node::{MonitorOptions, run};
+//! let opts = MonitorOptions {
+//!     mcap: "out/show.mcap".into(),
+//!     frame_period_ns: 100_000_000,
+//!     summary: None,
+//! };
+//! let ipc = IpcSettings::new("demo", None).expect("a valid run id");
+//! let summary = run(&ipc, &ShowConfig::default(), &opts).expect("the run was recorded");
+//! println!("{} episodes", summary.episodes.len());
+//! ```
+
+pub mod live;
+pub mod metrics;
+pub mod node;
+pub mod record;
+
+/// Errors of the monitor library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// Writing the recording failed.
+    #[error(transparent)]
+    Record(#[from] record::mcap_sink::RecordError),
+    /// The worker thread panicked.
+    #[error("the monitor's worker thread panicked")]
+    WorkerPanicked,
+    /// A shared-crate error.
+    #[error(transparent)]
+    Common(#[from] genswarms_common::Error),
+    /// A handshake error.
+    #[error(transparent)]
+    Session(#[from] genswarms_common::session::SessionError),
+}
+
+/// Result alias of the monitor library.
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,1 +1,58 @@
-//! placeholder
+//! The navigator process: it owns the drones. Each tick it publishes the swarm state, takes the
+//! generator's field for exactly that state as the preferred velocities, passes them through
+//! the avoidance stage and integrates.
+//!
+//! - [`swarm`]: the struct-of-arrays state, laid out as it travels;
+//! - [`intake`]: the one place non-finite field values are caught;
+//! - [`avoidance`]: the stage between the field and the integrator;
+//! - [`node`]: the lockstep iceoryx2 loop that drives episodes.
+//!
+//! ```no_run
+//! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
+//! let config = ShowConfig::default();
+//! let ipc = IpcSettings::new("demo", None).expect("a valid run id");
+//! let report = genswarms_navigator::node::run(&ipc, &config).expect("the show ran");
+//! println!("{} ticks", report.ticks);
+//! ```
+
+pub mod avoidance;
+pub mod intake;
+pub mod node;
+pub mod step;
+pub mod swarm;
+
+/// Errors of the navigator library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The generator stopped sending fields.
+    #[error(
+        "no field from the generator for tick {tick} of episode {episode} for {waited_ms} ms \
+         (ipc.peer_timeout_ms): it stopped or died"
+    )]
+    GeneratorSilent {
+        /// Episode.
+        episode: u64,
+        /// Tick.
+        tick: u32,
+        /// How long we waited.
+        waited_ms: u64,
+    },
+    /// The generator said goodbye in the middle of an episode.
+    #[error("the generator left during tick {tick} of episode {episode}")]
+    GeneratorLeft {
+        /// Episode.
+        episode: u64,
+        /// Tick.
+        tick: u32,
+    },
+    /// A shared-crate error (config, files, iceoryx2).
+    #[error(transparent)]
+    Common(#[from] genswarms_common::Error),
+    /// A handshake error.
+    #[error(transparent)]
+    Session(#[from] genswarms_common::session::SessionError),
+}
+
+/// Result alias of the navigator library.
+pub type Result<T> = std::result::Result<T, Error>;

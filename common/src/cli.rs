@@ -1,0 +1,196 @@
+//! Command-line pieces every binary shares: the flags that override the show config (so each
+//! process resolves the same config from the same arguments), the IPC flags, and the mapping
+//! from errors to the exit codes 0 (ok), 1 (a run or check failed), 2 (bad input or usage).
+
+use std::path::PathBuf;
+
+use crate::config::{Avoidance, BuiltinShape, Frame, Profile, ShowConfig};
+use crate::error::{Error, Result};
+use crate::ipc::IpcSettings;
+use crate::session::SessionError;
+
+/// Exit code: success.
+pub const EXIT_OK: u8 = 0;
+/// Exit code: the run failed or a check did not pass.
+pub const EXIT_FAILED: u8 = 1;
+/// Exit code: bad input (config, flags, files).
+pub const EXIT_BAD_INPUT: u8 = 2;
+
+/// Text for `--help` footers.
+pub const EXIT_CODES_HELP: &str = "Exit codes: 0 ok · 1 the run failed or a check did not pass · 2 bad input (config, flags, files)";
+
+/// Flags that build the show config: a TOML file, then these overrides.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ConfigArgs {
+    /// Show config (TOML); defaults to the chosen profile
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Defaults to start from when no --config is given
+    #[arg(long, value_enum)]
+    pub profile: Option<Profile>,
+    /// Number of drones M
+    #[arg(long, value_name = "M")]
+    pub drones: Option<u32>,
+    /// Sampling steps K (Δt = 1/K)
+    #[arg(long, value_name = "K")]
+    pub steps: Option<u32>,
+    /// Base seed of the episodes
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Number of episodes to fly
+    #[arg(long, value_name = "N")]
+    pub episodes: Option<u32>,
+    /// Target formation file (.npy [N,3] or CSV x,y,z)
+    #[arg(long, value_name = "FILE", conflicts_with = "shape")]
+    pub target: Option<PathBuf>,
+    /// Frame of --target: model units (Y up) or show metres (Z up)
+    #[arg(long, value_enum)]
+    pub target_frame: Option<Frame>,
+    /// Built-in target formation
+    #[arg(long, value_enum)]
+    pub shape: Option<BuiltinShape>,
+    /// Start positions file (show metres); default: X_T ~ N(0, I) from the seed
+    #[arg(long, value_name = "FILE")]
+    pub start: Option<PathBuf>,
+    /// Collision-avoidance stage of the navigator
+    #[arg(long, value_enum)]
+    pub avoidance: Option<Avoidance>,
+    /// Do not wait for a monitor before starting
+    #[arg(long)]
+    pub no_monitor: bool,
+}
+
+impl ConfigArgs {
+    /// Loads the config file (or the profile's defaults), applies the overrides and validates.
+    pub fn resolve(&self) -> Result<ShowConfig> {
+        let mut c = match (&self.config, self.profile) {
+            (Some(path), _) => ShowConfig::load(path)?,
+            (None, Some(Profile::Release)) => ShowConfig::release(),
+            (None, _) => ShowConfig::default(),
+        };
+        if let (Some(_), Some(p)) = (&self.config, self.profile)
+            && p != c.profile
+        {
+            return Err(Error::Config {
+                field: "--profile",
+                value: format!("{p:?}").to_lowercase(),
+                expected: "must match the config file's profile (or be left out)",
+            });
+        }
+        if let Some(v) = self.drones {
+            c.drones = v;
+        }
+        if let Some(v) = self.steps {
+            c.steps = v;
+        }
+        if let Some(v) = self.seed {
+            c.seed = v;
+        }
+        if let Some(v) = self.episodes {
+            c.episodes = v;
+        }
+        if let Some(v) = &self.target {
+            c.field.target = Some(v.clone());
+        }
+        if let Some(v) = self.target_frame {
+            c.field.target_frame = v;
+        }
+        if let Some(v) = self.shape {
+            c.field.shape = v;
+            c.field.target = None;
+        }
+        if let Some(v) = &self.start {
+            c.start.path = Some(v.clone());
+        }
+        if let Some(v) = self.avoidance {
+            c.navigator.avoidance = v;
+        }
+        if self.no_monitor {
+            c.ipc.require_monitor = false;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+/// Flags that place a process in a run.
+#[derive(Debug, Clone, clap::Args)]
+pub struct IpcArgs {
+    /// Run id: every service and shared-memory file of the run carries it
+    #[arg(long, value_name = "ID", default_value = "genswarms")]
+    pub run_id: String,
+    /// iceoryx2 root directory (default: iceoryx2's own)
+    #[arg(long, value_name = "DIR")]
+    pub ipc_root: Option<PathBuf>,
+}
+
+impl IpcArgs {
+    /// The validated IPC settings.
+    pub fn resolve(&self) -> Result<IpcSettings> {
+        IpcSettings::new(&self.run_id, self.ipc_root.clone())
+    }
+}
+
+/// Whether an error is the user's input (exit 2) rather than a failed run (exit 1).
+pub fn is_bad_input(err: &anyhow::Error) -> bool {
+    err.chain().any(|cause| {
+        matches!(
+            cause.downcast_ref::<Error>(),
+            Some(Error::Config { .. } | Error::ConfigParse { .. } | Error::Points { .. })
+        ) || matches!(
+            cause.downcast_ref::<SessionError>(),
+            Some(SessionError::HashMismatch { .. } | SessionError::Refused(_))
+        ) || cause.downcast_ref::<clap::Error>().is_some()
+    })
+}
+
+/// The exit code for the outcome of a binary's `run`.
+pub fn exit_code(result: &anyhow::Result<u8>) -> u8 {
+    match result {
+        Ok(code) => *code,
+        Err(e) if is_bad_input(e) => EXIT_BAD_INPUT,
+        Err(_) => EXIT_FAILED,
+    }
+}
+
+/// Prints an error chain the way every binary does (`error: a: b: c`).
+pub fn report(program: &str, err: &anyhow::Error) {
+    eprintln!("{program}: error: {err:#}");
+}
+
+/// Starts logging: `RUST_LOG` if set, else `info` for our crates and `warn` for the rest.
+pub fn init_logging() {
+    let _ = env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or("warn,genswarms=info"),
+    )
+    .format_timestamp_millis()
+    .try_init();
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_apply_and_validation_names_the_field() {
+        let args = ConfigArgs {
+            drones: Some(64),
+            steps: Some(10),
+            shape: Some(BuiltinShape::Torus),
+            ..ConfigArgs::default()
+        };
+        let c = args.resolve().unwrap();
+        assert_eq!(
+            (c.drones, c.steps, c.field.shape),
+            (64, 10, BuiltinShape::Torus)
+        );
+        let bad = ConfigArgs {
+            steps: Some(0),
+            ..ConfigArgs::default()
+        };
+        let e = anyhow::Error::from(bad.resolve().unwrap_err());
+        assert!(is_bad_input(&e));
+        assert!(e.to_string().starts_with("steps = 0"));
+    }
+}

@@ -1,0 +1,399 @@
+//! The episode handshake, written once for every process.
+//!
+//! ```text
+//! generator, monitor                          navigator
+//!   open ports, then every 100 ms: Ready ───►  waits until every required peer is Ready
+//!                     ◄─── control: Start{episode, hash, config TOML}
+//!   compare hash with own config: Accept / Refuse ───►  waits for every Accept
+//!                     ◄─── state 0, field 0, state 1, … (lockstep)
+//!                     ◄─── control: End{episode}   … next Start … Shutdown
+//! ```
+//! Peers announce themselves repeatedly, so the processes may start in any order. Every wait
+//! is on a WaitSet with a deadline and returns on SIGINT/SIGTERM.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::config::ShowConfig;
+use crate::error::{Error, Result};
+use crate::ipc::IpcNode;
+use crate::msg::{ControlHeader, ControlKind, PeerEvent, Role};
+use crate::topic::{ControlPublisher, ControlSubscriber, PeerNotifier, Topics, drain_peer_events};
+
+/// How often a waiting peer repeats its Ready announcement.
+pub const READY_INTERVAL: Duration = Duration::from_millis(100);
+
+/// Why a session ended without an error of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// The navigator announced the end of the run.
+    Shutdown,
+}
+
+/// Errors of the handshake.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SessionError {
+    /// The episode's config differs from this process's config.
+    #[error(
+        "config hash mismatch: the navigator's episode config has hash {theirs:016x}, this \
+         {role}'s has {ours:016x}; start all processes with the same --config and flags \
+         (first difference: {difference})"
+    )]
+    HashMismatch {
+        /// Role of the process that noticed.
+        role: &'static str,
+        /// Our hash.
+        ours: u64,
+        /// The navigator's hash.
+        theirs: u64,
+        /// The first differing setting, as far as it could be told.
+        difference: String,
+    },
+    /// A peer refused the episode.
+    #[error(
+        "the {0} refused the episode config (its config hash differs): start all processes \
+         with the same --config and flags"
+    )]
+    Refused(&'static str),
+    /// A peer did not come up in time.
+    #[error("no {role} answered within {waited:?}: is it running with --run-id {run_id}?")]
+    PeerMissing {
+        /// Missing role.
+        role: &'static str,
+        /// How long we waited.
+        waited: Duration,
+        /// The run id we used.
+        run_id: String,
+    },
+    /// The episode start message was malformed.
+    #[error("malformed episode start: {0}")]
+    BadStart(String),
+    /// SIGINT or SIGTERM arrived while waiting.
+    #[error("interrupted by a signal")]
+    Interrupted,
+    /// An underlying iceoryx2 or config error.
+    #[error(transparent)]
+    Common(#[from] Error),
+}
+
+/// What a peer learns from the control topic.
+#[derive(Debug, Clone)]
+pub enum ControlEvent {
+    /// An episode starts (its config was checked against ours).
+    Start {
+        /// Episode id.
+        episode: u64,
+        /// Episode seed.
+        seed: u64,
+        /// The config, as sent.
+        config: Box<ShowConfig>,
+        /// The config's TOML text, as sent.
+        config_text: String,
+    },
+    /// The episode ended.
+    End {
+        /// Episode id.
+        episode: u64,
+    },
+    /// The run is over.
+    Shutdown,
+}
+
+fn first_difference(a: &ShowConfig, b: &ShowConfig) -> String {
+    let (ja, jb) = (
+        serde_json::to_value(a).unwrap_or_default(),
+        serde_json::to_value(b).unwrap_or_default(),
+    );
+    fn walk(prefix: &str, a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+        match (a, b) {
+            (serde_json::Value::Object(ma), serde_json::Value::Object(mb)) => {
+                for (k, va) in ma {
+                    let path = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    let vb = mb.get(k).unwrap_or(&serde_json::Value::Null);
+                    if let Some(d) = walk(&path, va, vb) {
+                        return Some(d);
+                    }
+                }
+                None
+            }
+            _ if a != b => Some(format!("{prefix}: navigator {b}, here {a}")),
+            _ => None,
+        }
+    }
+    walk("", &ja, &jb).unwrap_or_else(|| "unknown".into())
+}
+
+/// A generator's or monitor's side of the handshake.
+#[derive(Debug)]
+pub struct PeerSession {
+    role: Role,
+    config: ShowConfig,
+    hash: u64,
+    control: ControlSubscriber,
+    peers: PeerNotifier,
+}
+
+impl PeerSession {
+    /// Opens the control subscriber and the peers notifier for `role`, checking episodes
+    /// against `config`.
+    pub fn open(node: &IpcNode, topics: &Topics, role: Role, config: ShowConfig) -> Result<Self> {
+        let control = topics.open_control(node)?.subscriber()?;
+        let peers = topics.open_peers(node)?.notifier()?;
+        let hash = config.hash();
+        Ok(Self {
+            role,
+            config,
+            hash,
+            control,
+            peers,
+        })
+    }
+
+    /// The control listener, to attach to the peer's WaitSet.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        self.control.listener()
+    }
+
+    /// Announces that this peer is ready (repeat every [`READY_INTERVAL`] until a start).
+    pub fn announce_ready(&self) -> Result<()> {
+        self.peers.send(PeerEvent::Ready(self.role)).map(|_| ())
+    }
+
+    /// Says goodbye to the navigator (best effort).
+    pub fn bye(&self) {
+        let _ = self.peers.send(PeerEvent::Bye(self.role));
+    }
+
+    /// Drains the control topic. A start whose config hash differs from ours is refused (the
+    /// navigator is told) and returned as [`SessionError::HashMismatch`].
+    pub fn poll(&self) -> std::result::Result<Vec<ControlEvent>, SessionError> {
+        self.control.clear_wakeups();
+        let mut events = Vec::new();
+        while let Some(sample) = self.control.receive()? {
+            let h = *sample.user_header();
+            match ControlKind::from_wire(h.kind) {
+                Some(ControlKind::Start) => {
+                    let text = std::str::from_utf8(sample.payload())
+                        .map_err(|_| SessionError::BadStart("config is not UTF-8".into()))?
+                        .to_string();
+                    let config = ShowConfig::from_toml(&text, std::path::Path::new("<episode>"))
+                        .map_err(|e| SessionError::BadStart(e.to_string()))?;
+                    if config.hash() != h.config_hash {
+                        return Err(SessionError::BadStart(
+                            "the config text does not match the hash sent with it".into(),
+                        ));
+                    }
+                    if h.config_hash != self.hash {
+                        let _ = self.peers.send(PeerEvent::Refuse(self.role));
+                        return Err(SessionError::HashMismatch {
+                            role: self.role.name(),
+                            ours: self.hash,
+                            theirs: h.config_hash,
+                            difference: first_difference(&self.config, &config),
+                        });
+                    }
+                    self.peers.send(PeerEvent::Accept(self.role))?;
+                    events.push(ControlEvent::Start {
+                        episode: h.episode,
+                        seed: h.seed,
+                        config: Box::new(config),
+                        config_text: text,
+                    });
+                }
+                Some(ControlKind::End) => events.push(ControlEvent::End { episode: h.episode }),
+                Some(ControlKind::Shutdown) => events.push(ControlEvent::Shutdown),
+                None => log::warn!("ignoring control message of unknown kind {}", h.kind),
+            }
+        }
+        Ok(events)
+    }
+}
+
+/// The navigator's side of the handshake.
+#[derive(Debug)]
+pub struct NavigatorSession {
+    control: ControlPublisher,
+    peers: Listener<ipc::Service>,
+    run_id: String,
+    required: Vec<Role>,
+}
+
+impl NavigatorSession {
+    /// Opens the control publisher and the peers listener; `required` are the roles that must
+    /// accept every episode.
+    pub fn open(
+        node: &IpcNode,
+        topics: &Topics,
+        run_id: &str,
+        required: Vec<Role>,
+    ) -> Result<Self> {
+        Ok(Self {
+            control: topics.open_control(node)?.publisher()?,
+            peers: topics.open_peers(node)?.listener()?,
+            run_id: run_id.to_string(),
+            required,
+        })
+    }
+
+    /// Waits on the peers listener until `done` says so or `timeout` passes; `None` on timeout.
+    fn wait_for(
+        &self,
+        timeout: Duration,
+        mut on_event: impl FnMut(PeerEvent) -> std::result::Result<bool, SessionError>,
+    ) -> std::result::Result<bool, SessionError> {
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| Error::ipc("create waitset", e))?;
+        let _guard = waitset
+            .attach_notification(&self.peers)
+            .map_err(|e| Error::ipc("attach peers listener", e))?;
+        let start = Instant::now();
+        loop {
+            let mut done = false;
+            let mut failure = None;
+            drain_peer_events(&self.peers, |e| match on_event(e) {
+                Ok(true) => done = true,
+                Ok(false) => {}
+                Err(err) => failure = Some(err),
+            })?;
+            if let Some(err) = failure {
+                return Err(err);
+            }
+            if done {
+                return Ok(true);
+            }
+            let Some(left) = timeout.checked_sub(start.elapsed()) else {
+                return Ok(false);
+            };
+            let r = waitset
+                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
+                .map_err(|e| Error::ipc("wait for peers", e))?;
+            if matches!(
+                r,
+                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+            ) {
+                return Err(SessionError::Interrupted);
+            }
+        }
+    }
+
+    /// Waits until every required peer has announced itself.
+    pub fn wait_for_peers(&self, timeout: Duration) -> std::result::Result<(), SessionError> {
+        let mut ready: Vec<Role> = Vec::new();
+        let required = self.required.clone();
+        let ok = self.wait_for(timeout, |e| {
+            if let PeerEvent::Ready(r) = e
+                && !ready.contains(&r)
+            {
+                log::info!("{} is ready", r.name());
+                ready.push(r);
+            }
+            Ok(required.iter().all(|r| ready.contains(r)))
+        })?;
+        if ok {
+            return Ok(());
+        }
+        let missing = self
+            .required
+            .iter()
+            .find(|r| !ready.contains(r))
+            .expect("a timeout means some required role is missing");
+        Err(SessionError::PeerMissing {
+            role: missing.name(),
+            waited: timeout,
+            run_id: self.run_id.clone(),
+        })
+    }
+
+    /// Announces episode `episode` and waits until every required peer accepts it.
+    pub fn start_episode(
+        &self,
+        config: &ShowConfig,
+        episode: u64,
+        seed: u64,
+        timeout: Duration,
+    ) -> std::result::Result<(), SessionError> {
+        let text = config.to_toml();
+        let header = ControlHeader {
+            kind: ControlKind::Start as u32,
+            steps: config.steps,
+            episode,
+            config_hash: config.hash(),
+            seed,
+            n: config.drones,
+            _pad: 0,
+        };
+        self.control.publish(header, text.as_bytes())?;
+        let mut accepted: Vec<Role> = Vec::new();
+        let required = self.required.clone();
+        let ok = self.wait_for(timeout, |e| match e {
+            PeerEvent::Accept(r) => {
+                if !accepted.contains(&r) {
+                    accepted.push(r);
+                }
+                Ok(required.iter().all(|r| accepted.contains(r)))
+            }
+            PeerEvent::Refuse(r) => Err(SessionError::Refused(r.name())),
+            _ => Ok(false),
+        })?;
+        if ok {
+            return Ok(());
+        }
+        let missing = self
+            .required
+            .iter()
+            .find(|r| !accepted.contains(r))
+            .expect("a timeout means some required role is missing");
+        Err(SessionError::PeerMissing {
+            role: missing.name(),
+            waited: timeout,
+            run_id: self.run_id.clone(),
+        })
+    }
+
+    /// Announces the end of episode `episode`.
+    pub fn end_episode(&self, episode: u64) -> Result<()> {
+        self.send_kind(ControlKind::End, episode)
+    }
+
+    /// Announces the end of the run.
+    pub fn shutdown(&self) -> Result<()> {
+        self.send_kind(ControlKind::Shutdown, 0)
+    }
+
+    fn send_kind(&self, kind: ControlKind, episode: u64) -> Result<()> {
+        let header = ControlHeader {
+            kind: kind as u32,
+            episode,
+            ..ControlHeader::default()
+        };
+        self.control.publish(header, &[])
+    }
+
+    /// The peers listener, to attach to the navigator's tick WaitSet (so a departing peer is
+    /// noticed at once).
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.peers
+    }
+
+    /// Drains pending peer events without waiting, returning any `Bye` roles.
+    pub fn departed(&self) -> Result<Vec<Role>> {
+        let mut gone = Vec::new();
+        drain_peer_events(&self.peers, |e| {
+            if let PeerEvent::Bye(r) = e {
+                gone.push(r);
+            }
+        })?;
+        Ok(gone)
+    }
+}

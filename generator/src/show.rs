@@ -1,0 +1,385 @@
+//! The launcher behind `generator show`: it resolves one config, writes it to the output
+//! folder, and runs the monitor, the navigator and a generator node as three child processes
+//! with that config and a fresh run id. It waits for them, kills them all on Ctrl-C or when one
+//! fails, and sums up the show from their summary files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use genswarms_common::config::ShowConfig;
+use serde::Serialize;
+
+/// Where a show's outputs go.
+#[derive(Debug, Clone)]
+pub struct ShowPaths {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// The resolved config every process reads.
+    pub config: PathBuf,
+    /// The recording.
+    pub mcap: PathBuf,
+    /// The monitor's summary.
+    pub monitor_summary: PathBuf,
+    /// The navigator's summary.
+    pub navigator_summary: PathBuf,
+}
+
+impl ShowPaths {
+    /// The standard layout under `dir`.
+    pub fn new(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            config: dir.join("show.toml"),
+            mcap: dir.join("show.mcap"),
+            monitor_summary: dir.join("monitor.json"),
+            navigator_summary: dir.join("navigator.json"),
+        }
+    }
+}
+
+/// One child's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChildOutcome {
+    /// Role name.
+    pub role: &'static str,
+    /// Exit code (`None` if killed by a signal).
+    pub code: Option<i32>,
+}
+
+/// What `generator show` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct ShowSummary {
+    /// Whether every check passed.
+    pub ok: bool,
+    /// Checks that failed, in words.
+    pub failed_checks: Vec<String>,
+    /// Drones.
+    pub drones: u32,
+    /// Steps per episode.
+    pub steps: u32,
+    /// Episodes flown.
+    pub episodes: u64,
+    /// State frames published by the navigator.
+    pub ticks: u64,
+    /// State frames recorded by the monitor.
+    pub ticks_recorded: u64,
+    /// Frames the monitor lost.
+    pub dropped_frames: u64,
+    /// Wall time of the show (s), launch to exit.
+    pub wall_s: f64,
+    /// Median generator + IPC time per tick (µs).
+    pub median_field_wait_us: f64,
+    /// Mean collision share over all frames of the last episode (%).
+    pub traj_pct: Option<f64>,
+    /// Collision share of the last frame (%).
+    pub fin_pct: Option<f64>,
+    /// Smallest distance between two drones over the show (m).
+    pub min_distance_m: Option<f32>,
+    /// Drones quarantined for non-finite field values.
+    pub quarantined: u64,
+    /// The child processes.
+    pub children: Vec<ChildOutcome>,
+    /// The recording.
+    pub mcap: PathBuf,
+    /// The resolved config.
+    pub config: PathBuf,
+}
+
+struct Running {
+    role: &'static str,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+fn sibling_binary(name: &str) -> anyhow::Result<PathBuf> {
+    let me = std::env::current_exe().context("locating the generator binary")?;
+    let dir = me.parent().context("the generator binary has no folder")?;
+    // Test binaries live in target/<profile>/deps; the process binaries one level up.
+    for candidate in [dir.join(name), dir.join("..").join(name)] {
+        if candidate.is_file() {
+            return Ok(candidate);
+        }
+    }
+    bail!(
+        "cannot find the `{name}` binary next to {}: build the workspace (cargo build --release --bins)",
+        me.display()
+    )
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
+    unsafe {
+        libc::kill(child.id() as i32, sig);
+    }
+}
+
+/// Runs a show: spawns the three processes and waits for them.
+pub fn run_show(
+    config: &ShowConfig,
+    dir: &Path,
+    ipc_root: Option<&Path>,
+    quiet_children: bool,
+) -> anyhow::Result<ShowSummary> {
+    let paths = ShowPaths::new(dir);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for stale in [
+        &paths.mcap,
+        &paths.monitor_summary,
+        &paths.navigator_summary,
+    ] {
+        let _ = std::fs::remove_file(stale);
+    }
+    config.save(&paths.config)?;
+    let run_id = format!(
+        "show-{}-{}",
+        std::process::id(),
+        genswarms_common::clock::monotonic_ns() % 1_000_000
+    );
+    let common = |cmd: &mut Command| {
+        cmd.arg("--config")
+            .arg(&paths.config)
+            .arg("--run-id")
+            .arg(&run_id);
+        if let Some(root) = ipc_root {
+            cmd.arg("--ipc-root").arg(root);
+        }
+        if quiet_children {
+            cmd.stdout(Stdio::null());
+        }
+    };
+
+    let interrupted = Arc::new(AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&interrupted))
+        .context("installing the SIGINT handler")?;
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&interrupted))
+        .context("installing the SIGTERM handler")?;
+
+    let started = Instant::now();
+    let mut children: Vec<Running> = Vec::new();
+    let spawn = |role: &'static str, mut cmd: Command| -> anyhow::Result<Running> {
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting the {role} ({cmd:?})"))?;
+        Ok(Running {
+            role,
+            child,
+            status: None,
+        })
+    };
+    let mut monitor = Command::new(sibling_binary("monitor")?);
+    common(&mut monitor);
+    monitor
+        .arg("--out")
+        .arg(&paths.mcap)
+        .arg("--summary")
+        .arg(&paths.monitor_summary);
+    let mut generator = Command::new(std::env::current_exe()?);
+    generator.arg("node");
+    common(&mut generator);
+    let mut navigator = Command::new(sibling_binary("navigator")?);
+    common(&mut navigator);
+    navigator.arg("--summary").arg(&paths.navigator_summary);
+
+    let launch = || -> anyhow::Result<Vec<Running>> {
+        let mut v = Vec::new();
+        if config.ipc.require_monitor {
+            v.push(spawn("monitor", monitor)?);
+        }
+        v.push(spawn("generator", generator)?);
+        v.push(spawn("navigator", navigator)?);
+        Ok(v)
+    };
+    match launch() {
+        Ok(v) => children = v,
+        Err(e) => {
+            for c in &mut children {
+                let _ = c.child.kill();
+            }
+            return Err(e);
+        }
+    }
+
+    // Wait; on a failure or a signal, stop the others (SIGTERM, then SIGKILL after a grace).
+    let mut stopping: Option<Instant> = None;
+    let grace = Duration::from_secs(5);
+    loop {
+        for c in children.iter_mut().filter(|c| c.status.is_none()) {
+            if let Some(s) = c.child.try_wait()? {
+                c.status = Some(s);
+                if !s.success() && stopping.is_none() {
+                    log::error!("the {} failed ({s}); stopping the show", c.role);
+                    stopping = Some(Instant::now());
+                }
+            }
+        }
+        if children.iter().all(|c| c.status.is_some()) {
+            break;
+        }
+        if interrupted.load(Ordering::Relaxed) && stopping.is_none() {
+            log::warn!("interrupted: stopping the show");
+            stopping = Some(Instant::now());
+        }
+        if let Some(since) = stopping {
+            for c in children.iter().filter(|c| c.status.is_none()) {
+                signal(
+                    &c.child,
+                    if since.elapsed() < grace {
+                        libc::SIGTERM
+                    } else {
+                        libc::SIGKILL
+                    },
+                );
+            }
+        }
+        // Reaping children: a short sleep is the portable way without a SIGCHLD handler; it
+        // does not touch the show's lockstep loop, which runs in the children.
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    summarise(
+        config,
+        &paths,
+        &children,
+        wall_s,
+        interrupted.load(Ordering::Relaxed),
+    )
+}
+
+fn read_json(path: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+fn summarise(
+    config: &ShowConfig,
+    paths: &ShowPaths,
+    children: &[Running],
+    wall_s: f64,
+    interrupted: bool,
+) -> anyhow::Result<ShowSummary> {
+    let nav = read_json(&paths.navigator_summary);
+    let mon = read_json(&paths.monitor_summary);
+    let mut failed = Vec::new();
+    if interrupted {
+        failed.push("the show was interrupted".to_string());
+    }
+    for c in children {
+        if !c.status.is_some_and(|s| s.success()) {
+            failed.push(format!(
+                "the {} exited with {}",
+                c.role,
+                c.status.map_or("no status".into(), |s| s.to_string())
+            ));
+        }
+    }
+    let u = |v: &Option<serde_json::Value>, k: &str| {
+        v.as_ref().and_then(|v| v[k].as_u64()).unwrap_or(0)
+    };
+    let episodes = u(&nav, "episodes");
+    let ticks = u(&nav, "ticks");
+    let expected = config.episodes as u64 * (config.steps as u64 + 1);
+    if ticks != expected && failed.is_empty() {
+        failed.push(format!(
+            "the navigator published {ticks} of {expected} frames"
+        ));
+    }
+    let eps = mon
+        .as_ref()
+        .and_then(|m| m["episodes"].as_array().cloned())
+        .unwrap_or_default();
+    let recorded: u64 = eps
+        .iter()
+        .filter_map(|e| e["ticks_recorded"].as_u64())
+        .sum();
+    let dropped = u(&mon, "dropped_frames");
+    if config.ipc.require_monitor && recorded != expected {
+        failed.push(format!(
+            "the monitor recorded {recorded} of {expected} frames ({dropped} dropped)"
+        ));
+    }
+    let last = eps.last();
+    let fin = last.and_then(|e| e["fin_pct"].as_f64());
+    if let Some(f) = fin
+        && f > 0.0
+    {
+        failed.push(format!(
+            "{f:.3}% of the drones are closer than κ at the final frame"
+        ));
+    }
+    let min_distance_m = eps
+        .iter()
+        .filter_map(|e| e["min_distance_m"].as_f64())
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |x| x.min(d))))
+        .map(|d| d as f32);
+    Ok(ShowSummary {
+        ok: failed.is_empty(),
+        failed_checks: failed,
+        drones: config.drones,
+        steps: config.steps,
+        episodes,
+        ticks,
+        ticks_recorded: recorded,
+        dropped_frames: dropped,
+        wall_s,
+        median_field_wait_us: nav
+            .as_ref()
+            .and_then(|v| v["median_field_wait_us"].as_f64())
+            .unwrap_or(0.0),
+        traj_pct: last.and_then(|e| e["traj_pct"].as_f64()),
+        fin_pct: fin,
+        min_distance_m,
+        quarantined: u(&nav, "quarantined"),
+        children: children
+            .iter()
+            .map(|c| ChildOutcome {
+                role: c.role,
+                code: c.status.and_then(|s| s.code()),
+            })
+            .collect(),
+        mcap: paths.mcap.clone(),
+        config: paths.config.clone(),
+    })
+}
+
+/// The one-screen text summary.
+pub fn render(s: &ShowSummary) -> String {
+    let opt = |v: Option<f64>, unit: &str| v.map_or("n/a".to_string(), |v| format!("{v:.3}{unit}"));
+    let mut out = String::new();
+    out.push_str(&format!(
+        "genswarms show: {} drones, {} steps, {} episode(s) — {}\n",
+        s.drones,
+        s.steps,
+        s.episodes,
+        if s.ok { "OK" } else { "FAILED" }
+    ));
+    out.push_str(&format!(
+        "  frames      {} published, {} recorded, {} dropped\n",
+        s.ticks, s.ticks_recorded, s.dropped_frames
+    ));
+    out.push_str(&format!(
+        "  time        {:.2} s wall, {:.0} µs median generator+IPC per tick\n",
+        s.wall_s, s.median_field_wait_us
+    ));
+    out.push_str(&format!(
+        "  collisions  TRAJ {}  FIN {}  min distance {}\n",
+        opt(s.traj_pct, " %"),
+        opt(s.fin_pct, " %"),
+        opt(s.min_distance_m.map(f64::from), " m")
+    ));
+    if s.quarantined > 0 {
+        out.push_str(&format!(
+            "  quarantined {} drone-ticks (non-finite field)\n",
+            s.quarantined
+        ));
+    }
+    out.push_str(&format!("  recording   {}\n", s.mcap.display()));
+    out.push_str(&format!("  config      {}\n", s.config.display()));
+    for f in &s.failed_checks {
+        out.push_str(&format!("  check failed: {f}\n"));
+    }
+    out
+}

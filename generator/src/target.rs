@@ -1,0 +1,275 @@
+//! The conditional flow-matching field toward a known formation (method-spec §1).
+//!
+//! Drone i is paired with target point x0ⁱ (by an optimal assignment of the initial cloud) and
+//! flown with the CFM conditional field, evaluated closed loop at its current position x:
+//!
+//!   v = (x0 − (1 − σ_min)·x) / (1 − (1 − σ_min)·t'),   t' = 1 − t.
+//!
+//! On the path X_t this is the constant target velocity x0 − (1 − σ_min)·ε, and Euler steps on
+//! the paper grid land each drone on x0 (up to σ_min). The denominator shrinks to σ_min when the
+//! grid evaluates t = 0 (the release grid's last step): a drone that an avoidance layer pushed
+//! off its path would then be asked to move (x0 − x)/σ_min in one step. The denominator is
+//! therefore floored at Δt, which asks for at most the whole remaining gap in one step; on the
+//! paper grid (t ≥ Δt) the floor never applies.
+
+use std::path::PathBuf;
+
+use genswarms_common::config::{Assignment, Frame, ShowConfig};
+use genswarms_common::episode::{model_to_show, show_to_model};
+use genswarms_common::planes::{Planes, PlanesMut};
+use genswarms_common::points;
+
+use crate::assign::optimal_assignment;
+use crate::field::FieldSource;
+use crate::shapes;
+use crate::{Error, Result};
+
+/// CFM field toward a fixed target cloud.
+#[derive(Debug, Clone)]
+pub struct TargetField {
+    /// Target points, model frame.
+    target: Vec<[f32; 3]>,
+    /// Where the target came from (for messages).
+    origin: String,
+    assignment: Assignment,
+    sigma_min: f32,
+    dt: f32,
+    scale_m: f32,
+    /// Per-drone paired target, model frame, as planes.
+    x0: Vec<f32>,
+}
+
+impl TargetField {
+    /// Builds the field of `config.field`: its target file (in its frame) or built-in shape.
+    pub fn from_config(config: &ShowConfig) -> Result<Self> {
+        let m = config.drones as usize;
+        let scale = config.metrics.scale_m;
+        let (target, origin) = match &config.field.target {
+            Some(path) => {
+                let pts = points::read_points(path)?;
+                let pts = match config.field.target_frame {
+                    Frame::Model => pts,
+                    Frame::Show => pts.into_iter().map(|p| show_to_model(p, scale)).collect(),
+                };
+                (pts, path.display().to_string())
+            }
+            None => (
+                shapes::sample(config.field.shape, m),
+                format!("built-in {}", config.field.shape.name()),
+            ),
+        };
+        if target.len() < m {
+            return Err(Error::TooFewTargets {
+                path: config
+                    .field
+                    .target
+                    .clone()
+                    .unwrap_or_else(|| PathBuf::from(&origin)),
+                points: target.len(),
+                drones: m,
+            });
+        }
+        Ok(Self {
+            target,
+            origin,
+            assignment: config.field.assignment,
+            sigma_min: config.sample.sigma_min,
+            dt: config.dt(),
+            scale_m: scale,
+            x0: Vec::new(),
+        })
+    }
+
+    /// Where the target came from.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// The target point paired with each drone (model frame), valid after `begin_episode`.
+    pub fn paired_targets(&self) -> Option<Planes<'_>> {
+        Planes::new(&self.x0, self.x0.len() / 3)
+    }
+}
+
+impl FieldSource for TargetField {
+    fn name(&self) -> &'static str {
+        "cfm-target"
+    }
+
+    fn begin_episode(
+        &mut self,
+        _config: &ShowConfig,
+        _episode: u64,
+        _seed: u64,
+        initial: Planes<'_>,
+    ) -> Result<()> {
+        let m = initial.len();
+        let start: Vec<[f32; 3]> = (0..m)
+            .map(|i| show_to_model(initial.point(i), self.scale_m))
+            .collect();
+        let pairs: Vec<usize> = match self.assignment {
+            Assignment::Optimal => optimal_assignment(&start, &self.target),
+            Assignment::Index => (0..m).collect(),
+        };
+        self.x0 = vec![0.0; 3 * m];
+        for (i, &j) in pairs.iter().enumerate() {
+            let p = self.target[j];
+            self.x0[i] = p[0];
+            self.x0[m + i] = p[1];
+            self.x0[2 * m + i] = p[2];
+        }
+        Ok(())
+    }
+
+    fn field(&mut self, t: f32, positions: Planes<'_>, out: PlanesMut<'_>) {
+        let m = positions.len();
+        debug_assert_eq!(self.x0.len(), 3 * m, "begin_episode ran for this swarm");
+        let keep = 1.0 - self.sigma_min;
+        let t_rev = 1.0 - t;
+        let denom = (1.0 - keep * t_rev).max(self.dt);
+        let (tx, rest) = self.x0.split_at(m);
+        let (ty, tz) = rest.split_at(m);
+        for i in 0..m {
+            let x = show_to_model(positions.point(i), self.scale_m);
+            let v = [
+                (tx[i] - keep * x[0]) / denom,
+                (ty[i] - keep * x[1]) / denom,
+                (tz[i] - keep * x[2]) / denom,
+            ];
+            let s = model_to_show(v, self.scale_m);
+            out.x[i] = s[0];
+            out.y[i] = s[1];
+            out.z[i] = s[2];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use genswarms_common::episode::initial_positions;
+
+    fn config(m: u32, k: u32) -> ShowConfig {
+        ShowConfig {
+            drones: m,
+            steps: k,
+            ..ShowConfig::default()
+        }
+    }
+
+    /// Open-loop Euler over the paper grid with the field, in the show frame.
+    fn fly(c: &ShowConfig) -> (TargetField, Vec<f32>) {
+        let mut f = TargetField::from_config(c).unwrap();
+        let mut x = initial_positions(c, 0).unwrap();
+        let m = c.drones as usize;
+        f.begin_episode(c, 0, 0, Planes::new(&x, m).unwrap())
+            .unwrap();
+        let mut v = vec![0.0; 3 * m];
+        for k in 0..c.steps {
+            f.field(
+                c.t_flow(k),
+                Planes::new(&x, m).unwrap(),
+                PlanesMut::new(&mut v, m).unwrap(),
+            );
+            for (xi, vi) in x.iter_mut().zip(&v) {
+                *xi += c.dt() * vi;
+            }
+        }
+        (f, x)
+    }
+
+    #[test]
+    fn euler_on_the_paper_grid_lands_every_drone_on_its_target() {
+        let c = config(256, 100);
+        let (f, x) = fly(&c);
+        let x0 = f.paired_targets().unwrap();
+        let m = 256;
+        for i in 0..m {
+            let p = show_to_model([x[i], x[m + i], x[2 * m + i]], c.metrics.scale_m);
+            let q = x0.point(i);
+            let err = (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f32>().sqrt();
+            // σ_min = 1e-4 of the unit noise remains, plus f32 rounding.
+            assert!(err < 2e-3, "drone {i}: {err}");
+        }
+    }
+
+    #[test]
+    fn on_the_path_the_field_is_the_cfm_target_velocity() {
+        // X_t = (σ + (1−σ)t)ε + (1−t)x0 ⇒ v = x0 − (1−σ)ε (method-spec §1), in model units.
+        let c = config(1, 10);
+        let mut f = TargetField::from_config(&c).unwrap();
+        let s = c.metrics.scale_m;
+        let eps = [0.3f32, -1.2, 0.7];
+        f.begin_episode(
+            &c,
+            0,
+            0,
+            Planes::new(&[eps[0] * s, -eps[2] * s, eps[1] * s], 1).unwrap(),
+        )
+        .unwrap();
+        let x0 = f.paired_targets().unwrap().point(0);
+        let sigma = c.sample.sigma_min;
+        for t in [0.9f32, 0.5, 0.2] {
+            let xt: [f32; 3] =
+                std::array::from_fn(|k| (sigma + (1.0 - sigma) * t) * eps[k] + (1.0 - t) * x0[k]);
+            let shown = model_to_show(xt, s);
+            let mut out = [0.0f32; 3];
+            f.field(
+                t,
+                Planes::new(&shown, 1).unwrap(),
+                PlanesMut::new(&mut out, 1).unwrap(),
+            );
+            let v = show_to_model(out, s);
+            for k in 0..3 {
+                let expected = x0[k] - (1.0 - sigma) * eps[k];
+                assert!(
+                    (v[k] - expected).abs() < 1e-4,
+                    "t={t} k={k}: {} vs {expected}",
+                    v[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn release_grid_last_step_never_asks_more_than_the_whole_gap() {
+        let c = ShowConfig {
+            drones: 1,
+            ..ShowConfig::release()
+        };
+        let mut f = TargetField::from_config(&c).unwrap();
+        f.begin_episode(&c, 0, 0, Planes::new(&[0.0, 0.0, 0.0], 1).unwrap())
+            .unwrap();
+        let x0 = f.paired_targets().unwrap().point(0);
+        // A drone 1 unit away from its target at t = 0.
+        let off = [x0[0] + 1.0, x0[1], x0[2]];
+        let pos = model_to_show(off, c.metrics.scale_m);
+        let mut out = [0.0f32; 3];
+        f.field(
+            0.0,
+            Planes::new(&pos, 1).unwrap(),
+            PlanesMut::new(&mut out, 1).unwrap(),
+        );
+        let v = show_to_model(out, c.metrics.scale_m);
+        let step = v[0] * c.dt();
+        assert!(
+            step.is_finite() && step.abs() <= 1.0 + 1e-3,
+            "one step moves {step}"
+        );
+    }
+
+    #[test]
+    fn too_small_a_target_file_is_reported() {
+        let dir = std::env::temp_dir().join(format!("gs-target-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("three.csv");
+        std::fs::write(&path, "0,0,0\n1,0,0\n0,1,0\n").unwrap();
+        let mut c = config(8, 10);
+        c.field.target = Some(path);
+        let e = TargetField::from_config(&c).unwrap_err().to_string();
+        assert!(
+            e.contains("three.csv") && e.contains("3 points") && e.contains("8 drones"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,284 @@
+//! The monitor node: it joins the handshake as a required peer, copies every state and field
+//! frame out of shared memory into a bounded channel, and lets the [`Worker`] thread measure
+//! and record. When the channel is full a frame is dropped and counted, never waited for; gaps
+//! in a publisher's sequence numbers (frames overwritten in shared memory) count the same way.
+
+use std::path::{Path, PathBuf};
+
+use crossbeam::channel::{self, Receiver, Sender, TrySendError};
+use genswarms_common::Error as CommonError;
+use genswarms_common::config::ShowConfig;
+use genswarms_common::ipc::IpcSettings;
+use genswarms_common::msg::Role;
+use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
+use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics};
+use iceoryx2::prelude::*;
+
+use crate::live::{Item, RunSummary, Worker};
+use crate::record::Recorder;
+use crate::{Error, Result};
+
+/// Bytes of frames the channel may hold before it drops (bounds the monitor's memory).
+pub const CHANNEL_BYTES: usize = 512 << 20;
+
+/// Options of a monitor run.
+#[derive(Debug, Clone)]
+pub struct MonitorOptions {
+    /// The recording to write.
+    pub mcap: PathBuf,
+    /// Show time between ticks on the recording's timeline (ns).
+    pub frame_period_ns: u64,
+    /// Where to write the run summary (JSON), if anywhere.
+    pub summary: Option<PathBuf>,
+}
+
+struct Intake {
+    tx: Sender<Item>,
+    free: Receiver<Vec<f32>>,
+    last_seq: [Option<u64>; 2],
+    dropped: u64,
+}
+
+impl Intake {
+    fn buffer(&self, len: usize) -> Vec<f32> {
+        let mut v = self.free.try_recv().unwrap_or_default();
+        v.clear();
+        v.reserve(len);
+        v
+    }
+
+    fn send(&mut self, item: Item) {
+        match self.tx.try_send(item) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => self.dropped += 1,
+            Err(TrySendError::Disconnected(_)) => {}
+        }
+    }
+
+    /// Copies every queued frame of `sub` into the channel.
+    fn drain(&mut self, sub: &FrameSubscriber, topic: FrameTopic) -> Result<()> {
+        sub.clear_wakeups();
+        let slot = (topic == FrameTopic::Field) as usize;
+        loop {
+            let sample = match sub.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) => return Ok(()),
+                Err(CommonError::Frame { topic, message }) => {
+                    log::warn!("dropping malformed {topic} frame: {message}");
+                    self.dropped += 1;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let h = *sample.user_header();
+            if let Some(last) = self.last_seq[slot]
+                && h.seq > last + 1
+            {
+                self.dropped += h.seq - last - 1;
+            }
+            self.last_seq[slot] = Some(h.seq);
+            let mut data = self.buffer(sample.payload().len());
+            data.extend_from_slice(sample.payload());
+            drop(sample);
+            self.send(match topic {
+                FrameTopic::State => Item::State(h, data),
+                FrameTopic::Field => Item::Field(h, data),
+            });
+        }
+    }
+}
+
+/// Runs the monitor until the navigator shuts the run down or a signal arrives; the recording
+/// is finalised either way.
+pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Result<RunSummary> {
+    let node = ipc.create_node(Role::Monitor.name())?;
+    let topics = Topics::new(ipc);
+    let session = PeerSession::open(&node, &topics, Role::Monitor, config.clone())?;
+    let buffer = config.ipc.subscriber_buffer as usize;
+    let states = topics
+        .open_frames(&node, FrameTopic::State, &config.ipc)?
+        .subscriber(buffer)?;
+    let fields = topics
+        .open_frames(&node, FrameTopic::Field, &config.ipc)?
+        .subscriber(buffer)?;
+    if let Some(dir) = opts.mcap.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| CommonError::Io {
+            action: "creating output folder",
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
+    let recorder = Recorder::create(&opts.mcap, opts.frame_period_ns)?;
+    let frame_bytes = 4 * 6 * config.drones as usize;
+    let capacity = (CHANNEL_BYTES / frame_bytes.max(1)).clamp(16, 4096);
+    let (tx, rx) = channel::bounded::<Item>(capacity);
+    let (free_tx, free_rx) = channel::bounded::<Vec<f32>>(capacity);
+    let worker = Worker::new(recorder, opts.mcap.clone());
+    let handle = std::thread::Builder::new()
+        .name("monitor-worker".into())
+        .spawn(
+            move || -> std::result::Result<RunSummary, crate::record::mcap_sink::RecordError> {
+                let mut worker = worker;
+                let mut failure = None;
+                for item in rx {
+                    if failure.is_some() {
+                        continue; // keep draining so the intake never blocks
+                    }
+                    match worker.handle(item) {
+                        Ok(Some(buf)) => {
+                            let _ = free_tx.try_send(buf);
+                        }
+                        Ok(None) => {}
+                        Err(e) => failure = Some(e),
+                    }
+                }
+                if let Some(e) = failure {
+                    let _ = worker.finish();
+                    return Err(e);
+                }
+                worker.finish()
+            },
+        )
+        .map_err(|source| CommonError::Io {
+            action: "spawning the monitor worker",
+            path: PathBuf::from("monitor-worker"),
+            source,
+        })?;
+
+    let mut intake = Intake {
+        tx,
+        free: free_rx,
+        last_seq: [None, None],
+        dropped: 0,
+    };
+    let loop_result = receive_loop(&session, &states, &fields, config, &mut intake);
+    session.bye();
+    drop(intake); // closes the channel: the worker finishes the file
+    let summary = handle
+        .join()
+        .map_err(|_| Error::WorkerPanicked)?
+        .map_err(Error::Record)?;
+    loop_result?;
+    if let Some(path) = &opts.summary {
+        write_summary(path, &summary)?;
+    }
+    Ok(summary)
+}
+
+fn write_summary(path: &Path, summary: &RunSummary) -> Result<()> {
+    let json = serde_json::to_string_pretty(summary).expect("summaries serialise");
+    std::fs::write(path, json).map_err(|source| {
+        CommonError::Io {
+            action: "writing summary",
+            path: path.to_path_buf(),
+            source,
+        }
+        .into()
+    })
+}
+
+fn receive_loop(
+    session: &PeerSession,
+    states: &FrameSubscriber,
+    fields: &FrameSubscriber,
+    config: &ShowConfig,
+    intake: &mut Intake,
+) -> Result<Stop> {
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| CommonError::ipc("create waitset", e))?;
+    let state_guard = waitset
+        .attach_notification(states.listener())
+        .map_err(|e| CommonError::ipc("attach state listener", e))?;
+    let field_guard = waitset
+        .attach_notification(fields.listener())
+        .map_err(|e| CommonError::ipc("attach field listener", e))?;
+    let control_guard = waitset
+        .attach_notification(session.listener())
+        .map_err(|e| CommonError::ipc("attach control listener", e))?;
+    let ready_guard = waitset
+        .attach_interval(READY_INTERVAL)
+        .map_err(|e| CommonError::ipc("attach ready interval", e))?;
+    session.announce_ready()?;
+    log::info!("monitor up, run {}", config_label(config));
+
+    let mut in_episode = false;
+    let mut dropped_at_start = 0u64;
+    let mut failure: Option<Error> = None;
+    let mut stop = Stop::Signal;
+    let result = waitset.wait_and_process(|id| {
+        if id.has_event_from(&ready_guard) && !in_episode {
+            let _ = session.announce_ready();
+        }
+        // States before fields: field k is always queued after state k.
+        if id.has_event_from(&state_guard) || id.has_event_from(&field_guard) {
+            if let Err(e) = intake.drain(states, FrameTopic::State) {
+                failure = Some(e);
+                return CallbackProgression::Stop;
+            }
+            if let Err(e) = intake.drain(fields, FrameTopic::Field) {
+                failure = Some(e);
+                return CallbackProgression::Stop;
+            }
+        }
+        if id.has_event_from(&control_guard) {
+            let events = match session.poll() {
+                Ok(ev) => ev,
+                Err(e) => {
+                    failure = Some(e.into());
+                    return CallbackProgression::Stop;
+                }
+            };
+            for ev in events {
+                match ev {
+                    ControlEvent::Start {
+                        episode,
+                        seed,
+                        config,
+                        config_text,
+                    } => {
+                        in_episode = true;
+                        dropped_at_start = intake.dropped;
+                        intake.send(Item::Start {
+                            episode,
+                            seed,
+                            config_hash: config.hash(),
+                            config_text,
+                            drones: config.drones,
+                            steps: config.steps,
+                            kappa_m: config.metrics.kappa_m(),
+                        });
+                    }
+                    ControlEvent::End { episode } => {
+                        // Everything of the episode was queued before its end was announced.
+                        let drained = intake
+                            .drain(states, FrameTopic::State)
+                            .and_then(|_| intake.drain(fields, FrameTopic::Field));
+                        if let Err(e) = drained {
+                            failure = Some(e);
+                            return CallbackProgression::Stop;
+                        }
+                        in_episode = false;
+                        let dropped = intake.dropped - dropped_at_start;
+                        // The end must reach the worker: block for it (frames never do).
+                        let _ = intake.tx.send(Item::End { episode, dropped });
+                    }
+                    ControlEvent::Shutdown => {
+                        stop = Stop::Shutdown;
+                        return CallbackProgression::Stop;
+                    }
+                }
+            }
+        }
+        CallbackProgression::Continue
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    result.map_err(|e| CommonError::ipc("monitor waitset", e))?;
+    Ok(stop)
+}
+
+fn config_label(config: &ShowConfig) -> String {
+    format!("{} drones, {} steps", config.drones, config.steps)
+}

@@ -1,0 +1,499 @@
+//! The MCAP writer of a run.
+//!
+//! Channels (JSON messages, each with its embedded JSON Schema):
+//!
+//! | topic             | schema                  | content                                          |
+//! |-------------------|-------------------------|--------------------------------------------------|
+//! | `/swarm/points`   | `foxglove.PointCloud`   | drone positions (m, show frame `world`, Z up), colour per drone (red: in collision), velocities `vx, vy, vz` |
+//! | `/swarm/field`    | `foxglove.PointCloud`   | the generator's field `fx, fy, fz` at the positions it was evaluated at |
+//! | `/swarm/metrics`  | `genswarms.TickMetrics` | per-tick safety metrics and stage latencies      |
+//! | `/swarm/episode`  | `genswarms.EpisodeEvent`| episode start and end (with its summary)         |
+//!
+//! Message log times follow the show's timeline, one frame period per tick, so Foxglove plays
+//! a show at its intended pace; publish times are the wall-clock times of recording. The
+//! writer closes a zstd chunk after every tick and flushes it, so a killed monitor leaves a
+//! file readable up to its last tick; [`Recorder::finish`] writes the summary and footer.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+use genswarms_common::clock;
+use genswarms_common::planes::Planes;
+use mcap::records::{MessageHeader, Metadata};
+use serde::Serialize;
+
+use super::schemas;
+use crate::metrics::TickMetrics;
+
+/// Errors of the recorder.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// Creating or writing the file failed.
+    #[error("recording to {path}: {source}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The MCAP library's error.
+        #[source]
+        source: mcap::McapError,
+    },
+    /// Creating the file failed.
+    #[error("creating {path}: {source}")]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// The recorder's channels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// `/swarm/points`.
+    Points,
+    /// `/swarm/field`.
+    Field,
+    /// `/swarm/metrics`.
+    Metrics,
+    /// `/swarm/episode`.
+    Episode,
+}
+
+impl Topic {
+    /// The MCAP topic name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Points => "/swarm/points",
+            Topic::Field => "/swarm/field",
+            Topic::Metrics => "/swarm/metrics",
+            Topic::Episode => "/swarm/episode",
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Time {
+    sec: u32,
+    nsec: u32,
+}
+
+impl Time {
+    fn from_ns(ns: u64) -> Self {
+        Self {
+            sec: (ns / 1_000_000_000) as u32,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Vec3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Serialize)]
+struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+#[derive(Serialize)]
+struct Pose {
+    position: Vec3,
+    orientation: Quat,
+}
+
+#[derive(Serialize)]
+struct Field {
+    name: &'static str,
+    offset: u32,
+    #[serde(rename = "type")]
+    kind: u8,
+}
+
+#[derive(Serialize)]
+struct PointCloud<'a> {
+    timestamp: Time,
+    frame_id: &'static str,
+    pose: Pose,
+    point_stride: u32,
+    fields: &'a [Field],
+    data: &'a str,
+}
+
+const FLOAT32: u8 = 7;
+const UINT8: u8 = 1;
+
+const fn f32_field(name: &'static str, offset: u32) -> Field {
+    Field {
+        name,
+        offset,
+        kind: FLOAT32,
+    }
+}
+
+/// Layout of `/swarm/points`: x y z (f32), red green blue alpha (u8), vx vy vz (f32).
+const POINT_FIELDS: [Field; 10] = [
+    f32_field("x", 0),
+    f32_field("y", 4),
+    f32_field("z", 8),
+    Field {
+        name: "red",
+        offset: 12,
+        kind: UINT8,
+    },
+    Field {
+        name: "green",
+        offset: 13,
+        kind: UINT8,
+    },
+    Field {
+        name: "blue",
+        offset: 14,
+        kind: UINT8,
+    },
+    Field {
+        name: "alpha",
+        offset: 15,
+        kind: UINT8,
+    },
+    f32_field("vx", 16),
+    f32_field("vy", 20),
+    f32_field("vz", 24),
+];
+/// Bytes per point of `/swarm/points`.
+pub const POINT_STRIDE: usize = 28;
+
+/// Layout of `/swarm/field`: x y z (f32), fx fy fz (f32).
+const FIELD_FIELDS: [Field; 6] = [
+    f32_field("x", 0),
+    f32_field("y", 4),
+    f32_field("z", 8),
+    f32_field("fx", 12),
+    f32_field("fy", 16),
+    f32_field("fz", 20),
+];
+/// Bytes per point of `/swarm/field`.
+pub const FIELD_STRIDE: usize = 24;
+
+/// Colour of drone i of m: a smooth hue ramp over the swarm, so neighbours in the formation are
+/// told apart; red marks a drone in collision.
+fn colour(i: usize, m: usize, colliding: bool) -> [u8; 4] {
+    if colliding {
+        return [255, 30, 30, 255];
+    }
+    // Hue from blue (240°) to green (120°) to yellow (60°).
+    let f = if m > 1 {
+        i as f32 / (m - 1) as f32
+    } else {
+        0.0
+    };
+    let hue = 240.0 - 180.0 * f;
+    let c = 0.85f32;
+    let x = c * (1.0 - ((hue / 60.0) % 2.0 - 1.0).abs());
+    let (r, g, b) = match (hue / 60.0) as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        _ => (x, 0.0, c),
+    };
+    let base = 0.15;
+    let to = |v: f32| ((v + base).min(1.0) * 255.0) as u8;
+    [to(r), to(g), to(b), 255]
+}
+
+/// Writes one run's MCAP file.
+pub struct Recorder {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: [u16; 4],
+    sequence: u32,
+    frame_period_ns: u64,
+    start_ns: u64,
+    bytes: Vec<u8>,
+    text: String,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .finish()
+    }
+}
+
+impl Recorder {
+    /// Creates `path` (truncating it) with every schema and channel registered.
+    /// `frame_period_ns` is the show time between ticks on the recording's timeline.
+    pub fn create(path: &Path, frame_period_ns: u64) -> Result<Self, RecordError> {
+        let mcap_err = |source| RecordError::Mcap {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = File::create(path).map_err(|source| RecordError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("")
+            .library(concat!("genswarms-monitor ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
+        let cloud = writer
+            .add_schema(
+                "foxglove.PointCloud",
+                "jsonschema",
+                schemas::POINT_CLOUD.as_bytes(),
+            )
+            .map_err(mcap_err)?;
+        let metrics = writer
+            .add_schema(
+                "genswarms.TickMetrics",
+                "jsonschema",
+                schemas::TICK_METRICS.as_bytes(),
+            )
+            .map_err(mcap_err)?;
+        let episode = writer
+            .add_schema(
+                "genswarms.EpisodeEvent",
+                "jsonschema",
+                schemas::EPISODE_EVENT.as_bytes(),
+            )
+            .map_err(mcap_err)?;
+        let none = BTreeMap::new();
+        let mut channels = [0u16; 4];
+        for (slot, (topic, schema)) in [
+            (Topic::Points, cloud),
+            (Topic::Field, cloud),
+            (Topic::Metrics, metrics),
+            (Topic::Episode, episode),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            channels[slot] = writer
+                .add_channel(schema, topic.name(), "json", &none)
+                .map_err(mcap_err)?;
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer,
+            channels,
+            sequence: 0,
+            frame_period_ns,
+            start_ns: clock::unix_ns(),
+            bytes: Vec::new(),
+            text: String::new(),
+        })
+    }
+
+    fn err(&self, source: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Log time of frame number `frame` on the show timeline.
+    pub fn log_time(&self, frame: u64) -> u64 {
+        self.start_ns + frame * self.frame_period_ns
+    }
+
+    fn write(&mut self, topic: Topic, frame: u64, data: &[u8]) -> Result<(), RecordError> {
+        let header = MessageHeader {
+            channel_id: self.channels[topic as usize],
+            sequence: self.sequence,
+            log_time: self.log_time(frame),
+            publish_time: clock::unix_ns(),
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.err(e))
+    }
+
+    fn write_json(
+        &mut self,
+        topic: Topic,
+        frame: u64,
+        value: &impl Serialize,
+    ) -> Result<(), RecordError> {
+        let data = serde_json::to_vec(value).expect("recorded records serialise to JSON");
+        self.write(topic, frame, &data)
+    }
+
+    fn write_cloud(
+        &mut self,
+        topic: Topic,
+        frame: u64,
+        fields: &[Field],
+        stride: usize,
+    ) -> Result<(), RecordError> {
+        self.text.clear();
+        base64::engine::general_purpose::STANDARD.encode_string(&self.bytes, &mut self.text);
+        let text = std::mem::take(&mut self.text);
+        let cloud = PointCloud {
+            timestamp: Time::from_ns(self.log_time(frame)),
+            frame_id: "world",
+            pose: Pose {
+                position: Vec3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                orientation: Quat {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    w: 1.0,
+                },
+            },
+            point_stride: stride as u32,
+            fields,
+            data: &text,
+        };
+        let result = self.write_json(topic, frame, &cloud);
+        self.text = text;
+        result
+    }
+
+    /// Writes the positions and velocities of a state frame; `colliding(i)` marks drones red.
+    pub fn points(
+        &mut self,
+        frame: u64,
+        positions: Planes<'_>,
+        velocities: Planes<'_>,
+        colliding: impl Fn(usize) -> bool,
+    ) -> Result<(), RecordError> {
+        let m = positions.len();
+        self.bytes.clear();
+        self.bytes.reserve(m * POINT_STRIDE);
+        for i in 0..m {
+            for v in [positions.x[i], positions.y[i], positions.z[i]] {
+                self.bytes.extend_from_slice(&v.to_le_bytes());
+            }
+            self.bytes.extend_from_slice(&colour(i, m, colliding(i)));
+            for v in [velocities.x[i], velocities.y[i], velocities.z[i]] {
+                self.bytes.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        self.write_cloud(Topic::Points, frame, &POINT_FIELDS, POINT_STRIDE)
+    }
+
+    /// Writes a field frame evaluated at `positions`.
+    pub fn field(
+        &mut self,
+        frame: u64,
+        positions: Planes<'_>,
+        field: Planes<'_>,
+    ) -> Result<(), RecordError> {
+        let m = positions.len();
+        self.bytes.clear();
+        self.bytes.reserve(m * FIELD_STRIDE);
+        for i in 0..m {
+            for v in [
+                positions.x[i],
+                positions.y[i],
+                positions.z[i],
+                field.x[i],
+                field.y[i],
+                field.z[i],
+            ] {
+                self.bytes.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        self.write_cloud(Topic::Field, frame, &FIELD_FIELDS, FIELD_STRIDE)
+    }
+
+    /// Writes a tick's metrics.
+    pub fn metrics(&mut self, frame: u64, metrics: &TickMetrics) -> Result<(), RecordError> {
+        self.write_json(Topic::Metrics, frame, metrics)
+    }
+
+    /// Writes an episode event.
+    pub fn episode(&mut self, frame: u64, event: &serde_json::Value) -> Result<(), RecordError> {
+        self.write_json(Topic::Episode, frame, event)
+    }
+
+    /// Writes an MCAP metadata record.
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        let record = Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        };
+        self.writer.write_metadata(&record).map_err(|e| self.err(e))
+    }
+
+    /// Closes the current chunk and flushes it to disk.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.writer.flush().map_err(|e| self.err(e))
+    }
+
+    /// Finalises the file (summary, footer) and closes it.
+    pub fn finish(mut self) -> Result<PathBuf, RecordError> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        Ok(self.path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colours_are_opaque_and_collisions_red() {
+        assert_eq!(colour(3, 10, true), [255, 30, 30, 255]);
+        for i in 0..10 {
+            let c = colour(i, 10, false);
+            assert_eq!(c[3], 255);
+            assert_ne!(c, [255, 30, 30, 255]);
+        }
+    }
+
+    #[test]
+    fn a_recording_reads_back_with_every_message() {
+        let dir = std::env::temp_dir().join(format!("gs-rec-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.mcap");
+        let mut r = Recorder::create(&path, 100_000_000).unwrap();
+        let pos = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let vel = [0.0f32; 6];
+        let p = Planes::new(&pos, 2).unwrap();
+        r.points(0, p, Planes::new(&vel, 2).unwrap(), |i| i == 1)
+            .unwrap();
+        r.field(0, p, Planes::new(&vel, 2).unwrap()).unwrap();
+        r.metrics(0, &TickMetrics::default()).unwrap();
+        r.flush().unwrap();
+        r.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let msgs: Vec<_> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
+        assert_eq!(msgs.len(), 3);
+        let cloud: serde_json::Value = serde_json::from_slice(&msgs[0].data).unwrap();
+        assert_eq!(cloud["frame_id"], "world");
+        let data = base64::engine::general_purpose::STANDARD
+            .decode(cloud["data"].as_str().unwrap())
+            .unwrap();
+        assert_eq!(data.len(), 2 * POINT_STRIDE);
+        let x1 = f32::from_le_bytes(data[POINT_STRIDE..POINT_STRIDE + 4].try_into().unwrap());
+        assert_eq!(x1, 2.0);
+        assert_eq!(data[POINT_STRIDE + 12], 255); // drone 1 is red
+    }
+}

@@ -1,0 +1,26 @@
+//! The JSON Schemas embedded in every recording. The Foxglove ones are pinned, self-contained
+//! copies (see `monitor/schemas/README.md`); the genswarms ones describe our own channels.
+//! They are compiled in, so nothing outside the binary is read at run time.
+
+/// `foxglove.PointCloud`.
+pub const POINT_CLOUD: &str = include_str!("../../schemas/PointCloud.json");
+/// `genswarms.TickMetrics`.
+pub const TICK_METRICS: &str = include_str!("../../schemas/genswarms.TickMetrics.json");
+/// `genswarms.EpisodeEvent`.
+pub const EPISODE_EVENT: &str = include_str!("../../schemas/genswarms.EpisodeEvent.json");
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn embedded_schemas_are_json_objects_with_their_titles() {
+        for (text, title) in [
+            (super::POINT_CLOUD, "foxglove.PointCloud"),
+            (super::TICK_METRICS, "genswarms.TickMetrics"),
+            (super::EPISODE_EVENT, "genswarms.EpisodeEvent"),
+        ] {
+            let v: serde_json::Value = serde_json::from_str(text).unwrap();
+            assert_eq!(v["title"], title);
+            assert!(!text.contains("$ref"), "{title} must be self-contained");
+        }
+    }
+}

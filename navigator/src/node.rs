@@ -1,0 +1,281 @@
+//! The navigator node: it drives the run. It waits for its peers, then for every episode
+//! announces the config, publishes state k, waits (on a WaitSet, with a deadline) for field k,
+//! steps, and publishes state k + 1, until state K; then it ends the episode, and finally the
+//! run.
+
+use std::time::{Duration, Instant};
+
+use genswarms_common::config::ShowConfig;
+use genswarms_common::episode::{episode_seed, initial_positions};
+use genswarms_common::ipc::IpcSettings;
+use genswarms_common::msg::{FrameHeader, PeerEvent, Role, STAGE_SLOTS, Stage, flags};
+use genswarms_common::planes::Planes;
+use genswarms_common::session::{NavigatorSession, SessionError};
+use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, drain_peer_events};
+use genswarms_common::{Error as CommonError, clock};
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::step::Stepper;
+use crate::swarm::Swarm;
+use crate::{Error, Result};
+
+/// What the navigator did, for the launcher's summary.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct NavReport {
+    /// Episodes completed.
+    pub episodes: u64,
+    /// State frames published (K + 1 per episode).
+    pub ticks: u64,
+    /// Field deadlines missed (the navigator held position meanwhile).
+    pub held: u64,
+    /// Drones quarantined over the run (non-finite field values).
+    pub quarantined: u64,
+    /// Avoidance stage used.
+    pub avoidance: String,
+    /// Wall time of the episodes, start to end (s).
+    pub wall_s: f64,
+    /// Median time from publishing a state to receiving its field (µs): generator + IPC.
+    pub median_field_wait_us: f64,
+    /// Median time of avoidance + integration per tick (µs).
+    pub median_step_us: f64,
+    /// Whether the run was stopped by a signal before it completed.
+    pub interrupted: bool,
+}
+
+enum Wait {
+    Field,
+    Interrupted,
+}
+
+fn median(v: &mut [u64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_unstable();
+    v[v.len() / 2] as f64 / 1000.0
+}
+
+/// Runs all episodes of `config`.
+pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
+    let node = ipc.create_node(Role::Navigator.name())?;
+    let topics = Topics::new(ipc);
+    let mut required = vec![Role::Generator];
+    if config.ipc.require_monitor {
+        required.push(Role::Monitor);
+    }
+    let session = NavigatorSession::open(&node, &topics, ipc.run_id(), required)?;
+    let mut states = topics
+        .open_frames(&node, FrameTopic::State, &config.ipc)?
+        .publisher(config.drones as usize)?;
+    let fields = topics
+        .open_frames(&node, FrameTopic::Field, &config.ipc)?
+        .subscriber(config.ipc.subscriber_buffer as usize)?;
+
+    let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
+    let mut report = NavReport::default();
+    let mut stepper = Stepper::new(config);
+    report.avoidance = stepper.avoidance_name().to_string();
+    match session.wait_for_peers(startup) {
+        Err(SessionError::Interrupted) => {
+            report.interrupted = true;
+            let _ = session.shutdown();
+            return Ok(report);
+        }
+        other => other?,
+    }
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| CommonError::ipc("create waitset", e))?;
+    let _field_guard = waitset
+        .attach_notification(fields.listener())
+        .map_err(|e| CommonError::ipc("attach field listener", e))?;
+    let _peers_guard = waitset
+        .attach_notification(session.listener())
+        .map_err(|e| CommonError::ipc("attach peers listener", e))?;
+
+    let hash = config.hash();
+    let mut waits = Vec::with_capacity(config.steps as usize);
+    let mut steps_ns = Vec::with_capacity(config.steps as usize);
+    let started = Instant::now();
+    'episodes: for episode in 0..config.episodes as u64 {
+        let seed = episode_seed(config.seed, episode);
+        match session.start_episode(config, episode, seed, startup) {
+            Err(SessionError::Interrupted) => {
+                report.interrupted = true;
+                break 'episodes;
+            }
+            other => other?,
+        }
+        let mut swarm = Swarm::new(&initial_positions(config, episode)?);
+        stepper.begin_episode(&swarm);
+        let mut header = FrameHeader {
+            episode,
+            config_hash: hash,
+            steps: config.steps,
+            flags: flags::INITIAL,
+            ..FrameHeader::default()
+        };
+        for k in 0..=config.steps {
+            header.tick = k;
+            header.t_flow = config.t_flow(k);
+            if k == config.steps {
+                header.flags |= flags::LAST_TICK;
+            }
+            header.stamp(Stage::StatePublished);
+            states.publish(header, swarm.frame())?;
+            report.ticks += 1;
+            if k == config.steps {
+                break;
+            }
+            // Tick 0 may include the generator's per-episode setup (an assignment, a latent draw).
+            let deadline = if k == 0 {
+                Duration::from_millis(config.ipc.peer_timeout_ms)
+            } else {
+                Duration::from_millis(config.ipc.field_deadline_ms)
+            };
+            let published = header.stamp_of(Stage::StatePublished);
+            let mut next = FrameHeader {
+                episode,
+                config_hash: hash,
+                steps: config.steps,
+                stamps: [0; STAGE_SLOTS],
+                ..FrameHeader::default()
+            };
+            match wait_for_field(
+                &waitset,
+                &fields,
+                &session,
+                config,
+                (episode, k, hash),
+                deadline,
+                &mut report,
+                |field_header, field| {
+                    let received = clock::monotonic_ns();
+                    let step = stepper.step(&mut swarm, field);
+                    next.stamps = field_header.stamps;
+                    next.stamps[Stage::FieldReceived as usize] = received;
+                    next.stamps[Stage::AvoidanceDone as usize] = step.avoided_at;
+                    next.stamps[Stage::Integrated as usize] = step.integrated_at;
+                    next.quarantined = step.quarantined;
+                    if step.quarantined > 0 {
+                        next.flags |= flags::QUARANTINED;
+                        log::warn!(
+                            "tick {k}: {} drones had non-finite field values; they hold position",
+                            step.quarantined
+                        );
+                    }
+                    waits.push(received.saturating_sub(published));
+                    steps_ns.push(step.integrated_at.saturating_sub(received));
+                },
+            )? {
+                Wait::Field => {}
+                Wait::Interrupted => {
+                    report.interrupted = true;
+                    break 'episodes;
+                }
+            }
+            report.quarantined += next.quarantined as u64;
+            header = next;
+        }
+        session.end_episode(episode)?;
+        report.episodes += 1;
+    }
+    report.wall_s = started.elapsed().as_secs_f64();
+    report.median_field_wait_us = median(&mut waits);
+    report.median_step_us = median(&mut steps_ns);
+    session.shutdown()?;
+    Ok(report)
+}
+
+/// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are
+/// dropped; a missed deadline is counted (the drones hold position meanwhile) until
+/// `ipc.peer_timeout_ms` has passed in total.
+#[allow(clippy::too_many_arguments)] // one call site; a struct would only rename the arguments
+fn wait_for_field(
+    waitset: &WaitSet<ipc::Service>,
+    fields: &FrameSubscriber,
+    session: &NavigatorSession,
+    config: &ShowConfig,
+    (episode, tick, hash): (u64, u32, u64),
+    deadline: Duration,
+    report: &mut NavReport,
+    mut on_field: impl FnMut(&FrameHeader, Planes<'_>),
+) -> Result<Wait> {
+    let give_up =
+        Duration::from_millis(config.ipc.peer_timeout_ms.max(deadline.as_millis() as u64));
+    let started = Instant::now();
+    let mut last_wake = Instant::now();
+    loop {
+        fields.clear_wakeups();
+        loop {
+            let sample = match fields.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) => break,
+                Err(CommonError::Frame { topic, message }) => {
+                    log::warn!("dropping malformed {topic} frame: {message}");
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let h = *sample.user_header();
+            if h.episode == episode && h.tick == tick && h.config_hash == hash {
+                let n = h.n as usize;
+                let field = Planes::new(sample.payload(), n).expect("length checked on receive");
+                if n != config.drones as usize {
+                    log::warn!(
+                        "dropping field of {n} drones (the swarm has {})",
+                        config.drones
+                    );
+                    continue;
+                }
+                on_field(&h, field);
+                return Ok(Wait::Field);
+            }
+            log::debug!(
+                "dropping stale field (episode {}, tick {})",
+                h.episode,
+                h.tick
+            );
+        }
+        let mut left = false;
+        drain_peer_events(session.listener(), |e| {
+            if e == PeerEvent::Bye(Role::Generator) {
+                left = true;
+            }
+        })?;
+        if left {
+            return Err(Error::GeneratorLeft { episode, tick });
+        }
+        let waited = started.elapsed();
+        if waited >= give_up {
+            return Err(Error::GeneratorSilent {
+                episode,
+                tick,
+                waited_ms: waited.as_millis() as u64,
+            });
+        }
+        if last_wake.elapsed() >= deadline {
+            report.held += 1;
+            log::warn!(
+                "no field for tick {tick} after {} ms: holding position",
+                waited.as_millis()
+            );
+            last_wake = Instant::now();
+        }
+        let timeout = deadline
+            .saturating_sub(last_wake.elapsed())
+            .min(give_up.saturating_sub(waited))
+            .max(Duration::from_millis(1));
+        let r = waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+            .map_err(|e| CommonError::ipc("wait for field", e))?;
+        if matches!(
+            r,
+            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
+        ) {
+            return Ok(Wait::Interrupted);
+        }
+    }
+}
