@@ -225,7 +225,8 @@ pub struct IpcConfig {
     pub peer_timeout_ms: u64,
     /// How long the navigator waits for its peers to come up (ms).
     pub startup_timeout_ms: u64,
-    /// Frames a subscriber may queue before the oldest is overwritten (the monitor's slack).
+    /// Frames the monitor may queue before the oldest is overwritten: its slack against
+    /// scheduling delays (each slot can hold one state frame in shared memory).
     pub subscriber_buffer: u32,
     /// Whether the navigator waits for a monitor before it starts an episode.
     pub require_monitor: bool,
@@ -237,7 +238,7 @@ impl Default for IpcConfig {
             field_deadline_ms: 1_000,
             peer_timeout_ms: 10_000,
             startup_timeout_ms: 30_000,
-            subscriber_buffer: 32,
+            subscriber_buffer: 256,
             require_monitor: true,
         }
     }

@@ -8,10 +8,11 @@
 //! | `control` | pub-sub + event     | navigator → generator, monitor | [`ControlHeader`] + config TOML bytes |
 //! | `peers`   | event               | generator, monitor → navigator | [`PeerEvent`] ids        |
 //!
-//! The services enable safe overflow: a subscriber that falls `ipc.subscriber_buffer` frames
-//! behind loses the oldest frame instead of blocking the publisher. In lockstep the generator
-//! and navigator consume every frame before the next is sent, so only a slow monitor can lose
-//! frames, and it counts them from the gaps in [`FrameHeader::seq`].
+//! The services enable safe overflow: a subscriber that falls its queue depth behind loses the
+//! oldest frame instead of blocking the publisher. In lockstep the generator and navigator
+//! consume every frame before the next is sent ([`LOCKSTEP_BUFFER`]); the monitor's queue is
+//! `ipc.subscriber_buffer` frames deep, its slack against scheduling delays, and it counts any
+//! frame it still loses from the gaps in [`FrameHeader::seq`].
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -31,6 +32,12 @@ use crate::msg::{ControlHeader, FrameHeader, PeerEvent};
 pub const STATE_PLANES: usize = 6;
 /// Values per drone in a field frame (velocity planes).
 pub const FIELD_PLANES: usize = 3;
+/// Queue depth of the lockstep subscribers (generator on `state`, navigator on `field`): they
+/// consume each frame before the next is sent, so a few slots suffice.
+pub const LOCKSTEP_BUFFER: usize = 4;
+/// Subscribers a frame topic admits (its lockstep peer, the monitor, one spare for tools).
+/// The publisher's shared memory is sized for this many full queues.
+pub const MAX_FRAME_SUBSCRIBERS: usize = 3;
 /// Largest config text an episode start can carry (bytes).
 pub const MAX_CONFIG_BYTES: usize = 64 * 1024;
 
@@ -126,7 +133,7 @@ impl Topics {
             .history_size(0)
             .subscriber_max_buffer_size(qos.subscriber_buffer as usize)
             .subscriber_max_borrowed_samples(2)
-            .max_subscribers(8)
+            .max_subscribers(MAX_FRAME_SUBSCRIBERS)
             .max_publishers(2)
             .open_or_create()
             .map_err(|e| Error::ipc(format!("open service {full}"), e))?;

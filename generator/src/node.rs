@@ -45,7 +45,7 @@ pub fn run(
     let session = PeerSession::open(&node, &topics, Role::Generator, config.clone())?;
     let states = topics
         .open_frames(&node, FrameTopic::State, &config.ipc)?
-        .subscriber(config.ipc.subscriber_buffer as usize)?;
+        .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
     let mut fields = topics
         .open_frames(&node, FrameTopic::Field, &config.ipc)?
         .publisher(config.drones as usize)?;

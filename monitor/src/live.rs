@@ -2,7 +2,7 @@
 //! happens here, fed through a bounded channel, so the thread that receives frames from shared
 //! memory only copies them and never makes a publisher wait.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 
 use genswarms_common::msg::{FrameHeader, Stage};
@@ -13,6 +13,9 @@ use crate::metrics::tick::Latency;
 use crate::metrics::{NearestNeighbours, frame_metrics};
 use crate::record::Recorder;
 use crate::record::mcap_sink::RecordError;
+
+/// Most states kept waiting for their field frame (bounds the worker's memory).
+const RECENT_STATES: usize = 64;
 
 /// One unit of work for the worker.
 #[derive(Debug)]
@@ -89,8 +92,11 @@ struct Active {
     kappa_m: f32,
     dt: f32,
     collision_sum: f64,
-    /// Positions of the latest state, by tick, for pairing field frames.
-    last_state: Option<(u32, Vec<f32>)>,
+    /// The latest states, by tick, for pairing field frames: field k can arrive after
+    /// state k + 1 when the monitor drains both queues in one wake-up.
+    recent: VecDeque<(u32, Vec<f32>)>,
+    /// Fields that arrived before their states, oldest first.
+    pending_fields: VecDeque<(FrameHeader, Vec<f32>)>,
     frame_base: u64,
     config_hash: u64,
 }
@@ -104,6 +110,8 @@ pub struct Worker {
     frames_written: u64,
     run: RunSummary,
     wrote_metadata: bool,
+    /// State buffers released while pairing, handed back for reuse.
+    spare: Vec<Vec<f32>>,
 }
 
 fn us(later: u64, earlier: u64) -> f64 {
@@ -142,7 +150,13 @@ impl Worker {
                 ..RunSummary::default()
             },
             wrote_metadata: false,
+            spare: Vec::new(),
         }
+    }
+
+    /// Buffers the worker no longer needs, for the intake to reuse.
+    pub fn take_spare(&mut self) -> Option<Vec<f32>> {
+        self.spare.pop()
     }
 
     /// Handles one item; returns the frame buffer for reuse, if the item carried one.
@@ -186,7 +200,8 @@ impl Worker {
                     kappa_m,
                     dt: 1.0 / steps as f32,
                     collision_sum: 0.0,
-                    last_state: None,
+                    recent: VecDeque::with_capacity(RECENT_STATES + 1),
+                    pending_fields: VecDeque::new(),
                     frame_base: self.frames_written,
                     config_hash,
                 });
@@ -241,28 +256,67 @@ impl Worker {
             ep.summary.min_distance_m = Some(ep.summary.min_distance_m.map_or(d, |x| x.min(d)));
         }
         self.frames_written = self.frames_written.max(frame + 1);
-        // Keep the positions to pair with field k; recycle the previous buffer.
-        let previous = ep.last_state.replace((h.tick, data));
-        Ok(previous.map(|(_, buf)| buf))
+        // Keep the positions to pair with field k; recycle the oldest buffer.
+        ep.recent.push_back((h.tick, data));
+        let oldest = (ep.recent.len() > RECENT_STATES).then(|| ep.recent.pop_front());
+        // A field that overtook this state can be written now; older ones never will be.
+        let mut matched = None;
+        while let Some((fh, field)) = ep.pending_fields.pop_front_if(|(fh, _)| fh.tick <= h.tick) {
+            if fh.tick == h.tick {
+                matched = Some((fh, field));
+            } else {
+                self.spare.push(field);
+            }
+        }
+        if let Some((fh, field)) = matched {
+            self.write_field(&fh, &field)?;
+            self.spare.push(field);
+        }
+        // One chunk per tick, flushed: a killed monitor loses at most the tick in progress.
+        self.recorder.flush()?;
+        Ok(oldest.flatten().map(|(_, buf)| buf))
     }
 
     fn field(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
         let Some(ep) = self.active.as_mut() else {
             return Ok(Some(data));
         };
+        // States older than this field will get no field any more.
+        while ep.recent.front().is_some_and(|(tick, _)| *tick < h.tick) {
+            if let Some((_, buf)) = ep.recent.pop_front() {
+                self.spare.push(buf);
+            }
+        }
+        if ep.recent.front().is_some_and(|(tick, _)| *tick == h.tick) {
+            self.write_field(&h, &data)?;
+            return Ok(Some(data));
+        }
+        // The intake drains the state queue before the field queue, so field k can overtake
+        // state k when both arrive in one wake-up: hold it until its state comes.
+        if ep.recent.back().is_none_or(|(tick, _)| *tick < h.tick)
+            && ep.pending_fields.len() < RECENT_STATES
+        {
+            ep.pending_fields.push_back((h, data));
+            return Ok(None);
+        }
+        log::debug!("field {} has no matching state; not recorded", h.tick);
+        Ok(Some(data))
+    }
+
+    fn write_field(&mut self, h: &FrameHeader, data: &[f32]) -> Result<(), RecordError> {
+        let Some(ep) = self.active.as_ref() else {
+            return Ok(());
+        };
         let n = h.n as usize;
         let frame = ep.frame_base + h.tick as u64;
-        match &ep.last_state {
-            Some((tick, state)) if *tick == h.tick && state.len() == 6 * n => {
+        match ep.recent.iter().find(|(tick, _)| *tick == h.tick) {
+            Some((_, state)) if state.len() == 6 * n => {
                 let positions = Planes::new(&state[..3 * n], n).expect("6·n state values");
-                let field = Planes::new(&data, n).expect("length checked on receive");
-                self.recorder.field(frame, positions, field)?;
-                // One chunk per tick, flushed: a killed monitor loses at most this tick.
-                self.recorder.flush()?;
+                let field = Planes::new(data, n).expect("length checked on receive");
+                self.recorder.field(frame, positions, field)
             }
-            _ => log::debug!("field {} has no matching state; not recorded", h.tick),
+            _ => Ok(()),
         }
-        Ok(Some(data))
     }
 
     fn end(&mut self, episode: u64, dropped: u64) -> Result<(), RecordError> {

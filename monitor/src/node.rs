@@ -131,6 +131,9 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
                         Ok(None) => {}
                         Err(e) => failure = Some(e),
                     }
+                    while let Some(buf) = worker.take_spare() {
+                        let _ = free_tx.try_send(buf);
+                    }
                 }
                 if let Some(e) = failure {
                     let _ = worker.finish();

@@ -70,7 +70,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         .publisher(config.drones as usize)?;
     let fields = topics
         .open_frames(&node, FrameTopic::Field, &config.ipc)?
-        .subscriber(config.ipc.subscriber_buffer as usize)?;
+        .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
 
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
     let mut report = NavReport::default();
