@@ -131,24 +131,59 @@ impl IpcArgs {
     }
 }
 
-/// Whether an error is the user's input (exit 2) rather than a failed run (exit 1).
-pub fn is_bad_input(err: &anyhow::Error) -> bool {
-    err.chain().any(|cause| {
+/// Errors that know whether they were caused by the user's input (exit 2) rather than by a
+/// failed run (exit 1). Each crate's error enum implements it, delegating to what it wraps.
+pub trait Classify {
+    /// Whether the error is bad input: a config value, a flag, a file, a mismatched config.
+    fn is_bad_input(&self) -> bool;
+}
+
+impl Classify for Error {
+    fn is_bad_input(&self) -> bool {
         matches!(
-            cause.downcast_ref::<Error>(),
-            Some(Error::Config { .. } | Error::ConfigParse { .. } | Error::Points { .. })
-        ) || matches!(
-            cause.downcast_ref::<SessionError>(),
-            Some(SessionError::HashMismatch { .. } | SessionError::Refused(_))
-        ) || cause.downcast_ref::<clap::Error>().is_some()
+            self,
+            Error::Config { .. } | Error::ConfigParse { .. } | Error::Points { .. }
+        )
+    }
+}
+
+impl Classify for SessionError {
+    fn is_bad_input(&self) -> bool {
+        match self {
+            SessionError::HashMismatch { .. } | SessionError::Refused(_) => true,
+            SessionError::Common(e) => e.is_bad_input(),
+            _ => false,
+        }
+    }
+}
+
+/// Whether an error is the user's input (exit 2) rather than a failed run (exit 1). `E` is the
+/// binary's own library error type; the shared crate's errors are recognised anywhere in the
+/// chain.
+pub fn is_bad_input<E: Classify + std::error::Error + Send + Sync + 'static>(
+    err: &anyhow::Error,
+) -> bool {
+    err.chain().any(|cause| {
+        cause
+            .downcast_ref::<E>()
+            .is_some_and(Classify::is_bad_input)
+            || cause
+                .downcast_ref::<Error>()
+                .is_some_and(Classify::is_bad_input)
+            || cause
+                .downcast_ref::<SessionError>()
+                .is_some_and(Classify::is_bad_input)
+            || cause.downcast_ref::<clap::Error>().is_some()
     })
 }
 
-/// The exit code for the outcome of a binary's `run`.
-pub fn exit_code(result: &anyhow::Result<u8>) -> u8 {
+/// The exit code for the outcome of a binary's `run`; `E` as for [`is_bad_input`].
+pub fn exit_code<E: Classify + std::error::Error + Send + Sync + 'static>(
+    result: &anyhow::Result<u8>,
+) -> u8 {
     match result {
         Ok(code) => *code,
-        Err(e) if is_bad_input(e) => EXIT_BAD_INPUT,
+        Err(e) if is_bad_input::<E>(e) => EXIT_BAD_INPUT,
         Err(_) => EXIT_FAILED,
     }
 }
@@ -190,7 +225,7 @@ mod tests {
             ..ConfigArgs::default()
         };
         let e = anyhow::Error::from(bad.resolve().unwrap_err());
-        assert!(is_bad_input(&e));
+        assert!(is_bad_input::<Error>(&e));
         assert!(e.to_string().starts_with("steps = 0"));
     }
 }

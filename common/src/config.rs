@@ -485,8 +485,10 @@ mod tests {
         c.orca.radius = -0.1;
         let e = c.validate().unwrap_err().to_string();
         assert_eq!(e, "orca.radius = -0.1: must be a finite number > 0");
-        let mut c = ShowConfig::default();
-        c.drones = 0;
+        let c = ShowConfig {
+            drones: 0,
+            ..ShowConfig::default()
+        };
         assert!(
             c.validate()
                 .unwrap_err()

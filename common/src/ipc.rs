@@ -11,6 +11,9 @@ use crate::error::{Error, Result};
 /// The iceoryx2 node type every process uses (inter-process, shared memory).
 pub type IpcNode = Node<ipc::Service>;
 
+/// Longest root path plus file prefix that leaves room for iceoryx2's socket names.
+pub const MAX_ROOT_AND_PREFIX: usize = 64;
+
 /// Where one run's services live.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct IpcSettings {
@@ -19,11 +22,16 @@ pub struct IpcSettings {
 }
 
 impl IpcSettings {
-    /// `run_id`: 1–48 characters of `[A-Za-z0-9_-]`; `root`: iceoryx2's root directory (its
+    /// `run_id`: 1–32 characters of `[A-Za-z0-9_-]`; `root`: iceoryx2's root directory (its
     /// default when `None`).
+    ///
+    /// iceoryx2 names Unix sockets `<root>/<prefix><40-character id>`, and a socket path holds
+    /// at most 107 bytes, so the root and the run id together must stay within
+    /// [`MAX_ROOT_AND_PREFIX`] characters; longer ones are refused here rather than failing
+    /// later with an opaque resource error.
     pub fn new(run_id: &str, root: Option<PathBuf>) -> Result<Self> {
         let ok = !run_id.is_empty()
-            && run_id.len() <= 48
+            && run_id.len() <= 32
             && run_id
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
@@ -31,13 +39,28 @@ impl IpcSettings {
             return Err(Error::Config {
                 field: "run-id",
                 value: run_id.to_string(),
-                expected: "1–48 characters of A–Z, a–z, 0–9, '_' or '-'",
+                expected: "1–32 characters of A–Z, a–z, 0–9, '_' or '-'",
             });
+        }
+        if let Some(root) = &root {
+            let len = root.as_os_str().len() + Self::prefix_for(run_id).len();
+            if len > MAX_ROOT_AND_PREFIX {
+                return Err(Error::Config {
+                    field: "ipc-root",
+                    value: root.display().to_string(),
+                    expected: "too long for iceoryx2's Unix socket paths: keep --ipc-root and \
+                               --run-id within 64 characters together",
+                });
+            }
         }
         Ok(Self {
             run_id: run_id.to_string(),
             root,
         })
+    }
+
+    fn prefix_for(run_id: &str) -> String {
+        format!("gs_{run_id}_")
     }
 
     /// The run id.
@@ -53,7 +76,7 @@ impl IpcSettings {
     /// The iceoryx2 configuration of this run: its file prefix and root path.
     pub fn iceoryx_config(&self) -> Result<Config> {
         let mut config = Config::default();
-        let prefix = format!("gs_{}_", self.run_id);
+        let prefix = Self::prefix_for(&self.run_id);
         config.global.prefix = FileName::new(prefix.as_bytes())
             .map_err(|e| Error::ipc(format!("file prefix {prefix:?}"), e))?;
         if let Some(root) = &self.root {
@@ -92,9 +115,16 @@ mod tests {
     #[test]
     fn run_ids_are_restricted_to_safe_characters() {
         assert!(IpcSettings::new("test-1_a", None).is_ok());
-        for bad in ["", "a/b", "white space", &"x".repeat(49)] {
+        for bad in ["", "a/b", "white space", &"x".repeat(33)] {
             let e = IpcSettings::new(bad, None).unwrap_err().to_string();
             assert!(e.starts_with("run-id = "), "{e}");
         }
+        let long_root = Some(PathBuf::from(format!("/tmp/{}", "d".repeat(60))));
+        let e = IpcSettings::new("run", long_root).unwrap_err().to_string();
+        assert!(
+            e.starts_with("ipc-root = ") && e.contains("64 characters"),
+            "{e}"
+        );
+        assert!(IpcSettings::new("run", Some("/tmp/gs".into())).is_ok());
     }
 }

@@ -23,28 +23,25 @@ pub mod shapes;
 pub mod show;
 pub mod target;
 
-use std::path::PathBuf;
-
 /// Errors of the generator library.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The target holds fewer points than there are drones.
-    #[error("target {path}: holds {points} points but the show has {drones} drones")]
-    TooFewTargets {
-        /// The target's origin.
-        path: PathBuf,
-        /// Points it holds.
-        points: usize,
-        /// Drones in the show.
-        drones: usize,
-    },
     /// A shared-crate error (config, files, iceoryx2).
     #[error(transparent)]
     Common(#[from] genswarms_common::Error),
     /// A handshake error.
     #[error(transparent)]
     Session(#[from] genswarms_common::session::SessionError),
+}
+
+impl genswarms_common::cli::Classify for Error {
+    fn is_bad_input(&self) -> bool {
+        match self {
+            Error::Common(e) => e.is_bad_input(),
+            Error::Session(e) => e.is_bad_input(),
+        }
+    }
 }
 
 /// Result alias of the generator library.

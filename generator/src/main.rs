@@ -86,5 +86,5 @@ fn main() -> ExitCode {
     if let Err(e) = &result {
         cli::report("generator", e);
     }
-    ExitCode::from(cli::exit_code(&result))
+    ExitCode::from(cli::exit_code::<genswarms_generator::Error>(&result))
 }

@@ -19,10 +19,10 @@ use genswarms_common::episode::{model_to_show, show_to_model};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::points;
 
+use crate::Result;
 use crate::assign::optimal_assignment;
 use crate::field::FieldSource;
 use crate::shapes;
-use crate::{Error, Result};
 
 /// CFM field toward a fixed target cloud.
 #[derive(Debug, Clone)]
@@ -59,15 +59,15 @@ impl TargetField {
             ),
         };
         if target.len() < m {
-            return Err(Error::TooFewTargets {
+            return Err(genswarms_common::Error::Points {
                 path: config
                     .field
                     .target
                     .clone()
                     .unwrap_or_else(|| PathBuf::from(&origin)),
-                points: target.len(),
-                drones: m,
-            });
+                message: format!("holds {} points but the show has {m} drones", target.len()),
+            }
+            .into());
         }
         Ok(Self {
             target,

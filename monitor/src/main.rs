@@ -53,5 +53,5 @@ fn main() -> ExitCode {
     if let Err(e) = &result {
         cli::report("monitor", e);
     }
-    ExitCode::from(cli::exit_code(&result))
+    ExitCode::from(cli::exit_code::<genswarms_monitor::Error>(&result))
 }

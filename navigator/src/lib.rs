@@ -54,5 +54,15 @@ pub enum Error {
     Session(#[from] genswarms_common::session::SessionError),
 }
 
+impl genswarms_common::cli::Classify for Error {
+    fn is_bad_input(&self) -> bool {
+        match self {
+            Error::Common(e) => e.is_bad_input(),
+            Error::Session(e) => e.is_bad_input(),
+            _ => false,
+        }
+    }
+}
+
 /// Result alias of the navigator library.
 pub type Result<T> = std::result::Result<T, Error>;

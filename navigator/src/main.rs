@@ -50,5 +50,5 @@ fn main() -> ExitCode {
     if let Err(e) = &result {
         cli::report("navigator", e);
     }
-    ExitCode::from(cli::exit_code(&result))
+    ExitCode::from(cli::exit_code::<genswarms_navigator::Error>(&result))
 }

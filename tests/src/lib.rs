@@ -1,1 +1,335 @@
-//! placeholder
+//! Harness for the multi-process tests (after ripgrep's `tests/util.rs`).
+//!
+//! - finds the real binaries in `target/<profile>/` (or `GENSWARMS_BIN_DIR`);
+//! - gives each test its own folder, run id and iceoryx2 root, so tests never cross;
+//! - spawns processes under a watchdog that kills them on drop or timeout;
+//! - on failure, prints the command, the exit status and the tail of stderr.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// The workspace root.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ sits in the workspace")
+        .to_path_buf()
+}
+
+/// Path of a workspace binary (`generator`, `navigator`, `monitor`).
+pub fn bin(name: &str) -> PathBuf {
+    let dir = match std::env::var_os("GENSWARMS_BIN_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => {
+            let exe = std::env::current_exe().expect("test binary path");
+            // target/<profile>/deps/integration-… → target/<profile>
+            exe.parent()
+                .and_then(Path::parent)
+                .expect("test binaries live in target/<profile>/deps")
+                .to_path_buf()
+        }
+    };
+    let path = dir.join(name);
+    assert!(
+        path.is_file(),
+        "{} is missing: build the binaries first (cargo build --workspace --bins), \
+         or set GENSWARMS_BIN_DIR",
+        path.display()
+    );
+    path
+}
+
+/// The Python with the `mcap` and `jsonschema` packages (`GENSWARMS_PYTHON`, else the
+/// workspace's `.venv`, which `.ci/test` creates).
+pub fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("GENSWARMS_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let venv = workspace().join(".venv/bin/python");
+    assert!(
+        venv.is_file(),
+        "{} is missing: run `bash .ci/test` once (it creates the venv with mcap and jsonschema) \
+         or set GENSWARMS_PYTHON",
+        venv.display()
+    );
+    venv
+}
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A test's own folder, run id and iceoryx2 root.
+#[derive(Debug)]
+pub struct TestRun {
+    /// The folder (removed on success).
+    pub dir: PathBuf,
+    /// The run id.
+    pub run_id: String,
+}
+
+impl TestRun {
+    /// A fresh run named after the test.
+    pub fn new(name: &str) -> Self {
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        // Short: iceoryx2's socket paths are limited (see `IpcSettings::new`).
+        let run_id = format!("t{}-{n}", std::process::id());
+        let dir = workspace()
+            .join("target/test-runs")
+            .join(format!("{run_id}-{name}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create test folder");
+        Self { dir, run_id }
+    }
+
+    /// The iceoryx2 root of this run (short, under /tmp, for iceoryx2's socket paths).
+    pub fn ipc_root(&self) -> PathBuf {
+        std::env::temp_dir().join("gs-ipc").join(&self.run_id)
+    }
+
+    /// A path inside the run's folder.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// A command for `binary` with this run's `--run-id` and `--ipc-root` added when `ipc`.
+    pub fn command(&self, binary: &str, args: &[&str], ipc: bool) -> Command {
+        let mut cmd = Command::new(bin(binary));
+        cmd.args(args);
+        if ipc {
+            cmd.arg("--run-id")
+                .arg(&self.run_id)
+                .arg("--ipc-root")
+                .arg(self.ipc_root());
+        }
+        cmd
+    }
+
+    /// Writes a file into the run's folder and returns its path.
+    pub fn write(&self, name: &str, contents: &str) -> PathBuf {
+        let p = self.path(name);
+        std::fs::write(&p, contents).expect("write test file");
+        p
+    }
+}
+
+/// A spawned process that is killed when dropped.
+#[derive(Debug)]
+pub struct Proc {
+    /// What was run, for messages.
+    pub label: String,
+    child: Option<Child>,
+    stderr: PathBuf,
+    stdout: PathBuf,
+}
+
+/// A finished process.
+#[derive(Debug)]
+pub struct Finished {
+    /// What was run.
+    pub label: String,
+    /// Its exit status.
+    pub status: ExitStatus,
+    /// Its stdout.
+    pub stdout: String,
+    /// Its stderr.
+    pub stderr: String,
+}
+
+impl Finished {
+    /// The exit code (`None` when killed by a signal).
+    pub fn code(&self) -> Option<i32> {
+        self.status.code()
+    }
+
+    /// Asserts the exit code, printing everything useful if it differs.
+    pub fn assert_code(&self, expected: i32) -> &Self {
+        assert_eq!(
+            self.code(),
+            Some(expected),
+            "{} exited with {} (expected {expected})\n--- stdout\n{}\n--- stderr (tail)\n{}",
+            self.label,
+            self.status,
+            tail(&self.stdout, 40),
+            tail(&self.stderr, 40)
+        );
+        self
+    }
+}
+
+fn tail(s: &str, lines: usize) -> String {
+    let v: Vec<&str> = s.lines().collect();
+    v[v.len().saturating_sub(lines)..].join("\n")
+}
+
+impl Proc {
+    /// Spawns `cmd`, capturing stdout and stderr to files in `run`'s folder.
+    pub fn spawn(run: &TestRun, name: &str, mut cmd: Command) -> Self {
+        let stdout = run.path(&format!("{name}.stdout"));
+        let stderr = run.path(&format!("{name}.stderr"));
+        cmd.stdin(Stdio::null())
+            .stdout(std::fs::File::create(&stdout).expect("stdout file"))
+            .stderr(std::fs::File::create(&stderr).expect("stderr file"));
+        let label = format!("{name}: {cmd:?}");
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning {label}: {e}"));
+        Self {
+            label,
+            child: Some(child),
+            stderr,
+            stdout,
+        }
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().expect("running").id() as i32
+    }
+
+    /// Sends `sig` to the process.
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
+        unsafe {
+            libc::kill(self.pid(), sig);
+        }
+    }
+
+    /// Whether it is still running.
+    pub fn running(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+
+    /// Waits for the process to exit; kills it and panics after `timeout`.
+    pub fn wait(mut self, timeout: Duration) -> Finished {
+        let mut child = self.child.take().expect("running");
+        let start = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().expect("try_wait") {
+                break s;
+            }
+            if start.elapsed() > timeout {
+                let _ = child.kill();
+                let _ = child.wait();
+                let err = std::fs::read_to_string(&self.stderr).unwrap_or_default();
+                panic!(
+                    "{} did not finish within {timeout:?}\n--- stderr (tail)\n{}",
+                    self.label,
+                    tail(&err, 40)
+                );
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        Finished {
+            label: self.label.clone(),
+            status,
+            stdout: std::fs::read_to_string(&self.stdout).unwrap_or_default(),
+            stderr: std::fs::read_to_string(&self.stderr).unwrap_or_default(),
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs `cmd` to completion (with a timeout).
+pub fn run(run: &TestRun, name: &str, cmd: Command, timeout: Duration) -> Finished {
+    Proc::spawn(run, name, cmd).wait(timeout)
+}
+
+/// Waits until `cond` holds, checking every 10 ms, or panics after `timeout` naming `what`.
+pub fn wait_until(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !cond() {
+        assert!(
+            start.elapsed() < timeout,
+            "timed out after {timeout:?} waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A recorded state frame: its tick and the drones' positions (show frame, metres).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedFrame {
+    /// Episode.
+    pub episode: u64,
+    /// Tick.
+    pub tick: u64,
+    /// Positions, one `[x, y, z]` per drone.
+    pub positions: Vec<[f32; 3]>,
+}
+
+/// Reads every `/swarm/points` message of a recording (with the `mcap` crate), in order.
+/// `episode` and `tick` come from the matching `/swarm/metrics` messages.
+pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
+    use base64::Engine;
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let mut clouds = Vec::new();
+    let mut ticks = Vec::new();
+    for msg in mcap::MessageStream::new(&bytes).expect("a valid MCAP") {
+        let msg = msg.expect("a valid message");
+        let doc: serde_json::Value = serde_json::from_slice(&msg.data).expect("JSON message");
+        match msg.channel.topic.as_str() {
+            "/swarm/points" => {
+                let stride = doc["point_stride"].as_u64().expect("stride") as usize;
+                let data = base64::engine::general_purpose::STANDARD
+                    .decode(doc["data"].as_str().expect("data"))
+                    .expect("base64");
+                let f = |b: &[u8]| f32::from_le_bytes(b.try_into().expect("4 bytes"));
+                let positions = data
+                    .chunks_exact(stride)
+                    .map(|p| [f(&p[0..4]), f(&p[4..8]), f(&p[8..12])])
+                    .collect();
+                clouds.push(positions);
+            }
+            "/swarm/metrics" => ticks.push((
+                doc["episode"].as_u64().expect("episode"),
+                doc["tick"].as_u64().expect("tick"),
+            )),
+            _ => {}
+        }
+    }
+    assert_eq!(
+        clouds.len(),
+        ticks.len(),
+        "one metrics message per point cloud"
+    );
+    clouds
+        .into_iter()
+        .zip(ticks)
+        .map(|(positions, (episode, tick))| RecordedFrame {
+            episode,
+            tick,
+            positions,
+        })
+        .collect()
+}
+
+/// Runs the independent Python reader on a recording and returns its JSON report and whether
+/// it passed.
+pub fn python_check(path: &Path, truncated: bool) -> (serde_json::Value, bool) {
+    let mut cmd = Command::new(python());
+    cmd.arg(workspace().join("tests/python/check_mcap.py"))
+        .arg(path);
+    if truncated {
+        cmd.arg("--truncated");
+    }
+    let out = cmd.output().expect("running the Python MCAP check");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "check_mcap.py printed no JSON ({e})\n{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    (report, out.status.success())
+}

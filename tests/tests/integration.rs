@@ -1,1 +1,8 @@
+//! Integration tests: the real binaries as separate processes over real iceoryx2.
+//!
+//! - `pipeline`: a full show, bit-identical to an in-process computation, read back by two
+//!   independent MCAP readers;
+//! - `faults`: bad input, config mismatches, signals and killed processes.
 
+mod faults;
+mod pipeline;

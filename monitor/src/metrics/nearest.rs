@@ -63,7 +63,7 @@ impl NearestNeighbours {
             fill[c] += 1;
         }
         let max_r = dims.iter().copied().max().unwrap_or(1);
-        for i in 0..n {
+        for (i, out_i) in out.iter_mut().enumerate() {
             let home = [coord(i, 0), coord(i, 1), coord(i, 2)];
             let (px, py, pz) = (p.x[i], p.y[i], p.z[i]);
             let mut best = f32::INFINITY;
@@ -100,7 +100,7 @@ impl NearestNeighbours {
                     break;
                 }
             }
-            out[i] = best.sqrt();
+            *out_i = best.sqrt();
         }
     }
 }

@@ -1,0 +1,214 @@
+//! Bad input, mismatched configs, signals and killed processes.
+
+use std::time::Duration;
+
+use genswarms_tests::{Proc, TestRun, python_check, run, wait_until};
+
+const LONG: Duration = Duration::from_secs(60);
+
+#[test]
+fn a_bad_config_exits_2_naming_the_field_in_every_binary() {
+    let t = TestRun::new("bad-config");
+    let bad = t.write("bad.toml", "[orca]\nradius = -1.0\n");
+    let cases: [(&str, &[&str]); 4] = [
+        ("generator", &["show", "--config"]),
+        ("generator", &["node", "--config"]),
+        ("navigator", &["--config"]),
+        ("monitor", &["--config"]),
+    ];
+    for (binary, args) in cases {
+        let mut cmd = t.command(binary, args, false);
+        cmd.arg(&bad);
+        let done = run(&t, binary, cmd, LONG);
+        done.assert_code(2);
+        assert!(
+            done.stderr.contains("orca.radius = -1"),
+            "{}: {}",
+            binary,
+            done.stderr
+        );
+    }
+    let typo = t.write("typo.toml", "dronez = 5\n");
+    let mut cmd = t.command("navigator", &["--config"], false);
+    cmd.arg(&typo);
+    let done = run(&t, "typo", cmd, LONG);
+    done.assert_code(2);
+    assert!(
+        done.stderr.contains("dronez") && done.stderr.contains("typo.toml"),
+        "{}",
+        done.stderr
+    );
+}
+
+#[test]
+fn bad_flags_and_bad_target_files_exit_2() {
+    let t = TestRun::new("bad-input");
+    let done = run(
+        &t,
+        "flag",
+        t.command("generator", &["show", "--steps", "zero"], false),
+        LONG,
+    );
+    done.assert_code(2);
+    let short = t.write("short.csv", "0,0,0\n1,1,1\n");
+    let mut cmd = t.command("generator", &["show", "--drones", "16", "--target"], false);
+    cmd.arg(&short);
+    let done = run(&t, "target", cmd, LONG);
+    done.assert_code(2);
+    assert!(
+        done.stderr.contains("short.csv") && done.stderr.contains("16 drones"),
+        "{}",
+        done.stderr
+    );
+    let nan = t.write("nan.csv", "0,0,nan\n");
+    let mut cmd = t.command("generator", &["show", "--drones", "1", "--target"], false);
+    cmd.arg(&nan);
+    run(&t, "nan", cmd, LONG).assert_code(2);
+}
+
+#[test]
+fn a_generator_with_a_different_config_is_refused_by_both_sides() {
+    let t = TestRun::new("hash-mismatch");
+    let nav = Proc::spawn(
+        &t,
+        "navigator",
+        t.command(
+            "navigator",
+            &["--no-monitor", "--drones", "64", "--steps", "10"],
+            true,
+        ),
+    );
+    let generator = Proc::spawn(
+        &t,
+        "generator",
+        t.command(
+            "generator",
+            &["node", "--no-monitor", "--drones", "64", "--steps", "11"],
+            true,
+        ),
+    );
+    let g = generator.wait(LONG);
+    let n = nav.wait(LONG);
+    g.assert_code(2);
+    assert!(
+        g.stderr.contains("config hash mismatch") && g.stderr.contains("steps"),
+        "{}",
+        g.stderr
+    );
+    n.assert_code(2);
+    assert!(n.stderr.contains("refused"), "{}", n.stderr);
+}
+
+#[test]
+fn processes_started_on_their_own_in_any_order_fly_the_show() {
+    let t = TestRun::new("standalone");
+    let mcap = t.path("own.mcap");
+    let args = ["--drones", "128", "--steps", "20", "--shape", "torus"];
+    let nav = Proc::spawn(&t, "navigator", t.command("navigator", &args, true));
+    let generator = {
+        let mut a = vec!["node"];
+        a.extend(args);
+        Proc::spawn(&t, "generator", t.command("generator", &a, true))
+    };
+    let mut mon_cmd = t.command("monitor", &args, true);
+    mon_cmd.arg("--out").arg(&mcap);
+    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    nav.wait(LONG).assert_code(0);
+    generator.wait(LONG).assert_code(0);
+    monitor.wait(LONG).assert_code(0);
+    let (report, ok) = python_check(&mcap, false);
+    assert!(ok, "{report:#}");
+    assert_eq!(report["messages"]["/swarm/points"], 21);
+}
+
+#[test]
+fn sigterm_stops_all_three_cleanly_and_finalises_the_recording() {
+    let t = TestRun::new("sigterm");
+    let out = t.path("out");
+    let mut cmd = t.command(
+        "generator",
+        &["show", "--drones", "16", "--steps", "100000", "--json"],
+        false,
+    );
+    cmd.arg("--out")
+        .arg(&out)
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    let show = Proc::spawn(&t, "show", cmd);
+    let mcap = out.join("show.mcap");
+    wait_until("the recording to grow", LONG, || {
+        std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 200_000)
+    });
+    show.signal(libc::SIGTERM);
+    let done = show.wait(LONG);
+    done.assert_code(1); // the show did not complete
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    assert!(
+        summary["failed_checks"].to_string().contains("interrupted"),
+        "{summary:#}"
+    );
+    let (report, ok) = python_check(&mcap, false);
+    assert!(ok, "the interrupted recording is finalised: {report:#}");
+    assert_eq!(report["complete"], true);
+}
+
+#[test]
+fn a_killed_monitor_leaves_a_recording_readable_up_to_its_last_chunk() {
+    let t = TestRun::new("kill-monitor");
+    let mcap = t.path("killed.mcap");
+    let args = ["--drones", "64", "--steps", "20000"];
+    let mut mon_cmd = t.command("monitor", &args, true);
+    mon_cmd.arg("--out").arg(&mcap);
+    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    let nav = Proc::spawn(&t, "navigator", t.command("navigator", &args, true));
+    let mut gen_args = vec!["node"];
+    gen_args.extend(args);
+    let generator = Proc::spawn(&t, "generator", t.command("generator", &gen_args, true));
+    wait_until("the recording to grow", LONG, || {
+        std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 100_000)
+    });
+    monitor.signal(libc::SIGKILL);
+    let m = monitor.wait(LONG);
+    assert_eq!(m.code(), None, "killed by a signal");
+    // The show goes on without its monitor.
+    nav.wait(LONG).assert_code(0);
+    generator.wait(LONG).assert_code(0);
+    let (report, ok) = python_check(&mcap, true);
+    assert!(ok, "{report:#}");
+    assert_eq!(report["complete"], false, "no footer was written");
+    let points = report["messages"]["/swarm/points"].as_u64().unwrap();
+    assert!(points > 0, "{report:#}");
+}
+
+#[test]
+fn a_killed_generator_makes_the_navigator_fail_with_a_clear_message() {
+    let t = TestRun::new("kill-generator");
+    let cfg = t.write(
+        "show.toml",
+        "drones = 64\nsteps = 100000\n[ipc]\nrequire_monitor = false\nfield_deadline_ms = 200\npeer_timeout_ms = 1500\n",
+    );
+    let cfg = cfg.to_str().expect("UTF-8 test path");
+    let mut nav = Proc::spawn(
+        &t,
+        "navigator",
+        t.command("navigator", &["--config", cfg], true),
+    );
+    let generator = Proc::spawn(
+        &t,
+        "generator",
+        t.command("generator", &["node", "--config", cfg], true),
+    );
+    let stderr = t.path("navigator.stderr");
+    wait_until("the show to start", LONG, || {
+        std::fs::read_to_string(&stderr).is_ok_and(|s| s.contains("generator is ready"))
+    });
+    assert!(nav.running());
+    generator.signal(libc::SIGKILL);
+    let n = nav.wait(LONG);
+    n.assert_code(1);
+    assert!(
+        n.stderr.contains("no field from the generator"),
+        "{}",
+        n.stderr
+    );
+}
