@@ -140,6 +140,8 @@ pub struct StartConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Avoidance {
+    /// ORCA-3D inside the loop (Gen-Swarms, Algorithm 2), with the `[orca]` parameters.
+    Orca,
     /// Pass-through: the new velocity is the field (the open-loop CFM baseline).
     None,
 }
@@ -148,14 +150,17 @@ pub enum Avoidance {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NavigatorConfig {
-    /// Avoidance stage between the field and the integrator.
+    /// Avoidance stage between the field and the integrator (default ORCA).
     pub avoidance: Avoidance,
+    /// Worker threads of the avoidance stage; 0 = one per core. Results do not depend on it.
+    pub threads: u32,
 }
 
 impl Default for NavigatorConfig {
     fn default() -> Self {
         Self {
-            avoidance: Avoidance::None,
+            avoidance: Avoidance::Orca,
+            threads: 0,
         }
     }
 }

@@ -23,6 +23,7 @@ pub mod episode;
 pub mod error;
 pub mod ipc;
 pub mod msg;
+pub mod nearest;
 pub mod planes;
 pub mod points;
 pub mod session;

@@ -1,13 +1,11 @@
 //! Built-in target formations in model units, sampled deterministically and evenly.
 //!
-//! Points come from low-discrepancy sequences mapped through each surface's area measure, so
-//! any count M gives an even spread with no randomness at all.
+//! Points come from Fibonacci lattices mapped through each surface's area measure, so any
+//! count M gives an even spread with no randomness at all.
 
 use genswarms_common::config::BuiltinShape;
 
 const GOLDEN: f64 = 0.618_033_988_749_894_9;
-const PLASTIC_1: f64 = 0.754_877_666_246_692_7; // R2 sequence (Roberts), 1/ρ
-const PLASTIC_2: f64 = 0.569_840_290_998_053_3; // 1/ρ²
 
 /// Sphere radius (model units).
 pub const SPHERE_RADIUS: f64 = 1.5;
@@ -25,11 +23,6 @@ pub fn sample(shape: BuiltinShape, count: usize) -> Vec<[f32; 3]> {
         BuiltinShape::Torus => torus(count),
         BuiltinShape::Cube => cube(count),
     }
-}
-
-fn r2(i: usize) -> (f64, f64) {
-    let i = i as f64 + 0.5;
-    ((i * PLASTIC_1).fract(), (i * PLASTIC_2).fract())
 }
 
 /// Fibonacci lattice: equal-area bands in y, golden-angle steps in azimuth.
@@ -54,7 +47,9 @@ fn torus(count: usize) -> Vec<[f32; 3]> {
     let tau = std::f64::consts::TAU;
     (0..count)
         .map(|i| {
-            let (a, b) = r2(i);
+            // A 2-D Fibonacci lattice: equal-area bands in v, golden-ratio steps in u.
+            let a = (i as f64 * GOLDEN).fract();
+            let b = (i as f64 + 0.5) / count as f64;
             let u = tau * a;
             // Invert F(v) = (R v + r sin v)/(2πR) = b by Newton's method (F is monotone).
             let target = b * tau * big;
@@ -74,13 +69,19 @@ fn torus(count: usize) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// Cube surface: point i lies on face i mod 6 at an R2-sequence position.
+/// Cube surface: point i lies on face i mod 6, at a 2-D Fibonacci-lattice position inset by
+/// half a spacing from the edges, so points of neighbouring faces do not crowd an edge.
 fn cube(count: usize) -> Vec<[f32; 3]> {
     let h = CUBE_SIDE / 2.0;
+    let per_face = count.div_ceil(6).max(1);
+    let margin = 0.5 / (per_face as f64).sqrt();
+    let inset = |v: f64| CUBE_SIDE * (margin + (1.0 - 2.0 * margin) * v) - h;
     (0..count)
         .map(|i| {
-            let (a, b) = r2(i);
-            let (s, t) = (CUBE_SIDE * a - h, CUBE_SIDE * b - h);
+            let j = i / 6;
+            let a = (j as f64 * GOLDEN).fract();
+            let b = (j as f64 + 0.5) / per_face as f64;
+            let (s, t) = (inset(a), inset(b));
             let p = match i % 6 {
                 0 => [h, s, t],
                 1 => [-h, s, t],

@@ -6,6 +6,8 @@
 use genswarms_common::config::{Avoidance as AvoidanceKind, ShowConfig};
 use genswarms_common::planes::{Planes, PlanesMut};
 
+use crate::orca::vec3::V3;
+use crate::orca::{Orca, OrcaParams};
 use crate::swarm::Swarm;
 
 /// A collision-avoidance stage.
@@ -19,6 +21,11 @@ pub trait Avoidance {
     /// Computes the new velocity of every drone from the swarm's current state and the
     /// preferred velocities (all finite).
     fn step(&mut self, swarm: &Swarm, preferred: Planes<'_>, new_velocity: PlanesMut<'_>);
+
+    /// Degenerate-input guards the stage has applied so far (see `orca::agent`).
+    fn guard_hits(&self) -> u64 {
+        0
+    }
 }
 
 /// No avoidance: the new velocity is the preferred one.
@@ -39,9 +46,80 @@ impl Avoidance for PassThrough {
     }
 }
 
+/// ORCA-3D in model units and flow time (method-spec §5.4): the swarm's metres are divided by
+/// the show scale on the way in and the new velocities multiplied by it on the way out, so the
+/// `[orca]` parameters and RVO2-3D's ε keep the meaning they have in the method.
+#[derive(Debug)]
+pub struct OrcaAvoidance {
+    orca: Orca,
+    scale_m: f32,
+    pos: Vec<V3>,
+    vel: Vec<V3>,
+    pref: Vec<V3>,
+    out: Vec<V3>,
+}
+
+impl OrcaAvoidance {
+    /// The stage of `config` (time step 1/K, `[orca]` parameters, `navigator.threads`).
+    pub fn new(config: &ShowConfig) -> Self {
+        let threads = match config.navigator.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            t => t as usize,
+        };
+        let m = config.drones as usize;
+        Self {
+            orca: Orca::new(OrcaParams::from_config(&config.orca, config.dt()), threads),
+            scale_m: config.metrics.scale_m,
+            pos: Vec::with_capacity(m),
+            vel: Vec::with_capacity(m),
+            pref: Vec::with_capacity(m),
+            out: Vec::with_capacity(m),
+        }
+    }
+}
+
+fn to_model(p: Planes<'_>, inv: f32, out: &mut Vec<V3>) {
+    out.clear();
+    out.extend(
+        p.x.iter()
+            .zip(p.y)
+            .zip(p.z)
+            .map(|((x, y), z)| [x * inv, y * inv, z * inv]),
+    );
+}
+
+impl Avoidance for OrcaAvoidance {
+    fn name(&self) -> &'static str {
+        "orca"
+    }
+
+    fn begin_episode(&mut self, _swarm: &Swarm) {}
+
+    fn step(&mut self, swarm: &Swarm, preferred: Planes<'_>, new_velocity: PlanesMut<'_>) {
+        let inv = 1.0 / self.scale_m;
+        to_model(swarm.positions(), inv, &mut self.pos);
+        to_model(swarm.velocities(), inv, &mut self.vel);
+        to_model(preferred, inv, &mut self.pref);
+        self.out.resize(self.pos.len(), [0.0; 3]);
+        self.orca
+            .new_velocities(&self.pos, &self.vel, &self.pref, &mut self.out);
+        for (i, v) in self.out.iter().enumerate() {
+            new_velocity.x[i] = v[0] * self.scale_m;
+            new_velocity.y[i] = v[1] * self.scale_m;
+            new_velocity.z[i] = v[2] * self.scale_m;
+        }
+    }
+
+    fn guard_hits(&self) -> u64 {
+        let g = self.orca.guards();
+        g.zero_normal + g.negative_discriminant + g.nonfinite_pref
+    }
+}
+
 /// The stage named by `config.navigator.avoidance`.
 pub fn from_config(config: &ShowConfig) -> Box<dyn Avoidance> {
     match config.navigator.avoidance {
+        AvoidanceKind::Orca => Box::new(OrcaAvoidance::new(config)),
         AvoidanceKind::None => Box::new(PassThrough),
     }
 }

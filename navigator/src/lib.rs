@@ -16,8 +16,10 @@
 //! ```
 
 pub mod avoidance;
+pub mod fly;
 pub mod intake;
 pub mod node;
+pub mod orca;
 pub mod step;
 pub mod swarm;
 

@@ -1,19 +1,25 @@
-//! `navigator`: integrates the swarm under the generator's field, tick by tick.
+//! `navigator`: integrates the swarm under the generator's field, tick by tick; `navigator fly`
+//! flies a formation transition with ORCA-3D alone.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use clap::Parser;
+use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
+use genswarms_common::points;
+use genswarms_navigator::fly::{FlyOptions, fly, write_trajectory};
+use genswarms_navigator::orca::OrcaParams;
 
 /// Runs the navigator of a genswarms show: it owns the drones, publishes their state, applies
-/// the avoidance stage to the generator's field and integrates, in lockstep with the generator.
-/// Start it with the same config and run id as the generator and the monitor (`generator show`
-/// does all three for you).
+/// the avoidance stage (ORCA-3D by default) to the generator's field and integrates, in
+/// lockstep with the generator. Start it with the same config and run id as the generator and
+/// the monitor (`generator show` does all three for you).
 #[derive(Debug, Parser)]
-#[command(version, after_help = EXIT_CODES_HELP)]
+#[command(version, after_help = EXIT_CODES_HELP, args_conflicts_with_subcommands = true)]
 struct Args {
+    #[command(subcommand)]
+    command: Option<Cmd>,
     #[command(flatten)]
     config: ConfigArgs,
     #[command(flatten)]
@@ -23,7 +29,140 @@ struct Args {
     summary: Option<PathBuf>,
 }
 
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Fly drones from START to GOALS with goal-directed ORCA-3D (metres, seconds).
+    ///
+    /// Each step drone i prefers (goal_i − x_i), scaled down to --max-speed when longer.
+    /// Writes the trajectory as float32 .npy [steps+1, N, 3].
+    Fly(FlyArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct FlyArgs {
+    /// Start positions (.npy float32 N×3 or CSV x,y,z; metres)
+    #[arg(long, value_name = "START")]
+    from: PathBuf,
+    /// Goals, one per drone, in the same order (.npy or CSV; metres)
+    #[arg(long, value_name = "GOALS")]
+    to: PathBuf,
+    /// Steps to fly
+    #[arg(long, default_value_t = 100)]
+    steps: usize,
+    /// Time step (s)
+    #[arg(long, default_value_t = 0.1)]
+    dt: f32,
+    /// Drone radius (m); ORCA keeps centres 2·radius apart
+    #[arg(long, default_value_t = 1.0)]
+    radius: f32,
+    /// Speed limit (m/s)
+    #[arg(long, default_value_t = 10.0)]
+    max_speed: f32,
+    /// Neighbour search radius (m)
+    #[arg(long, default_value_t = 10.0)]
+    neighbor_dist: f32,
+    /// Neighbours considered per drone
+    #[arg(long, default_value_t = 10)]
+    max_neighbors: usize,
+    /// Time horizon of the avoidance (s)
+    #[arg(long, default_value_t = 2.0)]
+    time_horizon: f32,
+    /// Worker threads (0 = one per core); results do not depend on it
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Trajectory output (.npy)
+    #[arg(long, value_name = "TRAJ")]
+    out: PathBuf,
+    /// Print the summary as JSON
+    #[arg(long)]
+    json: bool,
+}
+
+fn bad(
+    field: &'static str,
+    value: impl std::fmt::Display,
+    expected: &'static str,
+) -> anyhow::Error {
+    genswarms_common::Error::Config {
+        field,
+        value: value.to_string(),
+        expected,
+    }
+    .into()
+}
+
+fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
+    for (field, v) in [
+        ("--dt", a.dt),
+        ("--radius", a.radius),
+        ("--max-speed", a.max_speed),
+        ("--neighbor-dist", a.neighbor_dist),
+        ("--time-horizon", a.time_horizon),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(field, v, "must be a finite number > 0"));
+        }
+    }
+    if a.max_neighbors == 0 {
+        return Err(bad("--max-neighbors", 0, "must be ≥ 1"));
+    }
+    let from = points::read_points(&a.from)?;
+    let to = points::read_points(&a.to)?;
+    if from.len() != to.len() {
+        return Err(genswarms_common::Error::Points {
+            path: a.to.clone(),
+            message: format!(
+                "holds {} goals for {} drones in {}",
+                to.len(),
+                from.len(),
+                a.from.display()
+            ),
+        }
+        .into());
+    }
+    let threads = match a.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    let params = OrcaParams {
+        time_step: a.dt,
+        neighbor_dist: a.neighbor_dist,
+        max_neighbors: a.max_neighbors,
+        time_horizon: a.time_horizon,
+        radius: a.radius,
+        max_speed: a.max_speed,
+    };
+    let n = from.len();
+    let (traj, mut summary) = fly(&FlyOptions {
+        from,
+        to,
+        steps: a.steps,
+        params,
+        threads,
+    });
+    write_trajectory(&a.out, &traj, n).with_context(|| format!("writing {}", a.out.display()))?;
+    summary.trajectory = Some(a.out.clone());
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "flew {} drones {} steps: final {:.3}% within 2r, min distance {:.3} m, mean {:.3} m from goal, {:.3} ms/step\ntrajectory {}",
+            summary.drones,
+            summary.steps,
+            summary.final_pct_within_2r,
+            summary.min_distance_m.unwrap_or(f32::NAN),
+            summary.mean_distance_to_goal_m,
+            summary.median_step_ms,
+            a.out.display()
+        );
+    }
+    Ok(EXIT_OK)
+}
+
 fn run(args: Args) -> anyhow::Result<u8> {
+    if let Some(Cmd::Fly(a)) = args.command {
+        return run_fly(a);
+    }
     let config = args.config.resolve()?;
     let ipc = args.ipc.resolve()?;
     let report = genswarms_navigator::node::run(&ipc, &config)?;

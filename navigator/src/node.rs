@@ -33,6 +33,9 @@ pub struct NavReport {
     pub quarantined: u64,
     /// Avoidance stage used.
     pub avoidance: String,
+    /// Degenerate-input guards the avoidance stage applied (ORCA: zero normals, clamped
+    /// discriminants, non-finite preferred velocities).
+    pub avoidance_guards: u64,
     /// Wall time of the episodes, start to end (s).
     pub wall_s: f64,
     /// Median time from publishing a state to receiving its field (µs): generator + IPC.
@@ -183,6 +186,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         report.episodes += 1;
     }
     report.wall_s = started.elapsed().as_secs_f64();
+    report.avoidance_guards = stepper.guard_hits();
     report.median_field_wait_us = median(&mut waits);
     report.median_step_us = median(&mut steps_ns);
     session.shutdown()?;

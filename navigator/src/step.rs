@@ -56,6 +56,11 @@ impl Stepper {
         self.avoidance.name()
     }
 
+    /// Degenerate-input guards the avoidance stage applied so far.
+    pub fn guard_hits(&self) -> u64 {
+        self.avoidance.guard_hits()
+    }
+
     /// Resets per-episode state.
     pub fn begin_episode(&mut self, swarm: &Swarm) {
         let m = swarm.len();

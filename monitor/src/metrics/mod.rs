@@ -1,8 +1,7 @@
 //! Live safety metrics of one frame: nearest-neighbour distances, the collision share at κ,
 //! and speed statistics (method-spec §8.4).
 
-pub mod nearest;
 pub mod tick;
 
-pub use nearest::NearestNeighbours;
+pub use genswarms_common::nearest::NearestNeighbours;
 pub use tick::{TickMetrics, frame_metrics};

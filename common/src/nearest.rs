@@ -5,7 +5,7 @@
 //! at most r·h, the least distance to anything outside the shells searched. The whole frame
 //! costs O(M) for evenly spread swarms, and the buffers survive from frame to frame.
 
-use genswarms_common::planes::Planes;
+use crate::planes::Planes;
 
 /// Reusable grid and buffers for nearest-neighbour queries.
 #[derive(Debug, Default, Clone)]

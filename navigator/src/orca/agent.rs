@@ -1,0 +1,152 @@
+//! One agent's new velocity (`Agent::computeNewVelocity` of RVO2-3D): an ORCA half-space per
+//! neighbour (method-spec §6.3), then the linear programs.
+//!
+//! The only intended deviations from RVO2-3D are the guards for degenerate input, each counted:
+//! - a zero-length w (two agents at the same position with the same velocity, or a cone-side
+//!   construction that degenerates) would divide by zero: an arbitrary but reciprocal unit
+//!   normal (+x for the lower agent id, −x for the higher) is used instead;
+//! - a cone discriminant b² − ac that rounding makes negative is clamped to 0 (the C++ takes a
+//!   square root of it and produces NaN);
+//! - a non-finite preferred velocity is replaced by zero (the navigator's intake already does
+//!   this; the guard keeps the library safe on its own).
+//!
+//! Ported from RVO2-3D (Copyright 2008 University of North Carolina at Chapel Hill,
+//! Apache-2.0; see NOTICE).
+
+use super::kdtree::Neighbor;
+use super::lp::{Plane, linear_program3, linear_program4};
+use super::vec3::{V3, abs, abs_sq, add, cross, dot, scale, sub};
+
+/// Agent parameters of a step (all agents share them, as `addAgent` copies the defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentParams {
+    /// Simulator time step Δ.
+    pub time_step: f32,
+    /// Time horizon τ.
+    pub time_horizon: f32,
+    /// Agent radius (the combined radius is twice this).
+    pub radius: f32,
+    /// Speed limit.
+    pub max_speed: f32,
+}
+
+/// Guard hits of one computation (see the module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Guards {
+    /// Zero-length normals replaced.
+    pub zero_normal: u64,
+    /// Negative discriminants clamped.
+    pub negative_discriminant: u64,
+    /// Non-finite preferred velocities replaced.
+    pub nonfinite_pref: u64,
+}
+
+impl Guards {
+    /// Adds `other`'s counts.
+    pub fn add(&mut self, other: &Guards) {
+        self.zero_normal += other.zero_normal;
+        self.negative_discriminant += other.negative_discriminant;
+        self.nonfinite_pref += other.nonfinite_pref;
+    }
+}
+
+#[inline]
+fn unit_or_fallback(w: V3, len: f32, me: u32, other: u32, guards: &mut Guards) -> V3 {
+    if len > 0.0 && len.is_finite() {
+        let inv = 1.0 / len;
+        [w[0] * inv, w[1] * inv, w[2] * inv]
+    } else {
+        guards.zero_normal += 1;
+        if me < other {
+            [1.0, 0.0, 0.0]
+        } else {
+            [-1.0, 0.0, 0.0]
+        }
+    }
+}
+
+/// Computes agent `me`'s new velocity from its neighbours (nearest first); `planes` and
+/// `projected` are scratch buffers.
+#[allow(clippy::too_many_arguments)] // mirrors computeNewVelocity's inputs one to one
+pub fn new_velocity(
+    me: u32,
+    position: V3,
+    velocity: V3,
+    pref: V3,
+    neighbors: &[Neighbor],
+    positions: &[V3],
+    velocities: &[V3],
+    params: &AgentParams,
+    planes: &mut Vec<Plane>,
+    projected: &mut Vec<Plane>,
+    guards: &mut Guards,
+) -> V3 {
+    planes.clear();
+    let inv_time_horizon = 1.0 / params.time_horizon;
+    let combined_radius = params.radius + params.radius;
+    let combined_radius_sq = combined_radius * combined_radius;
+    for &(_, j) in neighbors {
+        let other_pos = positions[j as usize];
+        let other_vel = velocities[j as usize];
+        let relative_position = sub(other_pos, position);
+        let relative_velocity = sub(velocity, other_vel);
+        let dist_sq = abs_sq(relative_position);
+        let normal;
+        let u;
+        if dist_sq > combined_radius_sq {
+            // No collision.
+            let w = sub(
+                relative_velocity,
+                scale(inv_time_horizon, relative_position),
+            );
+            let w_len_sq = abs_sq(w);
+            let dot_product = dot(w, relative_position);
+            if dot_product < 0.0 && dot_product * dot_product > combined_radius_sq * w_len_sq {
+                // Project on the cut-off sphere.
+                let w_len = w_len_sq.sqrt();
+                normal = unit_or_fallback(w, w_len, me, j, guards);
+                u = scale(combined_radius * inv_time_horizon - w_len, normal);
+            } else {
+                // Project on the cone.
+                let a = dist_sq;
+                let b = dot(relative_position, relative_velocity);
+                let c = abs_sq(relative_velocity)
+                    - abs_sq(cross(relative_position, relative_velocity))
+                        / (dist_sq - combined_radius_sq);
+                let mut disc = b * b - a * c;
+                if disc < 0.0 {
+                    guards.negative_discriminant += 1;
+                    disc = 0.0;
+                }
+                let t = (b + disc.sqrt()) / a;
+                let ww = sub(relative_velocity, scale(t, relative_position));
+                let ww_len = abs(ww);
+                normal = unit_or_fallback(ww, ww_len, me, j, guards);
+                u = scale(combined_radius * t - ww_len, normal);
+            }
+        } else {
+            // Collision: resolve within one time step.
+            let inv_time_step = 1.0 / params.time_step;
+            let w = sub(relative_velocity, scale(inv_time_step, relative_position));
+            let w_len = abs(w);
+            normal = unit_or_fallback(w, w_len, me, j, guards);
+            u = scale(combined_radius * inv_time_step - w_len, normal);
+        }
+        planes.push(Plane {
+            point: add(velocity, scale(0.5, u)),
+            normal,
+        });
+    }
+    let pref = if pref.iter().all(|v| v.is_finite()) {
+        pref
+    } else {
+        guards.nonfinite_pref += 1;
+        [0.0; 3]
+    };
+    let mut result = [0.0f32; 3];
+    let fail = linear_program3(planes, params.max_speed, pref, false, &mut result);
+    if fail < planes.len() {
+        linear_program4(planes, fail, params.max_speed, &mut result, projected);
+    }
+    result
+}

@@ -1,0 +1,279 @@
+//! ORCA-3D: a faithful, parallel port of RVO2-3D (method-spec §6).
+//!
+//! [`Orca`] owns the k-d tree and every scratch buffer, sized once and reused from step to step.
+//! A step builds the tree over the current positions, then computes each agent's new velocity
+//! from the previous step's positions and velocities only, so agents are independent: they are
+//! split into fixed chunks of [`CHUNK`] agents that worker threads take in turn, and the result
+//! is bit-identical for any thread count.
+//!
+//! Units are whatever the caller uses consistently; the navigator works in model units and flow
+//! time, as the method does (parameters of `[orca]` in the config).
+//!
+//! Ported from RVO2-3D, <https://github.com/snape/RVO2-3D> (Copyright 2008 University of North
+//! Carolina at Chapel Hill, Apache-2.0; see NOTICE).
+
+pub mod agent;
+pub mod kdtree;
+pub mod lp;
+pub mod vec3;
+
+use std::sync::Mutex;
+
+use genswarms_common::config::OrcaConfig;
+
+pub use agent::{AgentParams, Guards};
+use kdtree::{KdTree, Neighbor};
+use lp::Plane;
+use vec3::V3;
+
+/// Agents per work unit. Fixed (never derived from the thread count) so the split, and with it
+/// every result, is the same for 1 or N threads.
+pub const CHUNK: usize = 128;
+
+/// Validated ORCA parameters of a simulation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrcaParams {
+    /// Simulator time step Δ.
+    pub time_step: f32,
+    /// Neighbour search radius.
+    pub neighbor_dist: f32,
+    /// Neighbours considered per agent.
+    pub max_neighbors: usize,
+    /// Time horizon τ.
+    pub time_horizon: f32,
+    /// Agent radius.
+    pub radius: f32,
+    /// Speed limit.
+    pub max_speed: f32,
+}
+
+impl OrcaParams {
+    /// The `[orca]` section of a config, with time step `dt` (1/K in the pipeline).
+    pub fn from_config(orca: &OrcaConfig, dt: f32) -> Self {
+        Self {
+            time_step: dt,
+            neighbor_dist: orca.neighbor_dist,
+            max_neighbors: orca.max_neighbors as usize,
+            time_horizon: orca.time_horizon,
+            radius: orca.radius,
+            max_speed: orca.max_speed,
+        }
+    }
+
+    fn agent(&self) -> AgentParams {
+        AgentParams {
+            time_step: self.time_step,
+            time_horizon: self.time_horizon,
+            radius: self.radius,
+            max_speed: self.max_speed,
+        }
+    }
+}
+
+#[derive(Debug, Default, Clone)]
+struct Scratch {
+    neighbors: Vec<Neighbor>,
+    planes: Vec<Plane>,
+    projected: Vec<Plane>,
+    guards: Guards,
+}
+
+/// The ORCA-3D stage: the tree, scratch per worker, and guard counters.
+#[derive(Debug)]
+pub struct Orca {
+    params: OrcaParams,
+    threads: usize,
+    tree: KdTree,
+    scratch: Vec<Scratch>,
+    guards: Guards,
+}
+
+impl Orca {
+    /// A stage with `threads` workers (at least 1).
+    pub fn new(params: OrcaParams, threads: usize) -> Self {
+        let threads = threads.max(1);
+        let scratch = (0..threads)
+            .map(|_| Scratch {
+                neighbors: Vec::with_capacity(params.max_neighbors),
+                planes: Vec::with_capacity(params.max_neighbors),
+                projected: Vec::with_capacity(params.max_neighbors),
+                guards: Guards::default(),
+            })
+            .collect();
+        Self {
+            params,
+            threads,
+            tree: KdTree::default(),
+            scratch,
+            guards: Guards::default(),
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &OrcaParams {
+        &self.params
+    }
+
+    /// Guard hits since the stage was created.
+    pub fn guards(&self) -> Guards {
+        self.guards
+    }
+
+    /// Computes every agent's new velocity into `out` from positions, (previous) velocities and
+    /// preferred velocities, all of one length.
+    pub fn new_velocities(
+        &mut self,
+        positions: &[V3],
+        velocities: &[V3],
+        pref: &[V3],
+        out: &mut [V3],
+    ) {
+        let n = positions.len();
+        assert!(
+            velocities.len() == n && pref.len() == n && out.len() == n,
+            "ORCA inputs and output have one entry per agent"
+        );
+        self.tree.build(positions);
+        let params = self.params;
+        let agent = params.agent();
+        let range_sq = params.neighbor_dist * params.neighbor_dist;
+        let tree = &self.tree;
+        let work = |first: usize, chunk: &mut [V3], s: &mut Scratch| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let i = first + k;
+                tree.neighbors(
+                    i as u32,
+                    positions[i],
+                    range_sq,
+                    params.max_neighbors,
+                    &mut s.neighbors,
+                );
+                *o = agent::new_velocity(
+                    i as u32,
+                    positions[i],
+                    velocities[i],
+                    pref[i],
+                    &s.neighbors,
+                    positions,
+                    velocities,
+                    &agent,
+                    &mut s.planes,
+                    &mut s.projected,
+                    &mut s.guards,
+                );
+            }
+        };
+        if self.threads == 1 || n <= CHUNK {
+            let s = &mut self.scratch[0];
+            for (c, chunk) in out.chunks_mut(CHUNK).enumerate() {
+                work(c * CHUNK, chunk, s);
+            }
+        } else {
+            let queue = Mutex::new(out.chunks_mut(CHUNK).enumerate());
+            let next = || {
+                queue
+                    .lock()
+                    .expect("no worker panics while holding the queue")
+                    .next()
+            };
+            let (first, rest) = self.scratch.split_at_mut(1);
+            crossbeam::scope(|scope| {
+                for s in rest.iter_mut() {
+                    scope.spawn(|_| {
+                        while let Some((c, chunk)) = next() {
+                            work(c * CHUNK, chunk, s);
+                        }
+                    });
+                }
+                while let Some((c, chunk)) = next() {
+                    work(c * CHUNK, chunk, &mut first[0]);
+                }
+            })
+            .expect("ORCA workers do not panic");
+        }
+        for s in &mut self.scratch {
+            self.guards.add(&s.guards);
+            s.guards = Guards::default();
+        }
+    }
+}
+
+/// A complete ORCA simulation (the RVO2-3D simulator's API, all agents at once): positions and
+/// velocities persist between steps.
+#[derive(Debug)]
+pub struct Simulator {
+    orca: Orca,
+    positions: Vec<V3>,
+    velocities: Vec<V3>,
+    pref: Vec<V3>,
+    next: Vec<V3>,
+}
+
+impl Simulator {
+    /// Agents at `positions`, all with `initial_velocity`.
+    pub fn new(params: OrcaParams, threads: usize, positions: &[V3], initial_velocity: V3) -> Self {
+        let n = positions.len();
+        Self {
+            orca: Orca::new(params, threads),
+            positions: positions.to_vec(),
+            velocities: vec![initial_velocity; n],
+            pref: vec![[0.0; 3]; n],
+            next: vec![[0.0; 3]; n],
+        }
+    }
+
+    /// Number of agents.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Whether there are no agents.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+
+    /// Current positions.
+    pub fn positions(&self) -> &[V3] {
+        &self.positions
+    }
+
+    /// Current velocities.
+    pub fn velocities(&self) -> &[V3] {
+        &self.velocities
+    }
+
+    /// Preferred velocities, to set before a step.
+    pub fn pref_velocities_mut(&mut self) -> &mut [V3] {
+        &mut self.pref
+    }
+
+    /// Guard hits so far.
+    pub fn guards(&self) -> Guards {
+        self.orca.guards()
+    }
+
+    /// One step: new velocities, then v ← v_new, p ← p + Δ·v (`RVOSimulator::doStep`).
+    pub fn step(&mut self) {
+        self.orca.new_velocities(
+            &self.positions,
+            &self.velocities,
+            &self.pref,
+            &mut self.next,
+        );
+        let dt = self.orca.params.time_step;
+        for ((p, v), nv) in self
+            .positions
+            .iter_mut()
+            .zip(&mut self.velocities)
+            .zip(&self.next)
+        {
+            *v = *nv;
+            p[0] += v[0] * dt;
+            p[1] += v[1] * dt;
+            p[2] += v[2] * dt;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
