@@ -65,8 +65,9 @@ fn unit_or_fallback(w: V3, len: f32, me: u32, other: u32, guards: &mut Guards) -
     }
 }
 
-/// Computes agent `me`'s new velocity from its neighbours (nearest first); `planes` and
-/// `projected` are scratch buffers.
+/// Computes agent `me`'s new velocity from its neighbours (nearest first). A neighbour's
+/// `.1` indexes `positions` and `velocities`, and `ids` maps it to its agent id (for the
+/// reciprocal fallback normal). `planes` and `projected` are scratch buffers.
 #[allow(clippy::too_many_arguments)] // mirrors computeNewVelocity's inputs one to one
 pub fn new_velocity(
     me: u32,
@@ -76,6 +77,7 @@ pub fn new_velocity(
     neighbors: &[Neighbor],
     positions: &[V3],
     velocities: &[V3],
+    ids: &[u32],
     params: &AgentParams,
     planes: &mut Vec<Plane>,
     projected: &mut Vec<Plane>,
@@ -85,9 +87,10 @@ pub fn new_velocity(
     let inv_time_horizon = 1.0 / params.time_horizon;
     let combined_radius = params.radius + params.radius;
     let combined_radius_sq = combined_radius * combined_radius;
-    for &(_, j) in neighbors {
-        let other_pos = positions[j as usize];
-        let other_vel = velocities[j as usize];
+    for &(_, slot) in neighbors {
+        let other_pos = positions[slot as usize];
+        let other_vel = velocities[slot as usize];
+        let j = ids[slot as usize];
         let relative_position = sub(other_pos, position);
         let relative_velocity = sub(velocity, other_vel);
         let dist_sq = abs_sq(relative_position);

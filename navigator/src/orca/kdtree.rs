@@ -35,9 +35,11 @@ pub struct KdTree {
     order: Vec<u32>,
     /// Positions in tree order (a copy, for locality).
     pos: Vec<V3>,
+    /// Tree slot of each agent id (the inverse of `order`).
+    slot_of: Vec<u32>,
 }
 
-/// A neighbour found by a query: squared distance and agent id.
+/// A neighbour found by a query: squared distance and its tree slot (see [`KdTree::ids`]).
 pub type Neighbor = (f32, u32);
 
 impl KdTree {
@@ -54,6 +56,20 @@ impl KdTree {
         }
         self.nodes.resize(2 * n - 1, Node::default());
         self.build_node(0, n, 0);
+        self.slot_of.resize(n, 0);
+        for (slot, &id) in self.order.iter().enumerate() {
+            self.slot_of[id as usize] = slot as u32;
+        }
+    }
+
+    /// Agent ids in tree order: slot k holds agent `ids()[k]`.
+    pub fn ids(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Positions in tree order.
+    pub fn positions(&self) -> &[V3] {
+        &self.pos
     }
 
     fn build_node(&mut self, begin: usize, end: usize, node: usize) {
@@ -110,8 +126,24 @@ impl KdTree {
     }
 
     /// Fills `out` with the up to `max_neighbors` nearest agents to agent `me` (at `p`) whose
-    /// squared distance is below `range_sq`, nearest first.
+    /// squared distance is below `range_sq`, nearest first, as (squared distance, agent id).
     pub fn neighbors(
+        &self,
+        me: u32,
+        p: V3,
+        range_sq: f32,
+        max_neighbors: usize,
+        out: &mut Vec<Neighbor>,
+    ) {
+        let slot = self.slot_of.get(me as usize).copied().unwrap_or(u32::MAX);
+        self.neighbors_of_slot(slot, p, range_sq, max_neighbors, out);
+        for n in out.iter_mut() {
+            n.1 = self.order[n.1 as usize];
+        }
+    }
+
+    /// As [`Self::neighbors`] for the agent in tree slot `me` (skipped), returning tree slots.
+    pub fn neighbors_of_slot(
         &self,
         me: u32,
         p: V3,
@@ -148,16 +180,17 @@ impl KdTree {
     ) {
         let n = self.nodes[node];
         if (n.end - n.begin) as usize <= MAX_LEAF_SIZE {
-            for i in n.begin as usize..n.end as usize {
-                let id = self.order[i];
-                if id == me {
-                    continue;
-                }
-                let q = self.pos[i];
-                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                let dist_sq = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                if dist_sq < *range_sq {
-                    insert_neighbor(out, max_neighbors, (dist_sq, id), range_sq);
+            // Distances first (a branch-free loop), then the rare insertions.
+            let (b, e) = (n.begin as usize, n.end as usize);
+            let mut d2 = [0.0f32; MAX_LEAF_SIZE];
+            for (d, q) in d2.iter_mut().zip(&self.pos[b..e]) {
+                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+                *d = dx * dx + dy * dy + dz * dz;
+            }
+            for (k, &dist_sq) in d2[..e - b].iter().enumerate() {
+                let slot = (b + k) as u32;
+                if dist_sq < *range_sq && slot != me {
+                    insert_neighbor(out, max_neighbors, (dist_sq, slot), range_sq);
                 }
             }
             return;

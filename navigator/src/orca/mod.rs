@@ -86,6 +86,10 @@ pub struct Orca {
     tree: KdTree,
     scratch: Vec<Scratch>,
     guards: Guards,
+    /// Velocities, preferred velocities and results in tree order.
+    vel_t: Vec<V3>,
+    pref_t: Vec<V3>,
+    out_t: Vec<V3>,
 }
 
 impl Orca {
@@ -106,6 +110,9 @@ impl Orca {
             tree: KdTree::default(),
             scratch,
             guards: Guards::default(),
+            vel_t: Vec::new(),
+            pref_t: Vec::new(),
+            out_t: Vec::new(),
         }
     }
 
@@ -121,6 +128,10 @@ impl Orca {
 
     /// Computes every agent's new velocity into `out` from positions, (previous) velocities and
     /// preferred velocities, all of one length.
+    ///
+    /// Agents are processed in k-d tree order, with their inputs gathered into that order, so
+    /// consecutive queries touch neighbouring memory; each result is scattered back to its
+    /// agent. The order of processing does not change any result.
     pub fn new_velocities(
         &mut self,
         positions: &[V3],
@@ -134,28 +145,37 @@ impl Orca {
             "ORCA inputs and output have one entry per agent"
         );
         self.tree.build(positions);
+        let ids = self.tree.ids();
+        self.vel_t.clear();
+        self.vel_t
+            .extend(ids.iter().map(|&i| velocities[i as usize]));
+        self.pref_t.clear();
+        self.pref_t.extend(ids.iter().map(|&i| pref[i as usize]));
+        self.out_t.resize(n, [0.0; 3]);
         let params = self.params;
         let agent = params.agent();
         let range_sq = params.neighbor_dist * params.neighbor_dist;
         let tree = &self.tree;
+        let (pos_t, vel_t, pref_t) = (tree.positions(), &self.vel_t, &self.pref_t);
         let work = |first: usize, chunk: &mut [V3], s: &mut Scratch| {
             for (k, o) in chunk.iter_mut().enumerate() {
-                let i = first + k;
-                tree.neighbors(
-                    i as u32,
-                    positions[i],
+                let slot = first + k;
+                tree.neighbors_of_slot(
+                    slot as u32,
+                    pos_t[slot],
                     range_sq,
                     params.max_neighbors,
                     &mut s.neighbors,
                 );
                 *o = agent::new_velocity(
-                    i as u32,
-                    positions[i],
-                    velocities[i],
-                    pref[i],
+                    ids[slot],
+                    pos_t[slot],
+                    vel_t[slot],
+                    pref_t[slot],
                     &s.neighbors,
-                    positions,
-                    velocities,
+                    pos_t,
+                    vel_t,
+                    ids,
                     &agent,
                     &mut s.planes,
                     &mut s.projected,
@@ -163,13 +183,14 @@ impl Orca {
                 );
             }
         };
+        let out_t = &mut self.out_t;
         if self.threads == 1 || n <= CHUNK {
             let s = &mut self.scratch[0];
-            for (c, chunk) in out.chunks_mut(CHUNK).enumerate() {
+            for (c, chunk) in out_t.chunks_mut(CHUNK).enumerate() {
                 work(c * CHUNK, chunk, s);
             }
         } else {
-            let queue = Mutex::new(out.chunks_mut(CHUNK).enumerate());
+            let queue = Mutex::new(out_t.chunks_mut(CHUNK).enumerate());
             let next = || {
                 queue
                     .lock()
@@ -190,6 +211,9 @@ impl Orca {
                 }
             })
             .expect("ORCA workers do not panic");
+        }
+        for (&id, v) in ids.iter().zip(self.out_t.iter()) {
+            out[id as usize] = *v;
         }
         for s in &mut self.scratch {
             self.guards.add(&s.guards);
