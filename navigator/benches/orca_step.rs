@@ -62,8 +62,11 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// Runs 100 steps with `threads`; returns per-step ms and every 10th state (pos, vel, pref).
-fn run_ours(n: usize, threads: usize) -> (Vec<f64>, Vec<(Vec<V3>, Vec<V3>, Vec<V3>)>) {
+/// One recorded state: positions, velocities, preferred velocities.
+type State = (Vec<V3>, Vec<V3>, Vec<V3>);
+
+/// Runs 100 steps with `threads`; returns per-step ms and every 10th state.
+fn run_ours(n: usize, threads: usize) -> (Vec<f64>, Vec<State>) {
     let (mut pos, goals) = scenario(n);
     let mut vel = vec![[0.0f32; 3]; n];
     let mut pref = vec![[0.0f32; 3]; n];
@@ -131,7 +134,7 @@ fn dodgy_step(pos: &[V3], vel: &[V3], pref: &[V3]) -> f64 {
 
 /// Share of a 1-thread step spent in the neighbour search (tree build + queries, single
 /// thread).
-fn neighbour_share(state: &(Vec<V3>, Vec<V3>, Vec<V3>), step_ms: f64) -> f64 {
+fn neighbour_share(state: &State, step_ms: f64) -> f64 {
     let (pos, _, _) = state;
     let t0 = Instant::now();
     let mut tree = KdTree::default();
