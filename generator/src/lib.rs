@@ -17,6 +17,7 @@
 //! ```
 
 pub mod assign;
+pub mod data;
 pub mod field;
 pub mod node;
 pub mod shapes;

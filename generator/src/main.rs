@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
+use genswarms_generator::data::{self, Category, DATA_SEED, ScaleMode, Selection, Split};
 use genswarms_generator::{node, show, target::TargetField};
 
 /// genswarms turns a target into a safe, smooth drone show: a conditional flow-matching field
@@ -36,6 +37,11 @@ enum Cmd {
         #[arg(long, value_name = "DIR")]
         ipc_root: Option<PathBuf>,
     },
+    /// Write a procedural dataset split as float32 .npy [K, 2048, 3], optionally with a gallery.
+    ///
+    /// Shapes are fixed by (category, split, index, seed): the same command gives the same file
+    /// on every machine. Splits: val has 405 shapes, test 607; train is unbounded (--count).
+    Dataset(DatasetArgs),
     /// Run only the generator node (for deployments that start the processes themselves).
     Node {
         #[command(flatten)]
@@ -45,8 +51,134 @@ enum Cmd {
     },
 }
 
+#[derive(Debug, clap::Args)]
+struct DatasetArgs {
+    /// Shape category
+    #[arg(long, value_enum)]
+    category: Category,
+    /// Split
+    #[arg(long, value_enum)]
+    split: Split,
+    /// Number of shapes (default: the whole split; required for train)
+    #[arg(long)]
+    count: Option<usize>,
+    /// Index of the first shape
+    #[arg(long, default_value_t = 0)]
+    first: u64,
+    /// Dataset seed
+    #[arg(long, default_value_t = DATA_SEED)]
+    seed: u64,
+    /// Normalisation (method-spec §3.3)
+    #[arg(long, value_enum, default_value = "shape_unit")]
+    scale: ScaleMode,
+    /// Output file (.npy float32 [K, 2048, 3])
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Also render a gallery of the first shapes to this PNG
+    #[arg(long, value_name = "PNG")]
+    png: Option<PathBuf>,
+    /// Shapes in the gallery
+    #[arg(long, default_value_t = 24)]
+    gallery_count: usize,
+    /// Worker threads (0 = one per core)
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+fn run_dataset(a: DatasetArgs) -> anyhow::Result<u8> {
+    let limit = a.split.size();
+    let count = match (a.count, limit) {
+        (Some(c), _) => c,
+        (None, Some(n)) => n.saturating_sub(a.first as usize),
+        (None, None) => anyhow::bail!(genswarms_common::Error::Config {
+            field: "--count",
+            value: "(none)".into(),
+            expected: "required for the unbounded train split",
+        }),
+    };
+    if let Some(n) = limit
+        && a.first as usize + count > n
+    {
+        anyhow::bail!(genswarms_common::Error::Config {
+            field: "--count",
+            value: count.to_string(),
+            expected: "the shapes requested run past the end of the split (val 405, test 607)",
+        });
+    }
+    if count == 0 {
+        anyhow::bail!(genswarms_common::Error::Config {
+            field: "--count",
+            value: "0".into(),
+            expected: "must be ≥ 1",
+        });
+    }
+    let threads = match a.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    let sel = Selection {
+        category: a.category,
+        split: a.split,
+        first: a.first,
+        count,
+        seed: a.seed,
+        mode: a.scale,
+    };
+    let bar = indicatif::ProgressBar::new(count as u64).with_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} shapes, ETA {eta}")
+            .expect("a valid progress template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("{} {}", a.category.name(), a.split.name()));
+    let clouds = data::shapes(&sel, threads, &|done| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
+    genswarms_common::points::write_npy_f32(
+        &a.out,
+        &[count as u64, data::POINTS as u64, 3],
+        &flat,
+    )?;
+    println!(
+        "wrote {count} {} shapes ({} split, first {}, seed {}, {:?}) to {}",
+        a.category.name(),
+        a.split.name(),
+        a.first,
+        a.seed,
+        a.scale,
+        a.out.display()
+    );
+    if let Some(png) = &a.png {
+        let shown = count.min(a.gallery_count.max(1));
+        let titles: Vec<String> = (0..shown)
+            .map(|i| {
+                let idx = a.first + i as u64;
+                let spec = data::raw_shape(a.category, a.split, idx, a.seed, 1).spec;
+                format!("#{idx} {}", spec.variant)
+            })
+            .collect();
+        let panels: Vec<data::gallery::Panel<'_>> = titles
+            .into_iter()
+            .zip(&clouds)
+            .map(|(title, points)| data::gallery::Panel { title, points })
+            .collect();
+        let heading = format!(
+            "{} — {} split, shapes {}–{} of seed {} ({} points each)",
+            a.category.name(),
+            a.split.name(),
+            a.first,
+            a.first + shown as u64 - 1,
+            a.seed,
+            data::POINTS
+        );
+        data::gallery::render(png, &heading, &panels, 6)?;
+        println!("gallery: {}", png.display());
+    }
+    Ok(EXIT_OK)
+}
+
 fn run(args: Args) -> anyhow::Result<u8> {
     match args.command {
+        Cmd::Dataset(a) => run_dataset(a),
         Cmd::Show {
             config,
             out,
