@@ -42,6 +42,9 @@ enum Cmd {
     /// Shapes are fixed by (category, split, index, seed): the same command gives the same file
     /// on every machine. Splits: val has 405 shapes, test 607; train is unbounded (--count).
     Dataset(DatasetArgs),
+    /// Import real shapes as float32 .npy [K, 2048, 3]: meshes (OBJ, PLY, STL), PointFlow's
+    /// per-shape .npy folders, or DPM's shapenet.hdf5 (with the `hdf5` build feature).
+    Import(ImportArgs),
     /// Run only the generator node (for deployments that start the processes themselves).
     Node {
         #[command(flatten)]
@@ -83,6 +86,143 @@ struct DatasetArgs {
     /// Worker threads (0 = one per core)
     #[arg(long, default_value_t = 0)]
     threads: usize,
+}
+
+#[derive(Debug, clap::Args)]
+#[group(id = "source", required = true, multiple = false)]
+struct ImportSource {
+    /// Mesh files (.obj, .ply, .stl), one shape each, sampled by area
+    #[arg(long, value_name = "FILE", num_args = 1.., group = "source")]
+    mesh: Vec<PathBuf>,
+    /// PointFlow root (ShapeNetCore.v2.PC15k): reads <root>/<synset>/<split>/*.npy
+    #[arg(long, value_name = "DIR", group = "source")]
+    pointflow: Option<PathBuf>,
+    /// DPM's shapenet.hdf5: reads f[<synset>][<split>]
+    #[arg(long, value_name = "FILE", group = "source")]
+    hdf5: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+struct ImportArgs {
+    #[command(flatten)]
+    source: ImportSource,
+    /// Category (for --pointflow and --hdf5)
+    #[arg(long, value_enum)]
+    category: Option<Category>,
+    /// Split (for --pointflow and --hdf5)
+    #[arg(long, value_enum, default_value = "test")]
+    split: Split,
+    /// Normalisation (method-spec §3.3)
+    #[arg(long, value_enum, default_value = "shape_unit")]
+    scale: ScaleMode,
+    /// Seed of the mesh sampling (and of --random-subset)
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// PointFlow: keep a seeded random 2048 of each shape's points instead of the first 2048
+    #[arg(long)]
+    random_subset: bool,
+    /// Output file (.npy float32 [K, 2048, 3])
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+    /// Also render a gallery of the first shapes to this PNG
+    #[arg(long, value_name = "PNG")]
+    png: Option<PathBuf>,
+}
+
+fn need_category(c: Option<Category>) -> anyhow::Result<Category> {
+    c.ok_or_else(|| {
+        genswarms_common::Error::Config {
+            field: "--category",
+            value: "(none)".into(),
+            expected: "required with --pointflow and --hdf5",
+        }
+        .into()
+    })
+}
+
+fn bad_file(path: &std::path::Path, message: String) -> anyhow::Error {
+    genswarms_common::Error::Points {
+        path: path.to_path_buf(),
+        message,
+    }
+    .into()
+}
+
+fn run_import(a: ImportArgs) -> anyhow::Result<u8> {
+    let clouds: Vec<Vec<[f32; 3]>> = if !a.source.mesh.is_empty() {
+        a.source
+            .mesh
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                data::mesh::cloud(m, data::POINTS, a.seed ^ i as u64, a.scale)
+                    .map_err(|e| bad_file(&e.path, e.message))
+            })
+            .collect::<anyhow::Result<_>>()?
+    } else if let Some(root) = &a.source.pointflow {
+        let subset = if a.random_subset {
+            data::shapenet::Subset::Random(a.seed)
+        } else {
+            data::shapenet::Subset::First
+        };
+        data::shapenet::load_pointflow(root, need_category(a.category)?, a.split, subset, a.scale)
+            .map_err(|e| bad_file(&e.path, e.message))?
+    } else if let Some(path) = &a.source.hdf5 {
+        load_hdf5(path, need_category(a.category)?, a.split, a.scale)?
+    } else {
+        unreachable!("clap requires one source")
+    };
+    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
+    genswarms_common::points::write_npy_f32(
+        &a.out,
+        &[clouds.len() as u64, data::POINTS as u64, 3],
+        &flat,
+    )?;
+    println!("wrote {} shapes to {}", clouds.len(), a.out.display());
+    if let Some(png) = &a.png {
+        let panels: Vec<data::gallery::Panel<'_>> = clouds
+            .iter()
+            .take(24)
+            .enumerate()
+            .map(|(i, points)| data::gallery::Panel {
+                title: format!("#{i}"),
+                points,
+            })
+            .collect();
+        data::gallery::render(
+            png,
+            &format!("imported shapes ({})", a.out.display()),
+            &panels,
+            6,
+        )?;
+        println!("gallery: {}", png.display());
+    }
+    Ok(EXIT_OK)
+}
+
+#[cfg(feature = "hdf5")]
+fn load_hdf5(
+    path: &std::path::Path,
+    c: Category,
+    s: Split,
+    m: ScaleMode,
+) -> anyhow::Result<Vec<Vec<[f32; 3]>>> {
+    data::shapenet::load_dpm_hdf5(path, c, s, m).map_err(|e| bad_file(&e.path, e.message))
+}
+
+#[cfg(not(feature = "hdf5"))]
+fn load_hdf5(
+    path: &std::path::Path,
+    _: Category,
+    _: Split,
+    _: ScaleMode,
+) -> anyhow::Result<Vec<Vec<[f32; 3]>>> {
+    Err(bad_file(
+        path,
+        "this generator was built without HDF5 support: rebuild with `cargo build --release \
+         --features genswarms-generator/hdf5` (needs the system libhdf5, Debian: libhdf5-dev)"
+            .into(),
+    ))
 }
 
 fn run_dataset(a: DatasetArgs) -> anyhow::Result<u8> {
@@ -179,6 +319,7 @@ fn run_dataset(a: DatasetArgs) -> anyhow::Result<u8> {
 fn run(args: Args) -> anyhow::Result<u8> {
     match args.command {
         Cmd::Dataset(a) => run_dataset(a),
+        Cmd::Import(a) => run_import(a),
         Cmd::Show {
             config,
             out,

@@ -2,7 +2,9 @@
 //!
 //! - `pipeline`: a full show, bit-identical to an in-process computation, read back by two
 //!   independent MCAP readers;
-//! - `faults`: bad input, config mismatches, signals and killed processes.
+//! - `faults`: bad input, config mismatches, signals and killed processes;
+//! - `data`: the dataset and import commands, read back with numpy.
 
+mod data;
 mod faults;
 mod pipeline;

@@ -5,9 +5,11 @@
 //! points on every machine and with any number of threads.
 
 pub mod gallery;
+pub mod mesh;
 pub mod normalize;
 pub mod parts;
 pub mod procedural;
+pub mod shapenet;
 
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
