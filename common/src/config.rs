@@ -165,6 +165,17 @@ impl Default for NavigatorConfig {
     }
 }
 
+/// The spatial index of ORCA's neighbour search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum NeighborIndexKind {
+    /// A uniform grid (default; faster on this project's swarms).
+    Grid,
+    /// RVO2-3D's k-d tree (bit-for-bit agreement with the C++ library, ties included).
+    #[value(name = "kdtree")]
+    KdTree,
+}
+
 /// ORCA-3D agent parameters, in model units and flow time (method-spec §5.6).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -179,6 +190,9 @@ pub struct OrcaConfig {
     pub radius: f32,
     /// Speed limit (model units per unit flow time; paper 6, i.e. 0.06 per tick at K = 100).
     pub max_speed: f32,
+    /// Spatial index of the neighbour search (same neighbours either way; ties may order
+    /// differently).
+    pub index: NeighborIndexKind,
 }
 
 impl Default for OrcaConfig {
@@ -189,6 +203,7 @@ impl Default for OrcaConfig {
             time_horizon: 0.05,
             radius: 0.06,
             max_speed: 6.0,
+            index: NeighborIndexKind::Grid,
         }
     }
 }

@@ -1,5 +1,5 @@
-//! ORCA-3D step time: this port with 1 and 2 threads, against the `dodgy_3d` crate on the same
-//! states, in the same process.
+//! ORCA-3D step time: this port with its grid and its k-d tree index, 1 and 2 threads, against
+//! the `dodgy_3d` crate on the same states, in the same process.
 //!
 //! Scenario (issue 3): N drones from an isotropic Gaussian with σ = 33 m fly toward goals
 //! uniform on a sphere of radius 60 m; radius 1 m, max speed 10 m/s, neighbour distance 10 m,
@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use genswarms_navigator::orca::kdtree::KdTree;
 use genswarms_navigator::orca::vec3::{self, V3};
-use genswarms_navigator::orca::{Orca, OrcaParams};
+use genswarms_navigator::orca::{NeighborIndex, Orca, OrcaParams};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -31,6 +31,7 @@ const PARAMS: OrcaParams = OrcaParams {
     time_horizon: 2.0,
     radius: 1.0,
     max_speed: 10.0,
+    index: NeighborIndex::Grid,
 };
 
 fn scenario(n: usize) -> (Vec<V3>, Vec<V3>) {
@@ -66,12 +67,12 @@ fn median(v: &mut [f64]) -> f64 {
 type State = (Vec<V3>, Vec<V3>, Vec<V3>);
 
 /// Runs 100 steps with `threads`; returns per-step ms and every 10th state.
-fn run_ours(n: usize, threads: usize) -> (Vec<f64>, Vec<State>) {
+fn run_ours(n: usize, threads: usize, index: NeighborIndex) -> (Vec<f64>, Vec<State>) {
     let (mut pos, goals) = scenario(n);
     let mut vel = vec![[0.0f32; 3]; n];
     let mut pref = vec![[0.0f32; 3]; n];
     let mut next = vec![[0.0f32; 3]; n];
-    let mut orca = Orca::new(PARAMS, threads);
+    let mut orca = Orca::new(OrcaParams { index, ..PARAMS }, threads);
     let mut times = Vec::with_capacity(STEPS);
     let mut states = Vec::new();
     for step in 0..STEPS {
@@ -162,32 +163,37 @@ fn main() {
         "orca_step: median ms per ORCA step over {STEPS} steps (Gaussian σ 33 m → sphere 60 m)"
     );
     println!(
-        "{:>7} {:>9} {:>9} {:>8} {:>10} {:>12} {:>12} {:>10}",
+        "(grid: this port's default index; kd: RVO2-3D's k-d tree; dodgy_3d gets k-d tree neighbours)"
+    );
+    println!(
+        "{:>7} {:>10} {:>10} {:>7} {:>9} {:>9} {:>9} {:>12} {:>10}",
         "drones",
-        "1 thr ms",
-        "2 thr ms",
+        "grid 1thr",
+        "grid 2thr",
         "2 vs 1",
-        "dodgy ms",
-        "dodgy/1 thr",
-        "dodgy/2 thr",
-        "nbr share"
+        "kd 1thr",
+        "kd 2thr",
+        "dodgy",
+        "dodgy/grid2",
+        "kd nbr %"
     );
     for &n in sizes {
-        let (mut t1, states) = run_ours(n, 1);
-        let (mut t2, _) = run_ours(n, 2);
-        let m1 = median(&mut t1);
-        let m2 = median(&mut t2);
+        let (mut g1, _) = run_ours(n, 1, NeighborIndex::Grid);
+        let (mut g2, _) = run_ours(n, 2, NeighborIndex::Grid);
+        let (mut k1, states) = run_ours(n, 1, NeighborIndex::KdTree);
+        let (mut k2, _) = run_ours(n, 2, NeighborIndex::KdTree);
+        let (mg1, mg2) = (median(&mut g1), median(&mut g2));
+        let (mk1, mk2) = (median(&mut k1), median(&mut k2));
         let mut td: Vec<f64> = states
             .iter()
             .map(|(p, v, pr)| dodgy_step(p, v, pr))
             .collect();
         let md = median(&mut td);
-        let share = neighbour_share(&states[states.len() / 2], m1);
+        let share = neighbour_share(&states[states.len() / 2], mk1);
         println!(
-            "{n:>7} {m1:>9.3} {m2:>9.3} {:>8.2} {md:>10.3} {:>12.2} {:>12.2} {:>9.0}%",
-            m1 / m2,
-            md / m1,
-            md / m2,
+            "{n:>7} {mg1:>10.3} {mg2:>10.3} {:>7.2} {mk1:>9.3} {mk2:>9.3} {md:>9.3} {:>12.2} {:>9.0}%",
+            mg1 / mg2,
+            md / mg2,
             share
         );
     }

@@ -12,6 +12,8 @@ use genswarms_common::planes::{Planes, to_planes};
 use genswarms_common::points;
 use serde::Serialize;
 
+#[cfg(test)]
+use crate::orca::NeighborIndex;
 use crate::orca::vec3::{self, V3};
 use crate::orca::{OrcaParams, Simulator};
 
@@ -156,6 +158,7 @@ mod tests {
             time_horizon: 2.0,
             radius: 1.0,
             max_speed: 10.0,
+            index: NeighborIndex::Grid,
         };
         let (traj, s) = fly(&FlyOptions {
             from,

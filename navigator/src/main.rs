@@ -7,9 +7,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
+use genswarms_common::config::NeighborIndexKind;
 use genswarms_common::points;
 use genswarms_navigator::fly::{FlyOptions, fly, write_trajectory};
-use genswarms_navigator::orca::OrcaParams;
+use genswarms_navigator::orca::{NeighborIndex, OrcaParams};
 
 /// Runs the navigator of a genswarms show: it owns the drones, publishes their state, applies
 /// the avoidance stage (ORCA-3D by default) to the generator's field and integrates, in
@@ -70,6 +71,10 @@ struct FlyArgs {
     /// Worker threads (0 = one per core); results do not depend on it
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Spatial index of the neighbour search (same neighbours; kdtree matches RVO2-3D's tie
+    /// order)
+    #[arg(long, value_enum, default_value = "grid")]
+    index: NeighborIndexKind,
     /// Trajectory output (.npy)
     #[arg(long, value_name = "TRAJ")]
     out: PathBuf,
@@ -131,6 +136,10 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
         time_horizon: a.time_horizon,
         radius: a.radius,
         max_speed: a.max_speed,
+        index: match a.index {
+            NeighborIndexKind::Grid => NeighborIndex::Grid,
+            NeighborIndexKind::KdTree => NeighborIndex::KdTree,
+        },
     };
     let n = from.len();
     let (traj, mut summary) = fly(&FlyOptions {

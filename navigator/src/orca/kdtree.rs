@@ -217,7 +217,12 @@ impl KdTree {
 /// `Agent::insertAgentNeighbor`: append while not full, insertion-sort toward the front while
 /// strictly nearer, and shrink the range to the farthest kept once full.
 #[inline]
-fn insert_neighbor(out: &mut Vec<Neighbor>, max: usize, item: Neighbor, range_sq: &mut f32) {
+pub(crate) fn insert_neighbor(
+    out: &mut Vec<Neighbor>,
+    max: usize,
+    item: Neighbor,
+    range_sq: &mut f32,
+) {
     if out.len() < max {
         out.push(item);
     }

@@ -13,6 +13,7 @@
 //! Carolina at Chapel Hill, Apache-2.0; see NOTICE).
 
 pub mod agent;
+pub mod grid;
 pub mod kdtree;
 pub mod lp;
 pub mod vec3;
@@ -22,6 +23,7 @@ use std::sync::Mutex;
 use genswarms_common::config::OrcaConfig;
 
 pub use agent::{AgentParams, Guards};
+use grid::Grid;
 use kdtree::{KdTree, Neighbor};
 use lp::Plane;
 use vec3::V3;
@@ -29,6 +31,18 @@ use vec3::V3;
 /// Agents per work unit. Fixed (never derived from the thread count) so the split, and with it
 /// every result, is the same for 1 or N threads.
 pub const CHUNK: usize = 128;
+
+/// The spatial index of the neighbour search. Both give the same neighbour sets (the
+/// `max_neighbors` nearest within `neighbor_dist`, nearest first); they may order exact ties
+/// differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NeighborIndex {
+    /// A uniform grid (faster here; see `benches/orca_step.rs`).
+    #[default]
+    Grid,
+    /// RVO2-3D's k-d tree, for bit-for-bit agreement with the C++ library.
+    KdTree,
+}
 
 /// Validated ORCA parameters of a simulation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +59,8 @@ pub struct OrcaParams {
     pub radius: f32,
     /// Speed limit.
     pub max_speed: f32,
+    /// Spatial index of the neighbour search.
+    pub index: NeighborIndex,
 }
 
 impl OrcaParams {
@@ -57,6 +73,10 @@ impl OrcaParams {
             time_horizon: orca.time_horizon,
             radius: orca.radius,
             max_speed: orca.max_speed,
+            index: match orca.index {
+                genswarms_common::config::NeighborIndexKind::Grid => NeighborIndex::Grid,
+                genswarms_common::config::NeighborIndexKind::KdTree => NeighborIndex::KdTree,
+            },
         }
     }
 
@@ -84,6 +104,7 @@ pub struct Orca {
     params: OrcaParams,
     threads: usize,
     tree: KdTree,
+    grid: Grid,
     scratch: Vec<Scratch>,
     guards: Guards,
     /// Velocities, preferred velocities and results in tree order.
@@ -108,6 +129,7 @@ impl Orca {
             params,
             threads,
             tree: KdTree::default(),
+            grid: Grid::default(),
             scratch,
             guards: Guards::default(),
             vel_t: Vec::new(),
@@ -144,29 +166,46 @@ impl Orca {
             velocities.len() == n && pref.len() == n && out.len() == n,
             "ORCA inputs and output have one entry per agent"
         );
-        self.tree.build(positions);
-        let ids = self.tree.ids();
+        let params = self.params;
+        let range_sq = params.neighbor_dist * params.neighbor_dist;
+        let (tree, grid) = (&mut self.tree, &mut self.grid);
+        match params.index {
+            NeighborIndex::Grid => grid.build(positions, params.neighbor_dist),
+            NeighborIndex::KdTree => tree.build(positions),
+        }
+        let (tree, grid) = (&*tree, &*grid);
+        let (ids, pos_t) = match params.index {
+            NeighborIndex::Grid => (grid.ids(), grid.positions()),
+            NeighborIndex::KdTree => (tree.ids(), tree.positions()),
+        };
+        let query = |slot: usize, out: &mut Vec<Neighbor>| match params.index {
+            NeighborIndex::Grid => grid.neighbors_of_slot(
+                slot as u32,
+                pos_t[slot],
+                range_sq,
+                params.max_neighbors,
+                out,
+            ),
+            NeighborIndex::KdTree => tree.neighbors_of_slot(
+                slot as u32,
+                pos_t[slot],
+                range_sq,
+                params.max_neighbors,
+                out,
+            ),
+        };
         self.vel_t.clear();
         self.vel_t
             .extend(ids.iter().map(|&i| velocities[i as usize]));
         self.pref_t.clear();
         self.pref_t.extend(ids.iter().map(|&i| pref[i as usize]));
         self.out_t.resize(n, [0.0; 3]);
-        let params = self.params;
         let agent = params.agent();
-        let range_sq = params.neighbor_dist * params.neighbor_dist;
-        let tree = &self.tree;
-        let (pos_t, vel_t, pref_t) = (tree.positions(), &self.vel_t, &self.pref_t);
+        let (vel_t, pref_t) = (&self.vel_t, &self.pref_t);
         let work = |first: usize, chunk: &mut [V3], s: &mut Scratch| {
             for (k, o) in chunk.iter_mut().enumerate() {
                 let slot = first + k;
-                tree.neighbors_of_slot(
-                    slot as u32,
-                    pos_t[slot],
-                    range_sq,
-                    params.max_neighbors,
-                    &mut s.neighbors,
-                );
+                query(slot, &mut s.neighbors);
                 *o = agent::new_velocity(
                     ids[slot],
                     pos_t[slot],

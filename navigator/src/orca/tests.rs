@@ -12,6 +12,7 @@ fn params(max_neighbors: usize) -> OrcaParams {
         time_horizon: 2.0,
         radius: 1.0,
         max_speed: 10.0,
+        index: NeighborIndex::Grid,
     }
 }
 
@@ -188,6 +189,23 @@ fn a_dense_random_cloud_keeps_every_pair_apart() {
             );
         }
     }
+}
+
+#[test]
+fn grid_and_k_d_tree_fly_the_same_swarm_alike() {
+    let (start, goals) = dense_cloud(4, 400);
+    let run = |index| {
+        let mut p = params(10);
+        p.index = index;
+        let mut sim = Simulator::new(p, 2, &start, [0.0; 3]);
+        for _ in 0..20 {
+            steer(&mut sim, &goals, 10.0);
+            sim.step();
+        }
+        sim.positions().to_vec()
+    };
+    // The same neighbour sets in the same nearest-first order (no exact ties here).
+    assert_eq!(run(NeighborIndex::Grid), run(NeighborIndex::KdTree));
 }
 
 #[test]
