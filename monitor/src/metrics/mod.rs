@@ -1,6 +1,8 @@
-//! Live safety metrics of one frame: nearest-neighbour distances, the collision share at κ,
-//! and speed statistics (method-spec §8.4).
+//! The paper's metrics (method-spec §8): per-frame collisions and speeds ([`tick`]), trajectory
+//! smoothness and energy ([`smoothness`]), and set-level shape quality ([`quality`]).
 
+pub mod quality;
+pub mod smoothness;
 pub mod tick;
 
 pub use genswarms_common::nearest::NearestNeighbours;
