@@ -9,6 +9,7 @@ use genswarms_common::msg::{FrameHeader, Stage};
 use genswarms_common::planes::Planes;
 use serde::Serialize;
 
+use crate::metrics::smoothness::{Smoothness, SmoothnessMetrics};
 use crate::metrics::tick::Latency;
 use crate::metrics::{NearestNeighbours, frame_metrics};
 use crate::record::Recorder;
@@ -71,6 +72,8 @@ pub struct EpisodeSummary {
     pub min_distance_m: Option<f32>,
     /// Drones quarantined over the episode.
     pub quarantined: u64,
+    /// ACC, JERK, DIR, DIST of the recorded frames (method-spec §8.5; per frame, metres).
+    pub smoothness: SmoothnessMetrics,
 }
 
 /// The summary file of a monitor run.
@@ -99,6 +102,7 @@ struct Active {
     pending_fields: VecDeque<(FrameHeader, Vec<f32>)>,
     frame_base: u64,
     config_hash: u64,
+    smooth: Smoothness,
 }
 
 /// The worker's state across episodes.
@@ -204,6 +208,7 @@ impl Worker {
                     pending_fields: VecDeque::new(),
                     frame_base: self.frames_written,
                     config_hash,
+                    smooth: Smoothness::default(),
                 });
                 Ok(None)
             }
@@ -237,6 +242,11 @@ impl Worker {
         m.quarantined = h.quarantined;
         m.dropped_frames = ep.summary.dropped_frames;
         m.latency_us = latency(&h);
+        ep.smooth
+            .push((0..n).map(|i| [positions.x[i], positions.y[i], positions.z[i]]));
+        let sm = ep.smooth.metrics();
+        m.acc = sm.acc;
+        m.jerk = sm.jerk;
         let frame = ep.frame_base + h.tick as u64;
         let kappa = ep.kappa_m;
         let nn = &self.nn_out;
@@ -330,6 +340,7 @@ impl Worker {
             );
         }
         ep.summary.dropped_frames = dropped;
+        ep.summary.smoothness = ep.smooth.metrics();
         ep.summary.traj_pct = if ep.summary.ticks_recorded > 0 {
             ep.collision_sum / ep.summary.ticks_recorded as f64
         } else {

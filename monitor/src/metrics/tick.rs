@@ -31,6 +31,10 @@ pub struct TickMetrics {
     pub quarantined: u32,
     /// Frames lost by the monitor so far in this episode (state and field).
     pub dropped_frames: u64,
+    /// Running ACC of the episode so far (m/frame², method-spec §8.5).
+    pub acc: f64,
+    /// Running JERK of the episode so far (m/frame³).
+    pub jerk: f64,
     /// Stage latencies of the cycle that produced this frame (µs), when known.
     pub latency_us: Option<Latency>,
 }
