@@ -117,6 +117,33 @@ impl Grid {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
 
+    /// Offers the agents of cells `first..=last` (consecutive in slot order) to `out`.
+    #[allow(clippy::too_many_arguments)] // the query's state, passed down one level
+    #[inline]
+    fn scan(
+        &self,
+        first: usize,
+        last: usize,
+        me: u32,
+        p: V3,
+        max_neighbors: usize,
+        range_sq: &mut f32,
+        out: &mut Vec<Neighbor>,
+    ) {
+        let (s, e) = (
+            self.cell_start[first] as usize,
+            self.cell_start[last + 1] as usize,
+        );
+        for (k, q) in self.pos[s..e].iter().enumerate() {
+            let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+            let dist_sq = dx * dx + dy * dy + dz * dz;
+            let slot = (s + k) as u32;
+            if dist_sq < *range_sq && slot != me {
+                super::kdtree::insert_neighbor(out, max_neighbors, (dist_sq, slot), range_sq);
+            }
+        }
+    }
+
     /// Agent ids in grid order: slot k holds agent `ids()[k]`.
     pub fn ids(&self) -> &[u32] {
         &self.order
@@ -149,26 +176,27 @@ impl Grid {
             for cz in lo[2]..=hi[2] {
                 let on_z = cz.abs_diff(home[2]) == r;
                 for cy in lo[1]..=hi[1] {
-                    let on_y = on_z || cy.abs_diff(home[1]) == r;
                     let row = (cz * self.dims[1] + cy) * self.dims[0];
-                    for cx in lo[0]..=hi[0] {
-                        if !(on_y || cx.abs_diff(home[0]) == r) {
-                            continue; // interior of the cube: scanned in an earlier ring
+                    if on_z || cy.abs_diff(home[1]) == r {
+                        // The whole row is on the ring: its cells' agents are one slot range.
+                        self.scan(
+                            row + lo[0],
+                            row + hi[0],
+                            me,
+                            p,
+                            max_neighbors,
+                            &mut range_sq,
+                            out,
+                        );
+                    } else {
+                        // Only the row's two end cells are on the ring.
+                        if home[0] >= r {
+                            let c = row + home[0] - r;
+                            self.scan(c, c, me, p, max_neighbors, &mut range_sq, out);
                         }
-                        let c = row + cx;
-                        let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-                        for (k, q) in self.pos[s..e].iter().enumerate() {
-                            let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-                            let dist_sq = dx * dx + dy * dy + dz * dz;
-                            let slot = (s + k) as u32;
-                            if dist_sq < range_sq && slot != me {
-                                super::kdtree::insert_neighbor(
-                                    out,
-                                    max_neighbors,
-                                    (dist_sq, slot),
-                                    &mut range_sq,
-                                );
-                            }
+                        if r > 0 && home[0] + r < self.dims[0] {
+                            let c = row + home[0] + r;
+                            self.scan(c, c, me, p, max_neighbors, &mut range_sq, out);
                         }
                     }
                 }
