@@ -194,6 +194,9 @@ pub enum PeerEvent {
     Refuse(Role),
     /// The peer is leaving (shutdown or a fatal error).
     Bye(Role),
+    /// The peer has taken every frame of the episode that just ended out of shared memory
+    /// (the monitor sends it, so the publishers may go away without losing frames).
+    Drained(Role),
     /// An id this version does not know.
     Unknown(usize),
 }
@@ -205,6 +208,7 @@ impl From<PeerEvent> for iceoryx2::prelude::EventId {
             PeerEvent::Accept(r) => 32 + r.code(),
             PeerEvent::Refuse(r) => 48 + r.code(),
             PeerEvent::Bye(r) => 64 + r.code(),
+            PeerEvent::Drained(r) => 80 + r.code(),
             PeerEvent::Unknown(v) => v,
         };
         iceoryx2::prelude::EventId::new(v)
@@ -222,6 +226,7 @@ impl From<iceoryx2::prelude::EventId> for PeerEvent {
             2 => PeerEvent::Accept(role),
             3 => PeerEvent::Refuse(role),
             4 => PeerEvent::Bye(role),
+            5 => PeerEvent::Drained(role),
             _ => PeerEvent::Unknown(v),
         }
     }
@@ -240,6 +245,7 @@ mod tests {
                 PeerEvent::Accept(role),
                 PeerEvent::Refuse(role),
                 PeerEvent::Bye(role),
+                PeerEvent::Drained(role),
             ] {
                 let id: EventId = e.into();
                 assert_eq!(PeerEvent::from(id), e);

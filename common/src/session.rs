@@ -169,6 +169,12 @@ impl PeerSession {
         self.peers.send(PeerEvent::Ready(self.role)).map(|_| ())
     }
 
+    /// Tells the navigator that every frame of the ended episode has been taken out of shared
+    /// memory (best effort).
+    pub fn drained(&self) {
+        let _ = self.peers.send(PeerEvent::Drained(self.role));
+    }
+
     /// Says goodbye to the navigator (best effort).
     pub fn bye(&self) {
         let _ = self.peers.send(PeerEvent::Bye(self.role));
@@ -361,9 +367,25 @@ impl NavigatorSession {
         })
     }
 
-    /// Announces the end of episode `episode`.
-    pub fn end_episode(&self, episode: u64) -> Result<()> {
-        self.send_kind(ControlKind::End, episode)
+    /// Announces the end of episode `episode` and, when a monitor is required, waits (up to
+    /// `timeout`) until it has taken every frame out of shared memory, so that no publisher can
+    /// go away under frames still queued for it. Returns whether the monitor confirmed.
+    pub fn end_episode(
+        &self,
+        episode: u64,
+        timeout: Duration,
+    ) -> std::result::Result<bool, SessionError> {
+        self.send_kind(ControlKind::End, episode)?;
+        if !self.required.contains(&Role::Monitor) {
+            return Ok(true);
+        }
+        let confirmed = self.wait_for(timeout, |e| Ok(e == PeerEvent::Drained(Role::Monitor)))?;
+        if !confirmed {
+            log::warn!(
+                "the monitor did not confirm the end of episode {episode} within {timeout:?}"
+            );
+        }
+        Ok(confirmed)
     }
 
     /// Announces the end of the run.

@@ -265,6 +265,8 @@ fn receive_loop(
                         let dropped = intake.dropped - dropped_at_start;
                         // The end must reach the worker: block for it (frames never do).
                         let _ = intake.tx.send(Item::End { episode, dropped });
+                        // Every frame is copied out: the publishers may go.
+                        session.drained();
                     }
                     ControlEvent::Shutdown => {
                         stop = Stop::Shutdown;

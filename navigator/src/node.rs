@@ -182,7 +182,15 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             report.quarantined += next.quarantined as u64;
             header = next;
         }
-        session.end_episode(episode)?;
+        match session.end_episode(episode, Duration::from_millis(config.ipc.peer_timeout_ms)) {
+            Err(SessionError::Interrupted) => {
+                report.interrupted = true;
+                break 'episodes;
+            }
+            other => {
+                other?;
+            }
+        }
         report.episodes += 1;
     }
     report.wall_s = started.elapsed().as_secs_f64();
