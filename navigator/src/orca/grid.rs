@@ -8,7 +8,7 @@
 //! as soon as its k-th nearest is within r cell sides (nothing farther can beat it) or the rings
 //! cover the neighbour distance. Agents are stored in cell order, positions copied alongside.
 
-use super::kdtree::Neighbor;
+use super::kdtree::{Neighbor, offer};
 use super::vec3::V3;
 
 /// Largest grid, in cells per agent (the cell side grows if the swarm is spread out).
@@ -134,14 +134,7 @@ impl Grid {
             self.cell_start[first] as usize,
             self.cell_start[last + 1] as usize,
         );
-        for (k, q) in self.pos[s..e].iter().enumerate() {
-            let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-            let dist_sq = dx * dx + dy * dy + dz * dz;
-            let slot = (s + k) as u32;
-            if dist_sq < *range_sq && slot != me {
-                super::kdtree::insert_neighbor(out, max_neighbors, (dist_sq, slot), range_sq);
-            }
-        }
+        offer(&self.pos[s..e], s, me, p, max_neighbors, range_sq, out);
     }
 
     /// Agent ids in grid order: slot k holds agent `ids()[k]`.

@@ -180,19 +180,8 @@ impl KdTree {
     ) {
         let n = self.nodes[node];
         if (n.end - n.begin) as usize <= MAX_LEAF_SIZE {
-            // Distances first (a branch-free loop), then the rare insertions.
             let (b, e) = (n.begin as usize, n.end as usize);
-            let mut d2 = [0.0f32; MAX_LEAF_SIZE];
-            for (d, q) in d2.iter_mut().zip(&self.pos[b..e]) {
-                let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-                *d = dx * dx + dy * dy + dz * dz;
-            }
-            for (k, &dist_sq) in d2[..e - b].iter().enumerate() {
-                let slot = (b + k) as u32;
-                if dist_sq < *range_sq && slot != me {
-                    insert_neighbor(out, max_neighbors, (dist_sq, slot), range_sq);
-                }
-            }
+            offer(&self.pos[b..e], b, me, p, max_neighbors, range_sq, out);
             return;
         }
         let (l, r) = (n.left as usize, n.right as usize);
@@ -214,15 +203,32 @@ impl KdTree {
     }
 }
 
+/// Offers the agents in slots `start..start + pos.len()` (positions `pos`) to the neighbour list
+/// of the agent in slot `me` at `p` (`Agent::insertAgentNeighbor` for each, in slot order).
+#[inline]
+pub(crate) fn offer(
+    pos: &[V3],
+    start: usize,
+    me: u32,
+    p: V3,
+    max_neighbors: usize,
+    range_sq: &mut f32,
+    out: &mut Vec<Neighbor>,
+) {
+    for (k, q) in pos.iter().enumerate() {
+        let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+        let dist_sq = dx * dx + dy * dy + dz * dz;
+        let slot = (start + k) as u32;
+        if dist_sq < *range_sq && slot != me {
+            insert_neighbor(out, max_neighbors, (dist_sq, slot), range_sq);
+        }
+    }
+}
+
 /// `Agent::insertAgentNeighbor`: append while not full, insertion-sort toward the front while
 /// strictly nearer, and shrink the range to the farthest kept once full.
 #[inline]
-pub(crate) fn insert_neighbor(
-    out: &mut Vec<Neighbor>,
-    max: usize,
-    item: Neighbor,
-    range_sq: &mut f32,
-) {
+fn insert_neighbor(out: &mut Vec<Neighbor>, max: usize, item: Neighbor, range_sq: &mut f32) {
     if out.len() < max {
         out.push(item);
     }
