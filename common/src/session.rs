@@ -293,6 +293,20 @@ impl NavigatorSession {
         }
     }
 
+    /// The error for a wait that timed out with only `seen` of the required roles heard from.
+    fn missing(&self, seen: &[Role], waited: Duration) -> SessionError {
+        let role = self
+            .required
+            .iter()
+            .find(|r| !seen.contains(r))
+            .expect("a timeout means some required role is missing");
+        SessionError::PeerMissing {
+            role: role.name(),
+            waited,
+            run_id: self.run_id.clone(),
+        }
+    }
+
     /// Waits until every required peer has announced itself.
     pub fn wait_for_peers(&self, timeout: Duration) -> std::result::Result<(), SessionError> {
         let mut ready: Vec<Role> = Vec::new();
@@ -307,18 +321,10 @@ impl NavigatorSession {
             Ok(required.iter().all(|r| ready.contains(r)))
         })?;
         if ok {
-            return Ok(());
+            Ok(())
+        } else {
+            Err(self.missing(&ready, timeout))
         }
-        let missing = self
-            .required
-            .iter()
-            .find(|r| !ready.contains(r))
-            .expect("a timeout means some required role is missing");
-        Err(SessionError::PeerMissing {
-            role: missing.name(),
-            waited: timeout,
-            run_id: self.run_id.clone(),
-        })
     }
 
     /// Announces episode `episode` and waits until every required peer accepts it.
@@ -353,18 +359,10 @@ impl NavigatorSession {
             _ => Ok(false),
         })?;
         if ok {
-            return Ok(());
+            Ok(())
+        } else {
+            Err(self.missing(&accepted, timeout))
         }
-        let missing = self
-            .required
-            .iter()
-            .find(|r| !accepted.contains(r))
-            .expect("a timeout means some required role is missing");
-        Err(SessionError::PeerMissing {
-            role: missing.name(),
-            waited: timeout,
-            run_id: self.run_id.clone(),
-        })
     }
 
     /// Announces the end of episode `episode` and, when a monitor is required, waits (up to
