@@ -50,14 +50,44 @@ fn read_file(path: &Path) -> Result<Vec<u8>> {
 }
 
 fn read_npy(path: &Path) -> Result<Vec<[f32; 3]>> {
+    Ok(read_npy_any(path, false)?.1)
+}
+
+/// Reads a set of clouds: `.npy` float32/float64 of shape [K, N, 3] (or one [N, 3] cloud), as
+/// `generator dataset` writes them. Rejects empty sets and non-finite values.
+pub fn read_clouds(path: &Path) -> Result<Vec<Vec<[f32; 3]>>> {
+    let (shape, flat) = read_npy_any(path, true)?;
+    let n = if shape.len() == 3 {
+        shape[1] as usize
+    } else {
+        flat.len()
+    };
+    if n == 0 || flat.is_empty() {
+        return Err(points_err(path, "holds no points"));
+    }
+    if let Some(i) = flat.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+        return Err(points_err(path, format!("point {i} is not finite")));
+    }
+    Ok(flat.chunks(n).map(<[_]>::to_vec).collect())
+}
+
+/// Reads an .npy of shape [N, 3], or with `sets` also [K, N, 3]; returns the shape and the
+/// points in C order.
+fn read_npy_any(path: &Path, sets: bool) -> Result<(Vec<u64>, Vec<[f32; 3]>)> {
     let bytes = read_file(path)?;
     let npy = npyz::NpyFile::new(&bytes[..])
         .map_err(|e| points_err(path, format!("not a valid .npy file: {e}")))?;
     let shape = npy.shape().to_vec();
-    if shape.len() != 2 || shape[1] != 3 {
+    let ok = (shape.len() == 2 || (sets && shape.len() == 3)) && shape.last() == Some(&3);
+    if !ok {
+        let expected = if sets {
+            "[K, N, 3] or [N, 3]"
+        } else {
+            "[N, 3]"
+        };
         return Err(points_err(
             path,
-            format!("shape {shape:?}: expected [N, 3]"),
+            format!("shape {shape:?}: expected {expected}"),
         ));
     }
     if npy.order() != npyz::Order::C {
@@ -85,7 +115,8 @@ fn read_npy(path: &Path) -> Result<Vec<[f32; 3]>> {
             ));
         }
     };
-    Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+    let pts = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Ok((shape, pts))
 }
 
 fn read_csv(path: &Path) -> Result<Vec<[f32; 3]>> {

@@ -4,7 +4,9 @@
 //! - [`node`]: the iceoryx2 side (copy frames out of shared memory, count losses);
 //! - [`live`]: the worker thread (metrics, recording, episode summaries);
 //! - [`metrics`]: nearest-neighbour distances, collision share, speeds;
-//! - [`record`]: the MCAP writer and its embedded schemas.
+//! - [`record`]: the MCAP writer and its embedded schemas;
+//! - [`report`]: `monitor report`, the paper's metrics and figures from recordings;
+//! - [`figures`]: the bundled font and colour map every figure uses.
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -19,10 +21,12 @@
 //! println!("{} episodes", summary.episodes.len());
 //! ```
 
+pub mod figures;
 pub mod live;
 pub mod metrics;
 pub mod node;
 pub mod record;
+pub mod report;
 
 /// Errors of the monitor library.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +44,9 @@ pub enum Error {
     /// A handshake error.
     #[error(transparent)]
     Session(#[from] genswarms_common::session::SessionError),
+    /// A report.
+    #[error(transparent)]
+    Report(#[from] report::ReportError),
 }
 
 impl genswarms_common::cli::Classify for Error {
@@ -47,6 +54,10 @@ impl genswarms_common::cli::Classify for Error {
         match self {
             Error::Common(e) => e.is_bad_input(),
             Error::Session(e) => e.is_bad_input(),
+            Error::Report(e) => matches!(
+                e,
+                report::ReportError::Read(_) | report::ReportError::Reference(_)
+            ),
             _ => false,
         }
     }

@@ -13,8 +13,10 @@ use genswarms_monitor::node::{MonitorOptions, run as run_monitor};
 /// behind drops frames and counts them. Start it with the same config and run id as the other
 /// two processes (`generator show` does all three for you).
 #[derive(Debug, Parser)]
-#[command(version, after_help = EXIT_CODES_HELP)]
+#[command(version, after_help = EXIT_CODES_HELP, args_conflicts_with_subcommands = true)]
 struct Args {
+    #[command(subcommand)]
+    command: Option<Cmd>,
     #[command(flatten)]
     config: ConfigArgs,
     #[command(flatten)]
@@ -30,7 +32,67 @@ struct Args {
     summary: Option<PathBuf>,
 }
 
+#[derive(Debug, clap::Subcommand)]
+enum Cmd {
+    /// Measure recorded shows: the paper's table (COV, MMD, TRAJ, FIN, ACC, JERK, DIR, DIST)
+    /// as report.md and report.json, and figures per run (final shape with collisions in red,
+    /// x/y/z over time, trajectories coloured by time, collisions and speed over time).
+    ///
+    /// Reads only the files; runs are rows, labelled by file name.
+    Report {
+        /// Recordings (show.mcap files)
+        #[arg(required = true, value_name = "RUN.mcap")]
+        runs: Vec<PathBuf>,
+        /// Reference shapes for COV/MMD: .npy [K, N, 3] in model units (`generator dataset`)
+        #[arg(long, value_name = "FILE")]
+        reference: Option<PathBuf>,
+        /// Also compute 1-NNA (needs --reference)
+        #[arg(long)]
+        nna: bool,
+        /// Output folder
+        #[arg(long, value_name = "DIR", default_value = "out/report")]
+        out: PathBuf,
+        /// Skip the figures
+        #[arg(long)]
+        no_figures: bool,
+        /// Print the rows as JSON
+        #[arg(long)]
+        json: bool,
+    },
+}
+
 fn run(args: Args) -> anyhow::Result<u8> {
+    if let Some(Cmd::Report {
+        runs,
+        reference,
+        nna,
+        out,
+        no_figures,
+        json,
+    }) = args.command
+    {
+        use genswarms_monitor::report;
+        let options = report::ReportOptions {
+            reference,
+            nna,
+            out: out.clone(),
+            figures: !no_figures,
+        };
+        let rows = report::report(&runs, &options).map_err(genswarms_monitor::Error::from)?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            print!(
+                "{}",
+                report::markdown(&rows)
+                    .split("\n### ")
+                    .next()
+                    .unwrap_or_default()
+            );
+            println!("written to {}", out.join("report.md").display());
+        }
+        return Ok(EXIT_OK);
+    }
     let config = args.config.resolve()?;
     let ipc = args.ipc.resolve()?;
     let opts = MonitorOptions {

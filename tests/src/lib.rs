@@ -333,3 +333,33 @@ pub fn python_check(path: &Path, truncated: bool) -> (serde_json::Value, bool) {
     });
     (report, out.status.success())
 }
+
+/// The show of `config` (episode 0) computed in this process with `field`: same initial cloud,
+/// intake, avoidance and Euler as the navigator, no IPC. Returns every frame's positions.
+pub fn in_process(
+    config: &genswarms_common::config::ShowConfig,
+    field: &mut dyn genswarms_generator::field::FieldSource,
+) -> Vec<Vec<[f32; 3]>> {
+    use genswarms_common::episode::{episode_seed, initial_positions};
+    use genswarms_common::planes::{Planes, PlanesMut, from_planes};
+    use genswarms_navigator::{step::Stepper, swarm::Swarm};
+    let m = config.drones as usize;
+    let mut swarm = Swarm::new(&initial_positions(config, 0).expect("initial cloud"));
+    field
+        .begin_episode(config, 0, episode_seed(config.seed, 0), swarm.positions())
+        .expect("episode starts");
+    let mut stepper = Stepper::new(config);
+    stepper.begin_episode(&swarm);
+    let mut frames = vec![from_planes(swarm.positions())];
+    let mut v = vec![0.0f32; 3 * m];
+    for k in 0..config.steps {
+        field.field(
+            config.t_flow(k),
+            swarm.positions(),
+            PlanesMut::new(&mut v, m).expect("planes"),
+        );
+        stepper.step(&mut swarm, Planes::new(&v, m).expect("planes"));
+        frames.push(from_planes(swarm.positions()));
+    }
+    frames
+}

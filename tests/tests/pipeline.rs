@@ -4,13 +4,8 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use genswarms_common::config::ShowConfig;
-use genswarms_common::episode::{episode_seed, initial_positions};
-use genswarms_common::planes::{Planes, PlanesMut, from_planes};
-use genswarms_generator::field::FieldSource;
 use genswarms_generator::target::TargetField;
-use genswarms_navigator::step::Stepper;
-use genswarms_navigator::swarm::Swarm;
-use genswarms_tests::{TestRun, python_check, recorded_frames, run};
+use genswarms_tests::{TestRun, in_process, python_check, recorded_frames, run};
 
 struct Show {
     run: TestRun,
@@ -44,31 +39,6 @@ fn show() -> &'static Show {
     })
 }
 
-/// The same show computed in this process: same initial cloud, field, intake, avoidance and
-/// Euler, no IPC.
-fn in_process(config: &ShowConfig) -> Vec<Vec<[f32; 3]>> {
-    let m = config.drones as usize;
-    let mut swarm = Swarm::new(&initial_positions(config, 0).unwrap());
-    let mut field = TargetField::from_config(config).unwrap();
-    field
-        .begin_episode(config, 0, episode_seed(config.seed, 0), swarm.positions())
-        .unwrap();
-    let mut stepper = Stepper::new(config);
-    stepper.begin_episode(&swarm);
-    let mut frames = vec![from_planes(swarm.positions())];
-    let mut v = vec![0.0f32; 3 * m];
-    for k in 0..config.steps {
-        field.field(
-            config.t_flow(k),
-            swarm.positions(),
-            PlanesMut::new(&mut v, m).unwrap(),
-        );
-        stepper.step(&mut swarm, Planes::new(&v, m).unwrap());
-        frames.push(from_planes(swarm.positions()));
-    }
-    frames
-}
-
 #[test]
 fn show_summary_reports_every_tick_and_a_safe_final_frame() {
     let s = show();
@@ -92,7 +62,8 @@ fn recorded_positions_are_bit_identical_to_an_in_process_computation() {
         (0..=100).collect::<Vec<_>>(),
         "every tick exactly once, in order"
     );
-    let expected = in_process(&s.config);
+    let mut field = TargetField::from_config(&s.config).unwrap();
+    let expected = in_process(&s.config, &mut field);
     assert_eq!(expected.len(), frames.len());
     for (f, e) in frames.iter().zip(&expected) {
         assert_eq!(f.positions.len(), 2048);
@@ -135,4 +106,59 @@ fn python_mcap_reader_validates_crcs_and_every_message_against_its_schema() {
             .contains("drones = 2048")
     );
     assert!(meta["git_revision"].is_string());
+}
+
+#[test]
+fn monitor_report_reads_the_recording_and_agrees_with_the_live_summary() {
+    let s = show();
+    let rec = s.run.path("out/show.mcap");
+    // References: the recorded final frame itself (model units), and a shifted copy.
+    let frames = recorded_frames(&rec);
+    let last = &frames.last().unwrap().positions;
+    let scale = s.config.metrics.scale_m;
+    let mut flat = Vec::new();
+    for shift in [0.0f32, 5.0] {
+        for p in last {
+            let m = genswarms_common::episode::show_to_model(*p, scale);
+            flat.extend([m[0] + shift, m[1], m[2] * (1.0 + shift)]);
+        }
+    }
+    let reference = s.run.path("reference.npy");
+    genswarms_common::points::write_npy_f32(&reference, &[2, last.len() as u64, 3], &flat).unwrap();
+    let out = s.run.path("report");
+    let mut cmd = s
+        .run
+        .command("monitor", &["report", "--json", "--out"], false);
+    cmd.arg(&out).arg("--reference").arg(&reference).arg(&rec);
+    let done = run(&s.run, "report", cmd, Duration::from_secs(120));
+    done.assert_code(0);
+    let rows: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON rows");
+    let row = &rows[0];
+    let live: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s.run.path("out/monitor.json")).unwrap())
+            .unwrap();
+    let ep = &live["episodes"][0];
+    let close = |a: &serde_json::Value, b: &serde_json::Value, what: &str| {
+        let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+        assert!(
+            (a - b).abs() <= 1e-6 * b.abs().max(1e-9),
+            "{what}: report {a} vs live {b}"
+        );
+    };
+    close(&row["traj"]["mean"], &ep["traj_pct"], "TRAJ");
+    close(&row["fin"]["mean"], &ep["fin_pct"], "FIN");
+    for k in ["acc", "jerk", "dir", "dist"] {
+        close(&row[k]["mean"], &ep["smoothness"][k], k);
+    }
+    assert_eq!(row["episodes"], 1);
+    assert_eq!(row["method"], "CFM-to-target+ORCA (in loop)");
+    // The final shape is one of the references: it covers one of two, at distance zero.
+    assert_eq!(row["cov"], 0.5);
+    assert!(row["mmd"].as_f64().unwrap() > 0.0);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("| COV ↑ | MMD ↓ | TRAJ % ↓ | FIN % ↓ | ACC ↓ | JERK ↓ | DIR ↓ | DIST |"));
+    for fig in ["final", "xyz", "trajectories", "timeline"] {
+        let png = std::fs::read(out.join(format!("show-{fig}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{fig} is a PNG");
+    }
 }

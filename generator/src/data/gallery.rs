@@ -6,20 +6,8 @@
 
 use std::path::Path;
 
+pub use genswarms_monitor::figures::ensure_font;
 use plotters::prelude::*;
-use plotters::style::{FontStyle, register_font};
-
-const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
-
-/// Registers the bundled font (once per process).
-pub fn ensure_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        if register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
-            log::warn!("the bundled DejaVu Sans font could not be registered");
-        }
-    });
-}
 
 /// Errors of gallery rendering.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,72 @@
+//! What every figure of the project shares: the bundled font (DejaVu Sans, so no system font
+//! library is needed), the magma colour map for time, and the drawing-error type.
+
+use plotters::style::{FontStyle, RGBColor, register_font};
+
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Registers the bundled font as `sans-serif` (once per process).
+pub fn ensure_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            log::warn!("the bundled DejaVu Sans font could not be registered");
+        }
+    });
+}
+
+/// Anchors of matplotlib's magma map (dark purple → yellow), evenly spaced.
+const MAGMA: [[u8; 3]; 9] = [
+    [0, 0, 4],
+    [28, 16, 68],
+    [79, 18, 123],
+    [129, 37, 129],
+    [181, 54, 122],
+    [229, 80, 100],
+    [251, 135, 97],
+    [254, 194, 135],
+    [252, 253, 191],
+];
+
+/// Magma at `f` ∈ [0, 1] (clamped), linearly interpolated between anchors.
+pub fn magma(f: f64) -> RGBColor {
+    let x = f.clamp(0.0, 1.0) * (MAGMA.len() - 1) as f64;
+    let i = (x.floor() as usize).min(MAGMA.len() - 2);
+    let u = x - i as f64;
+    let c = |k: usize| (MAGMA[i][k] as f64 * (1.0 - u) + MAGMA[i + 1][k] as f64 * u).round() as u8;
+    RGBColor(c(0), c(1), c(2))
+}
+
+/// A figure could not be drawn or written.
+#[derive(Debug, thiserror::Error)]
+#[error("drawing {}: {message}", path.display())]
+pub struct FigureError {
+    /// The image file.
+    pub path: std::path::PathBuf,
+    /// What went wrong.
+    pub message: String,
+}
+
+impl FigureError {
+    /// An error of drawing `path`.
+    pub fn new(path: &std::path::Path, e: impl std::fmt::Display) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn magma_runs_from_dark_purple_to_pale_yellow() {
+        assert_eq!(magma(0.0), RGBColor(0, 0, 4));
+        assert_eq!(magma(1.0), RGBColor(252, 253, 191));
+        assert_eq!(magma(-1.0), magma(0.0));
+        let mid = magma(0.5);
+        assert_eq!(mid, RGBColor(181, 54, 122));
+    }
+}

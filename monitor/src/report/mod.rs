@@ -1,0 +1,413 @@
+//! `monitor report`: the paper's metrics for recorded shows, as tables and figures.
+//!
+//! Reads recordings (never the live processes), computes per episode TRAJ, FIN and INIT
+//! (method-spec §8.4), ACC, JERK, DIR, DIST (§8.5) and, with a reference set, COV and MMD of
+//! the final shapes (§8.3, at the quality scale of §8.1), and writes `report.md` (the paper's
+//! table layout, one row per run) and `report.json` (every value by name, with mean, median,
+//! std, min and max over episodes, and the config that produced it), plus figures.
+
+pub mod figures;
+pub mod reader;
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use genswarms_common::config::{Avoidance, ShowConfig};
+use genswarms_common::episode::show_to_model;
+use genswarms_common::nearest::NearestNeighbours;
+use genswarms_common::planes::{Planes, to_planes};
+
+use crate::metrics::quality::{Cloud, quality};
+use crate::metrics::smoothness::smoothness_of;
+
+pub use reader::{EpisodeFrames, Recording, read_recording};
+
+/// Errors of a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A recording could not be read.
+    #[error(transparent)]
+    Read(#[from] reader::ReadError),
+    /// The reference set could not be read.
+    #[error(transparent)]
+    Reference(#[from] genswarms_common::Error),
+    /// A figure.
+    #[error(transparent)]
+    Figure(#[from] crate::figures::FigureError),
+    /// An output file.
+    #[error("{}: {message}", path.display())]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Mean, median, std (population), min and max over episodes.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct Stat {
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// Population standard deviation.
+    pub std: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+impl Stat {
+    /// The statistics of `v` (zeros when empty).
+    pub fn of(v: &[f64]) -> Self {
+        if v.is_empty() {
+            return Self::default();
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let median = if s.len() % 2 == 1 {
+            s[s.len() / 2]
+        } else {
+            0.5 * (s[s.len() / 2 - 1] + s[s.len() / 2])
+        };
+        Self {
+            mean,
+            median,
+            std,
+            min: s[0],
+            max: s[s.len() - 1],
+        }
+    }
+}
+
+/// The metrics of one episode.
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeMetrics {
+    /// Episode number.
+    pub episode: u64,
+    /// Frames (K + 1 for a whole episode).
+    pub frames: usize,
+    /// Collision share per frame (%).
+    pub collision_pct: Vec<f64>,
+    /// Minimum nearest-neighbour distance per frame (m).
+    pub min_distance_m: Vec<f64>,
+    /// Mean and max displacement per frame, frames k → k+1 (m/frame).
+    pub speed_mean: Vec<f64>,
+    /// Max displacement per frame (m/frame).
+    pub speed_max: Vec<f64>,
+    /// Mean collision share over all frames (%).
+    pub traj: f64,
+    /// Collision share at the final frame (%).
+    pub fin: f64,
+    /// Collision share at the first frame (%).
+    pub init: f64,
+    /// Mean ‖a‖ (m/frame²).
+    pub acc: f64,
+    /// Mean ‖j‖ (m/frame³).
+    pub jerk: f64,
+    /// Mean over drones of the std of turning angles (rad).
+    pub dir: f64,
+    /// Mean path length (m).
+    pub dist: f64,
+}
+
+/// Computes the metrics of `ep` with collision threshold `kappa_m` (metres).
+pub fn episode_metrics(ep: &EpisodeFrames, kappa_m: f32) -> EpisodeMetrics {
+    let mut nn = NearestNeighbours::default();
+    let mut d = Vec::new();
+    let (mut pct, mut mind) = (Vec::new(), Vec::new());
+    for f in &ep.frames {
+        let planes = to_planes(f);
+        d.resize(f.len(), 0.0);
+        nn.distances(Planes::new(&planes, f.len()).expect("3·M values"), &mut d);
+        let c = d.iter().filter(|&&x| x < kappa_m).count();
+        pct.push(100.0 * c as f64 / f.len().max(1) as f64);
+        mind.push(d.iter().copied().fold(f32::INFINITY, f32::min) as f64);
+    }
+    let (mut sm, mut sx) = (Vec::new(), Vec::new());
+    for w in ep.frames.windows(2) {
+        let s: Vec<f64> = w[0]
+            .iter()
+            .zip(&w[1])
+            .map(|(a, b)| {
+                (0..3)
+                    .map(|k| ((b[k] - a[k]) as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        sm.push(s.iter().sum::<f64>() / s.len().max(1) as f64);
+        sx.push(s.iter().copied().fold(0.0, f64::max));
+    }
+    let smooth = smoothness_of(&ep.frames);
+    EpisodeMetrics {
+        episode: ep.episode,
+        frames: ep.frames.len(),
+        traj: pct.iter().sum::<f64>() / pct.len().max(1) as f64,
+        fin: pct.last().copied().unwrap_or(0.0),
+        init: pct.first().copied().unwrap_or(0.0),
+        collision_pct: pct,
+        min_distance_m: mind,
+        speed_mean: sm,
+        speed_max: sx,
+        acc: smooth.acc,
+        jerk: smooth.jerk,
+        dir: smooth.dir,
+        dist: smooth.dist,
+    }
+}
+
+/// One run's row.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// Row label (the file stem).
+    pub name: String,
+    /// The recording.
+    pub path: PathBuf,
+    /// Method, from the config: Gen-Swarms, CFM, CFM-to-target, … (`+ORCA` when in the loop).
+    pub method: String,
+    /// Episodes read.
+    pub episodes: usize,
+    /// Whether the recording ended early.
+    pub truncated: bool,
+    /// Collisions over the trajectory (%), per episode → stats.
+    pub traj: Stat,
+    /// Collisions at the final frame (%).
+    pub fin: Stat,
+    /// Collisions at the initial frame (%), logged, not tabled.
+    pub init: Stat,
+    /// ACC (m/frame²).
+    pub acc: Stat,
+    /// JERK (m/frame³).
+    pub jerk: Stat,
+    /// DIR (rad).
+    pub dir: Stat,
+    /// DIST (m).
+    pub dist: Stat,
+    /// Smallest distance between two drones anywhere in the run (m).
+    pub min_distance_m: f64,
+    /// COV of the final shapes against the reference set (with --reference).
+    pub cov: Option<f64>,
+    /// MMD (CD at shape_bbox ×100, m²) against the reference set.
+    pub mmd: Option<f64>,
+    /// 1-NNA (with --nna).
+    pub nna: Option<f64>,
+    /// Collision threshold κ (m).
+    pub kappa_m: f64,
+    /// The config's hash.
+    pub config_hash: String,
+    /// The config (TOML) the run was recorded with.
+    pub config_toml: String,
+    /// Figures written for this run.
+    pub figures: Vec<PathBuf>,
+}
+
+/// The method a config flies.
+pub fn method_of(config: &ShowConfig) -> String {
+    let base = if config.field.category.is_some() {
+        "CFM"
+    } else {
+        "CFM-to-target"
+    };
+    match (config.field.category.is_some(), config.navigator.avoidance) {
+        (true, Avoidance::Orca) => "Gen-Swarms".into(),
+        (_, Avoidance::Orca) => format!("{base}+ORCA (in loop)"),
+        (_, Avoidance::None) => base.into(),
+    }
+}
+
+/// Options of a report.
+#[derive(Debug, Clone, Default)]
+pub struct ReportOptions {
+    /// Reference clouds (.npy [K, N, 3], model units) for COV/MMD.
+    pub reference: Option<PathBuf>,
+    /// Also compute 1-NNA.
+    pub nna: bool,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Draw figures.
+    pub figures: bool,
+}
+
+/// The quality-scale cloud (shape_bbox, ×100) of a model-frame cloud.
+pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let centre: [f32; 3] = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let half = (0..3)
+        .map(|k| hi[k] - lo[k])
+        .fold(0.0f32, f32::max)
+        .max(1e-12)
+        * 0.5;
+    let scaled: Vec<[f32; 3]> = points
+        .iter()
+        .map(|p| [0, 1, 2].map(|k| (p[k] - centre[k]) / half * 100.0))
+        .collect();
+    Cloud::new(&scaled)
+}
+
+/// Reports on `paths`; writes report.md, report.json and figures into `options.out`.
+pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunReport>, ReportError> {
+    std::fs::create_dir_all(&options.out).map_err(|e| output(&options.out, e))?;
+    let references: Option<Vec<Cloud>> = match &options.reference {
+        Some(p) => Some(
+            genswarms_common::points::read_clouds(p)?
+                .iter()
+                .map(|c| quality_cloud(c))
+                .collect(),
+        ),
+        None => None,
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut rows = Vec::new();
+    for path in paths {
+        let rec = read_recording(path)?;
+        let config_toml = rec.metadata.get("config_toml").cloned().unwrap_or_default();
+        let config = ShowConfig::from_toml(&config_toml, path).unwrap_or_else(|e| {
+            log::warn!(
+                "{}: no usable config in the metadata ({e}); paper defaults",
+                path.display()
+            );
+            ShowConfig::default()
+        });
+        let kappa_m = config.metrics.kappa * config.metrics.scale_m;
+        let metrics: Vec<EpisodeMetrics> = rec
+            .episodes
+            .iter()
+            .map(|e| episode_metrics(e, kappa_m))
+            .collect();
+        let stat = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
+            Stat::of(&metrics.iter().map(f).collect::<Vec<_>>())
+        };
+        let name = path
+            .file_stem()
+            .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+        let (mut cov, mut mmd, mut nna) = (None, None, None);
+        if let Some(refs) = &references {
+            let finals: Vec<Cloud> = rec
+                .episodes
+                .iter()
+                .filter_map(|e| e.frames.last())
+                .map(|f| {
+                    let model: Vec<[f32; 3]> = f
+                        .iter()
+                        .map(|p| show_to_model(*p, config.metrics.scale_m))
+                        .collect();
+                    quality_cloud(&model)
+                })
+                .collect();
+            let q = quality(&finals, refs, options.nna, threads);
+            (cov, mmd, nna) = (Some(q.cov), Some(q.mmd), q.nna);
+        }
+        let mut figs = Vec::new();
+        if options.figures
+            && let (Some(ep), Some(m)) = (rec.episodes.first(), metrics.first())
+        {
+            figs = figures::run_figures(&options.out, &name, ep, m, kappa_m as f64)?;
+        }
+        rows.push(RunReport {
+            method: method_of(&config),
+            path: path.clone(),
+            episodes: rec.episodes.len(),
+            truncated: rec.truncated,
+            traj: stat(&|m| m.traj),
+            fin: stat(&|m| m.fin),
+            init: stat(&|m| m.init),
+            acc: stat(&|m| m.acc),
+            jerk: stat(&|m| m.jerk),
+            dir: stat(&|m| m.dir),
+            dist: stat(&|m| m.dist),
+            min_distance_m: metrics
+                .iter()
+                .flat_map(|m| m.min_distance_m.iter().copied())
+                .fold(f64::INFINITY, f64::min),
+            cov,
+            mmd,
+            nna,
+            kappa_m: kappa_m as f64,
+            config_hash: rec.metadata.get("config_hash").cloned().unwrap_or_default(),
+            config_toml,
+            figures: figs,
+            name,
+        });
+    }
+    let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
+    let p = options.out.join("report.json");
+    std::fs::write(&p, json).map_err(|e| output(&p, e))?;
+    let p = options.out.join("report.md");
+    std::fs::write(&p, markdown(&rows)).map_err(|e| output(&p, e))?;
+    Ok(rows)
+}
+
+fn output(path: &Path, e: impl std::fmt::Display) -> ReportError {
+    ReportError::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// The rows in the paper's Table 1 layout (means over episodes).
+pub fn markdown(rows: &[RunReport]) -> String {
+    let opt = |v: Option<f64>, digits: usize| v.map_or("–".into(), |x| format!("{x:.digits$}"));
+    let mut s = String::from(
+        "| run | method | episodes | COV ↑ | MMD ↓ | TRAJ % ↓ | FIN % ↓ | ACC ↓ | JERK ↓ | DIR ↓ | DIST |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {}{} | {} | {} | {:.3} | {:.3} | {:.4} | {:.4} | {:.3} | {:.2} |\n",
+            r.name,
+            r.method,
+            r.episodes,
+            if r.truncated { " (truncated)" } else { "" },
+            opt(r.cov, 2),
+            opt(r.mmd, 2),
+            r.traj.mean,
+            r.fin.mean,
+            r.acc.mean,
+            r.jerk.mean,
+            r.dir.mean,
+            r.dist.mean
+        ));
+    }
+    s.push_str(
+        "\nUnits: collisions in % of drones with a neighbour closer than κ (TRAJ over all frames, \
+         X_T included; FIN at the final frame); ACC m/frame², JERK m/frame³, DIR rad, DIST m \
+         (method-spec §8.5: one frame is the time unit); MMD is a squared Chamfer distance at \
+         the quality scale (shape_bbox ×100). Means over episodes; report.json has median, std, \
+         min and max.\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "\n### {}\n\n`{}` — {} episode(s), κ = {:.2} m, closest pair {:.3} m, INIT {:.2} %, config hash `{}`.\n",
+            r.name,
+            r.path.display(),
+            r.episodes,
+            r.kappa_m,
+            r.min_distance_m,
+            r.init.mean,
+            r.config_hash
+        ));
+        for f in &r.figures {
+            let file = f
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            s.push_str(&format!("\n![{file}]({file})\n"));
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,188 @@
+//! Reading a show recording back: the config from the file's metadata and, per episode, the
+//! drones' positions at every tick (from `/swarm/points`, paired with `/swarm/metrics` for the
+//! episode and tick). A truncated file (a killed monitor) is read up to its last whole record.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+
+/// One episode's frames, in tick order.
+#[derive(Debug, Clone, Default)]
+pub struct EpisodeFrames {
+    /// Episode number.
+    pub episode: u64,
+    /// Ticks, one per frame.
+    pub ticks: Vec<u64>,
+    /// Positions per frame (show frame, metres).
+    pub frames: Vec<Vec<[f32; 3]>>,
+}
+
+/// A recording, decoded.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// The file.
+    pub path: PathBuf,
+    /// The `genswarms` metadata (config_toml, config_hash, genswarms_version, git_revision).
+    pub metadata: BTreeMap<String, String>,
+    /// Episodes in recording order.
+    pub episodes: Vec<EpisodeFrames>,
+    /// Whether the file ended early (its tail could not be read).
+    pub truncated: bool,
+}
+
+/// Errors of reading a recording.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct ReadError {
+    /// The file.
+    pub path: PathBuf,
+    /// What is wrong.
+    pub message: String,
+}
+
+fn err(path: &Path, message: impl std::fmt::Display) -> ReadError {
+    ReadError {
+        path: path.to_path_buf(),
+        message: message.to_string(),
+    }
+}
+
+/// Decodes a `foxglove.PointCloud` JSON message into positions (x, y, z are its first fields).
+fn decode_points(doc: &serde_json::Value) -> Option<Vec<[f32; 3]>> {
+    let stride = doc["point_stride"].as_u64()? as usize;
+    let data = base64::engine::general_purpose::STANDARD
+        .decode(doc["data"].as_str()?)
+        .ok()?;
+    if stride < 12 || !data.len().is_multiple_of(stride) {
+        return None;
+    }
+    let f = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    Some(
+        data.chunks_exact(stride)
+            .map(|p| [f(&p[0..4]), f(&p[4..8]), f(&p[8..12])])
+            .collect(),
+    )
+}
+
+/// Collects what a report needs from a stream of records.
+struct Decoder<'p> {
+    path: &'p Path,
+    channels: BTreeMap<u16, String>,
+    clouds: Vec<Vec<[f32; 3]>>,
+    ticks: Vec<(u64, u64)>,
+    metadata: BTreeMap<String, String>,
+}
+
+impl Decoder<'_> {
+    fn message(&mut self, channel: u16, data: &[u8]) -> Result<(), ReadError> {
+        let Some(topic) = self.channels.get(&channel) else {
+            return Ok(());
+        };
+        let points = match topic.as_str() {
+            "/swarm/points" => true,
+            "/swarm/metrics" => false,
+            _ => return Ok(()),
+        };
+        let doc: serde_json::Value = serde_json::from_slice(data)
+            .map_err(|e| err(self.path, format!("a {topic} message is not JSON ({e})")))?;
+        if points {
+            let cloud = decode_points(&doc).ok_or_else(|| {
+                err(
+                    self.path,
+                    "a /swarm/points message is not a valid point cloud",
+                )
+            })?;
+            self.clouds.push(cloud);
+        } else {
+            let (Some(e), Some(t)) = (doc["episode"].as_u64(), doc["tick"].as_u64()) else {
+                return Err(err(
+                    self.path,
+                    "a /swarm/metrics message lacks episode/tick",
+                ));
+            };
+            self.ticks.push((e, t));
+        }
+        Ok(())
+    }
+
+    /// Handles one record; `Ok(false)` when the data ends here (a damaged tail).
+    fn record(&mut self, record: mcap::records::Record<'_>) -> Result<bool, ReadError> {
+        use mcap::records::Record;
+        match record {
+            Record::Channel(c) => {
+                self.channels.insert(c.id, c.topic.clone());
+            }
+            Record::Message { header, data } => self.message(header.channel_id, &data)?,
+            Record::Metadata(m) if m.name == "genswarms" => self.metadata = m.metadata,
+            Record::Chunk { header, data } => {
+                let Ok(inner) = mcap::read::ChunkReader::new(header, &data) else {
+                    return Ok(false);
+                };
+                for r in inner {
+                    match r {
+                        Ok(r) => {
+                            if !self.record(r)? {
+                                return Ok(false);
+                            }
+                        }
+                        Err(_) => return Ok(false),
+                    }
+                }
+            }
+            _ => {}
+        }
+        Ok(true)
+    }
+}
+
+/// Reads `path`.
+pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
+    let bytes = std::fs::read(path).map_err(|e| err(path, e))?;
+    let reader = mcap::read::LinearReader::new_with_options(
+        &bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .map_err(|e| err(path, format!("not an MCAP file ({e})")))?;
+    let mut d = Decoder {
+        path,
+        channels: BTreeMap::new(),
+        clouds: Vec::new(),
+        ticks: Vec::new(),
+        metadata: BTreeMap::new(),
+    };
+    let mut truncated = false;
+    for record in reader {
+        let whole = match record {
+            Ok(r) => d.record(r)?,
+            Err(_) => false,
+        };
+        if !whole {
+            truncated = true;
+            break;
+        }
+    }
+    let mut rec = Recording {
+        path: path.to_path_buf(),
+        metadata: std::mem::take(&mut d.metadata),
+        episodes: Vec::new(),
+        truncated,
+    };
+    // A cloud is complete with its metrics message (written right after it).
+    let n = d.clouds.len().min(d.ticks.len());
+    for (cloud, (episode, tick)) in d.clouds.into_iter().take(n).zip(d.ticks) {
+        if rec.episodes.last().is_none_or(|e| e.episode != episode) {
+            rec.episodes.push(EpisodeFrames {
+                episode,
+                ..EpisodeFrames::default()
+            });
+        }
+        let ep = rec.episodes.last_mut().expect("pushed above");
+        ep.ticks.push(tick);
+        ep.frames.push(cloud);
+    }
+    if rec.episodes.is_empty() {
+        return Err(err(path, "the recording holds no complete frame"));
+    }
+    Ok(rec)
+}

@@ -1,0 +1,102 @@
+use super::*;
+
+fn episode(frames: Vec<Vec<[f32; 3]>>) -> EpisodeFrames {
+    EpisodeFrames {
+        episode: 0,
+        ticks: (0..frames.len() as u64).collect(),
+        frames,
+    }
+}
+
+#[test]
+fn two_drones_at_known_distances_give_exact_collision_shares() {
+    // 1 m apart (both collide at κ = 2 m), then 3 m, then 2 m exactly (strict: no collision).
+    let ep = episode(vec![
+        vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+        vec![[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]],
+        vec![[0.0, 0.0, 0.0], [0.0, 2.0, 0.0]],
+        vec![[0.0, 0.0, 0.0], [0.0, 0.0, 1.5]],
+    ]);
+    let m = episode_metrics(&ep, 2.0);
+    assert_eq!(m.collision_pct, [100.0, 0.0, 0.0, 100.0]);
+    assert_eq!((m.init, m.fin, m.traj), (100.0, 100.0, 50.0));
+    assert_eq!(m.min_distance_m, [1.0, 3.0, 2.0, 1.5]);
+}
+
+#[test]
+fn a_uniform_circle_has_exact_acc_and_no_direction_spread() {
+    let (r, phi) = (10.0f64, 0.1f64);
+    let frames: Vec<Vec<[f32; 3]>> = (0..50)
+        .map(|k| {
+            let a = k as f64 * phi;
+            vec![[(r * a.cos()) as f32, (r * a.sin()) as f32, 0.0]]
+        })
+        .collect();
+    let m = episode_metrics(&episode(frames), 2.0);
+    // A regular polygon: |v| = 2R sin(φ/2), |a| = 4R sin²(φ/2), every turn φ.
+    let acc = 4.0 * r * (phi / 2.0).sin().powi(2);
+    assert!((m.acc - acc).abs() < 1e-4 * acc, "{} vs {acc}", m.acc);
+    assert!(m.dir.abs() < 1e-3, "constant turning: DIR {}", m.dir);
+    // |j| = 8R sin³(φ/2): the acceleration turns by φ each frame too.
+    let jerk = 8.0 * r * (phi / 2.0).sin().powi(3);
+    assert!((m.jerk - jerk).abs() < 1e-3 * jerk, "{} vs {jerk}", m.jerk);
+}
+
+#[test]
+fn alternating_turns_give_half_the_turn_as_dir() {
+    // Straight, turn by θ, straight, turn by θ…: turning angles 0, θ, 0, θ → std θ/2.
+    let theta = 0.4f64;
+    let mut p = [0.0f64; 2];
+    let mut heading = 0.0f64;
+    let mut frames = vec![vec![[0.0f32, 0.0, 0.0]]];
+    for k in 0..41 {
+        if k % 2 == 1 {
+            heading += theta;
+        }
+        p[0] += heading.cos();
+        p[1] += heading.sin();
+        frames.push(vec![[p[0] as f32, p[1] as f32, 0.0]]);
+    }
+    let m = episode_metrics(&episode(frames), 2.0);
+    assert!(
+        (m.dir - theta / 2.0).abs() < 1e-3,
+        "DIR {} vs {}",
+        m.dir,
+        theta / 2.0
+    );
+    assert!((m.dist - 41.0).abs() < 1e-3);
+}
+
+#[test]
+fn stats_are_mean_median_std_min_max() {
+    let s = Stat::of(&[1.0, 2.0, 3.0, 10.0]);
+    assert_eq!((s.mean, s.median, s.min, s.max), (4.0, 2.5, 1.0, 10.0));
+    assert!((s.std - (12.5f64).sqrt()).abs() < 1e-12);
+    assert_eq!(Stat::of(&[]), Stat::default());
+}
+
+#[test]
+fn the_quality_scale_maps_the_longest_side_to_200() {
+    let c = quality_cloud(&[[0.0, 0.0, 0.0], [4.0, 1.0, 0.0], [2.0, -1.0, 0.5]]);
+    assert_eq!(c.len(), 3);
+    let same = quality_cloud(&[[10.0, 10.0, 10.0], [18.0, 12.0, 10.0], [14.0, 8.0, 11.0]]);
+    let mut scratch = Vec::new();
+    let cd = crate::metrics::quality::chamfer(&c, &same, &mut scratch);
+    assert!(
+        cd < 1e-6,
+        "scaling and shifting leave the quality cloud unchanged: {cd}"
+    );
+}
+
+#[test]
+fn a_missing_or_foreign_file_is_named() {
+    let dir = std::env::temp_dir().join(format!("gs-report-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file at all").unwrap();
+    for p in [junk.clone(), dir.join("missing.mcap")] {
+        let e = read_recording(&p).expect_err("unreadable");
+        assert!(e.to_string().contains(&p.display().to_string()), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
