@@ -19,6 +19,15 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 /// Text for `--help` footers.
 pub const EXIT_CODES_HELP: &str = "Exit codes: 0 ok · 1 the run failed or a check did not pass · 2 bad input (config, flags, files)";
 
+/// How the field reaches the drones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Closed loop with ORCA-3D (Gen-Swarms).
+    Genswarms,
+    /// Open loop, no avoidance (the CFM baseline).
+    Cfm,
+}
+
 /// Flags that build the show config: a TOML file, then these overrides.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ConfigArgs {
@@ -52,6 +61,17 @@ pub struct ConfigArgs {
     /// Start positions file (show metres); default: X_T ~ N(0, I) from the seed
     #[arg(long, value_name = "FILE")]
     pub start: Option<PathBuf>,
+    /// Sample this shape category from the Gen-Swarms network (airplane, car, chair, table,
+    /// guitar) instead of flying to --shape/--target
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["shape", "target"])]
+    pub category: Option<String>,
+    /// Model folder for --category (model.toml + model.safetensors); default: the bundled model
+    #[arg(long, value_name = "DIR")]
+    pub model: Option<PathBuf>,
+    /// genswarms: the field goes through ORCA in the loop (closed loop); cfm: the field is
+    /// integrated as is (open loop, the CFM baseline). Shorthand for --avoidance orca|none
+    #[arg(long, value_enum, conflicts_with = "avoidance")]
+    pub method: Option<Method>,
     /// Collision-avoidance stage of the navigator
     #[arg(long, value_enum)]
     pub avoidance: Option<Avoidance>,
@@ -98,6 +118,18 @@ impl ConfigArgs {
         if let Some(v) = self.shape {
             c.field.shape = v;
             c.field.target = None;
+        }
+        if let Some(v) = &self.category {
+            c.field.category = Some(v.clone());
+        }
+        if let Some(v) = &self.model {
+            c.field.model = Some(v.clone());
+        }
+        if let Some(m) = self.method {
+            c.navigator.avoidance = match m {
+                Method::Genswarms => Avoidance::Orca,
+                Method::Cfm => Avoidance::None,
+            };
         }
         if let Some(v) = &self.start {
             c.start.path = Some(v.clone());

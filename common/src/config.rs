@@ -94,6 +94,12 @@ pub struct FieldConfig {
     pub target_frame: Frame,
     /// Pairing of drones and target points.
     pub assignment: Assignment,
+    /// Sample this category from the Gen-Swarms network instead of flying to a target
+    /// (`airplane`, `car`, `chair`, `table`, `guitar` with the bundled model).
+    pub category: Option<String>,
+    /// Model folder (`model.toml` + `model.safetensors`) for `category`; default: the
+    /// bundled model.
+    pub model: Option<PathBuf>,
 }
 
 impl Default for FieldConfig {
@@ -103,6 +109,8 @@ impl Default for FieldConfig {
             target: None,
             target_frame: Frame::Model,
             assignment: Assignment::Optimal,
+            category: None,
+            model: None,
         }
     }
 }
