@@ -2,6 +2,7 @@
 //! binary also launches whole shows.
 //!
 //! - [`field`]: the [`field::FieldSource`] trait, the one place a new field plugs in;
+//! - [`network`]: the Gen-Swarms field, the trained network [`model`] (fitted by [`train`]);
 //! - [`target`]: the conditional flow-matching field toward a known formation;
 //! - [`assign`], [`shapes`]: drone-to-target pairing and the built-in formations;
 //! - [`node`]: the iceoryx2 loop (state in, field out, lockstep);
@@ -18,11 +19,15 @@
 
 pub mod assign;
 pub mod data;
+pub mod evaluate;
 pub mod field;
+pub mod model;
+pub mod network;
 pub mod node;
 pub mod shapes;
 pub mod show;
 pub mod target;
+pub mod train;
 
 /// Errors of the generator library.
 #[derive(Debug, thiserror::Error)]
@@ -34,6 +39,20 @@ pub enum Error {
     /// A handshake error.
     #[error(transparent)]
     Session(#[from] genswarms_common::session::SessionError),
+    /// A model file.
+    #[error(transparent)]
+    Weights(#[from] model::weights::WeightsError),
+    /// A training run.
+    #[error(transparent)]
+    Train(#[from] train::TrainError),
+    /// An output file could not be written.
+    #[error("{}: {message}", path.display())]
+    Output {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What failed.
+        message: String,
+    },
 }
 
 impl genswarms_common::cli::Classify for Error {
@@ -41,6 +60,9 @@ impl genswarms_common::cli::Classify for Error {
         match self {
             Error::Common(e) => e.is_bad_input(),
             Error::Session(e) => e.is_bad_input(),
+            Error::Weights(_) => true,
+            Error::Train(e) => !matches!(e, train::TrainError::Io { .. }),
+            Error::Output { .. } => false,
         }
     }
 }

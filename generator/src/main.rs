@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
 use genswarms_generator::data::{self, Category, DATA_SEED, ScaleMode, Selection, Split};
-use genswarms_generator::{node, show, target::TargetField};
+use genswarms_generator::{network, node, show};
 
 /// genswarms turns a target into a safe, smooth drone show: a conditional flow-matching field
 /// drives the drones from a random cloud to the shape, tick by tick, through three processes
@@ -45,6 +45,37 @@ enum Cmd {
     /// Import real shapes as float32 .npy [K, 2048, 3]: meshes (OBJ, PLY, STL), PointFlow's
     /// per-shape .npy folders, or DPM's shapenet.hdf5 (with the `hdf5` build feature).
     Import(ImportArgs),
+    /// Train the Gen-Swarms model (method-spec §4) in a resumable run directory.
+    ///
+    /// The run directory holds train.toml, manifest.json, checkpoint/ (weights, Adam state,
+    /// step), log.csv (every step), val.csv (every --validate-every steps: val loss, MMD and
+    /// COV per category) and galleries/. Ctrl-C checkpoints and stops; --resume continues
+    /// exactly where the run stopped. --export writes the model folder that `show --model`
+    /// and the bundled default use.
+    Train(TrainArgs),
+    /// Measure the model's shape quality (COV, MMD) on the procedural test split against an
+    /// oracle of training shapes; writes evaluation.md, evaluation.json and galleries.
+    Evaluate(EvaluateArgs),
+    /// Draw a run's curves.png (validation loss and MMD per category against the step) from
+    /// its val.csv; training redraws it after every validation.
+    Curves {
+        /// Training run directory
+        #[arg(long, value_name = "DIR")]
+        run: PathBuf,
+    },
+    /// Export a training run's latest checkpoint as a model folder (model.toml +
+    /// model.safetensors), the format `--model` and the bundled default use.
+    Export {
+        /// Training run directory
+        #[arg(long, value_name = "DIR")]
+        run: PathBuf,
+        /// Model folder to write
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Store the weights in half precision (half the size)
+        #[arg(long)]
+        half: bool,
+    },
     /// Run only the generator node (for deployments that start the processes themselves).
     Node {
         #[command(flatten)]
@@ -127,6 +158,190 @@ struct ImportArgs {
     /// Also render a gallery of the first shapes to this PNG
     #[arg(long, value_name = "PNG")]
     png: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+struct EvaluateArgs {
+    /// Model folder (default: the bundled model)
+    #[arg(long, value_name = "DIR")]
+    model: Option<PathBuf>,
+    /// Categories (default: all the model serves)
+    #[arg(long, value_enum, value_delimiter = ',')]
+    categories: Vec<Category>,
+    /// Samples per category (= references = oracle shapes)
+    #[arg(long, default_value_t = 128)]
+    samples: usize,
+    /// Samples for airplane (the paper's 607, the whole test split)
+    #[arg(long, default_value_t = 607)]
+    airplane_samples: usize,
+    /// Points (drones) per sample
+    #[arg(long, default_value_t = 2048)]
+    points: usize,
+    /// Euler steps K
+    #[arg(long, default_value_t = 100)]
+    steps: usize,
+    /// Seed of the draws
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Also compute 1-NNA
+    #[arg(long)]
+    nna: bool,
+    /// Output folder
+    #[arg(long, value_name = "DIR", default_value = "out/evaluate")]
+    out: PathBuf,
+    /// Print the results as JSON
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+struct TrainArgs {
+    /// Run directory
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Continue the run in --out (its train.toml wins, except --steps)
+    #[arg(long)]
+    resume: bool,
+    /// Categories the model serves (comma-separated)
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "airplane,car,chair,table,guitar"
+    )]
+    categories: Vec<Category>,
+    /// Architecture preset: paper (method-spec §2) or compact (half-width per-point networks)
+    #[arg(long, default_value = "compact", value_parser = ["paper", "compact"])]
+    preset: String,
+    /// Total steps of the run (the LR schedule is rescaled to it)
+    #[arg(long, default_value_t = 6000)]
+    steps: u64,
+    /// Shapes per step
+    #[arg(long, default_value_t = 32)]
+    batch: usize,
+    /// Points per shape in the CFM loss
+    #[arg(long, default_value_t = 512)]
+    points: usize,
+    /// Points per shape the encoder sees
+    #[arg(long, default_value_t = 512)]
+    encoder_points: usize,
+    /// Training shapes per category
+    #[arg(long, default_value_t = 2000)]
+    train_shapes: usize,
+    /// Seed (initialisation, batches, noise)
+    #[arg(long, default_value_t = 2020)]
+    seed: u64,
+    /// Steps between checkpoints
+    #[arg(long, default_value_t = 100)]
+    checkpoint_every: u64,
+    /// Steps between validations
+    #[arg(long, default_value_t = 500)]
+    validate_every: u64,
+    /// Validation shapes per category
+    #[arg(long, default_value_t = 16)]
+    val_shapes: usize,
+    /// Stop after this many steps of this invocation (resume later)
+    #[arg(long, value_name = "N")]
+    stop_after: Option<u64>,
+    /// After training, export the model folder (model.toml + model.safetensors) here
+    #[arg(long, value_name = "DIR")]
+    export: Option<PathBuf>,
+    /// Export the weights in half precision
+    #[arg(long)]
+    half: bool,
+    /// Print the summary as JSON
+    #[arg(long)]
+    json: bool,
+}
+
+fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
+    use genswarms_generator::evaluate;
+    let (config, trained) = network::load_model(a.model.as_deref())?;
+    let categories = if a.categories.is_empty() {
+        config.categories.clone()
+    } else {
+        a.categories
+    };
+    let options = evaluate::EvalOptions {
+        categories,
+        samples: a.samples,
+        airplane_samples: a.airplane_samples,
+        points: a.points,
+        steps: a.steps,
+        seed: a.seed,
+        nna: a.nna,
+        progress: !a.json,
+    };
+    let results = evaluate::evaluate(&trained, &config, &options, &a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&results)?);
+    } else {
+        print!("{}", evaluate::table(&results, &options));
+        println!("\nwritten to {}", a.out.display());
+    }
+    Ok(if results.iter().all(|r| r.pass) {
+        EXIT_OK
+    } else {
+        EXIT_FAILED
+    })
+}
+
+fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
+    use genswarms_generator::{model, train};
+    let model_config = model::ModelConfig::preset(&a.preset, a.categories.clone())
+        .expect("clap checked the preset");
+    let config = train::TrainConfig {
+        seed: a.seed,
+        steps: a.steps,
+        batch: a.batch,
+        points: a.points,
+        encoder_points: a.encoder_points,
+        train_shapes: a.train_shapes,
+        checkpoint_every: a.checkpoint_every,
+        validate_every: a.validate_every,
+        val_shapes: a.val_shapes,
+        ..train::TrainConfig::new(model_config)
+    };
+    let options = train::TrainOptions {
+        dir: a.out.clone(),
+        resume: a.resume,
+        stop_after: a.stop_after,
+        progress: !a.json,
+    };
+    let summary = train::train(config, &options).map_err(genswarms_generator::Error::from)?;
+    if let Some(dir) = &a.export {
+        let (config, trained, _) =
+            train::load_model(&a.out, &model::cpu()).map_err(genswarms_generator::Error::from)?;
+        model::weights::save_dir(dir, &config.model, &trained, a.half)
+            .map_err(genswarms_generator::Error::from)?;
+        if !a.json {
+            println!("exported {}", dir.display());
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "step {}/{} ({} this run, median {:.0} ms/step, {:.0} points/s); loss {:.4}, cfm {:.4}{}",
+            summary.step,
+            summary.steps,
+            summary.ran,
+            summary.median_step_ms,
+            summary.points_per_s,
+            summary.last.total,
+            summary.last.cfm,
+            if summary.interrupted {
+                "; interrupted, resume with --resume"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(if summary.interrupted {
+        EXIT_FAILED
+    } else {
+        EXIT_OK
+    })
 }
 
 fn need_category(c: Option<Category>) -> anyhow::Result<Category> {
@@ -320,6 +535,38 @@ fn run(args: Args) -> anyhow::Result<u8> {
     match args.command {
         Cmd::Dataset(a) => run_dataset(a),
         Cmd::Import(a) => run_import(a),
+        Cmd::Train(a) => run_train(a),
+        Cmd::Evaluate(a) => run_evaluate(a),
+        Cmd::Curves { run } => {
+            let csv = run.join("val.csv");
+            let text =
+                std::fs::read_to_string(&csv).map_err(|e| genswarms_generator::Error::Output {
+                    path: csv.clone(),
+                    message: e.to_string(),
+                })?;
+            let png = run.join("curves.png");
+            genswarms_generator::train::curves::draw(&text, &png).map_err(|e| {
+                genswarms_generator::Error::Output {
+                    path: png.clone(),
+                    message: e.to_string(),
+                }
+            })?;
+            println!("{}", png.display());
+            Ok(EXIT_OK)
+        }
+        Cmd::Export { run, out, half } => {
+            use genswarms_generator::{model, train};
+            let (config, trained, step) =
+                train::load_model(&run, &model::cpu()).map_err(genswarms_generator::Error::from)?;
+            model::weights::save_dir(&out, &config.model, &trained, half)
+                .map_err(genswarms_generator::Error::from)?;
+            println!(
+                "exported step {step} of {} to {}",
+                run.display(),
+                out.display()
+            );
+            Ok(EXIT_OK)
+        }
         Cmd::Show {
             config,
             out,
@@ -328,7 +575,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         } => {
             let config = config.resolve()?;
             // Check the field's inputs here, so bad input fails before any process starts.
-            TargetField::from_config(&config)?;
+            network::field_source(&config)?;
             let summary = show::run_show(&config, &out, ipc_root.as_deref(), json)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -340,8 +587,8 @@ fn run(args: Args) -> anyhow::Result<u8> {
         Cmd::Node { config, ipc } => {
             let config = config.resolve()?;
             let ipc = ipc.resolve()?;
-            let source = TargetField::from_config(&config)?;
-            let (report, _stop) = node::run(&ipc, &config, Box::new(source))?;
+            let source = network::field_source(&config)?;
+            let (report, _stop) = node::run(&ipc, &config, source)?;
             log::info!(
                 "generator done: {} episodes, {} fields, {} frames ignored",
                 report.episodes,

@@ -1,0 +1,248 @@
+//! `generator evaluate`: the model's shape quality on the procedural test split, against an
+//! oracle (method-spec §8.1–8.3).
+//!
+//! For each category, n samples are drawn (w ~ N(0, I), z = F_α(w | c), X_T ~ N(0, I) with
+//! M points, open-loop Euler over K steps on the paper grid) and compared with the first n
+//! test shapes: COV and MMD on squared Chamfer distances at the quality scale (shape_bbox,
+//! ×100). The oracle is n training-split shapes against the same references: what a perfect
+//! generator of the training distribution would score with the same number of samples.
+
+use std::path::Path;
+
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+use serde::Serialize;
+
+use genswarms_monitor::metrics::quality::{Cloud, Quality, quality};
+
+use crate::data::{self, Category, ScaleMode, Selection, Split, gallery};
+use crate::model::{self, GenSwarms, ModelConfig};
+use crate::train::data::normal_tensor;
+use crate::train::validate::quality_cloud;
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// Categories (each must be served by the model).
+    pub categories: Vec<Category>,
+    /// Samples (and references, and oracle shapes) per category.
+    pub samples: usize,
+    /// Samples for airplane (the paper's 607).
+    pub airplane_samples: usize,
+    /// Points per sample (drones).
+    pub points: usize,
+    /// Euler steps.
+    pub steps: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// Also compute 1-NNA (three more CD matrices).
+    pub nna: bool,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// One category's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct CategoryResult {
+    /// Category name.
+    pub category: String,
+    /// Samples = references = oracle shapes.
+    pub n: usize,
+    /// The model's quality.
+    pub model: Quality,
+    /// The oracle's quality.
+    pub oracle: Quality,
+    /// COV / oracle COV (goal ≥ 0.9).
+    pub cov_ratio: f64,
+    /// MMD / oracle MMD (goal ≤ 1.25).
+    pub mmd_ratio: f64,
+    /// Both goals met.
+    pub pass: bool,
+    /// Sampling wall time (s).
+    pub sample_s: f64,
+}
+
+/// Samples `n` shapes of `category` with `points` points, `batch` at a time.
+#[allow(clippy::too_many_arguments)]
+pub fn sample_shapes(
+    model: &GenSwarms,
+    config: &ModelConfig,
+    category: Category,
+    n: usize,
+    points: usize,
+    steps: usize,
+    rng: &mut ChaCha8Rng,
+    progress: &dyn Fn(usize),
+) -> Vec<Vec<[f32; 3]>> {
+    let device = model::cpu();
+    let batch = 8;
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let b = batch.min(n - out.len());
+        let w = normal_tensor(rng, [b, config.latent_dim], &device);
+        let z = model.latent(w, model::one_hot(config, &vec![category; b], &device));
+        let x = normal_tensor(rng, [b, points, 3], &device);
+        out.extend(model::tensor_clouds(model.sample(z, x, steps)));
+        progress(out.len());
+    }
+    out
+}
+
+/// Evaluates `model` as `options` says; writes `evaluation.json`, `evaluation.md` and one
+/// gallery per category into `out`.
+pub fn evaluate(
+    model: &GenSwarms,
+    config: &ModelConfig,
+    options: &EvalOptions,
+    out: &Path,
+) -> crate::Result<Vec<CategoryResult>> {
+    std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut results = Vec::new();
+    for &category in &options.categories {
+        if config.category_index(category).is_none() {
+            return Err(genswarms_common::Error::Config {
+                field: "--categories",
+                value: category.name().into(),
+                expected: "categories the model serves",
+            }
+            .into());
+        }
+        let n = if category == Category::Airplane {
+            options.airplane_samples
+        } else {
+            options.samples
+        };
+        let bar = bar(options.progress, n as u64, category.name());
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            options.seed ^ (config.category_index(category).unwrap_or(0) as u64) << 32,
+        );
+        let t0 = std::time::Instant::now();
+        let generated = sample_shapes(
+            model,
+            config,
+            category,
+            n,
+            options.points,
+            options.steps,
+            &mut rng,
+            &|d| bar.set_position(d as u64),
+        );
+        let sample_s = t0.elapsed().as_secs_f64();
+        bar.set_message("distances");
+        let set = |split| Selection {
+            category,
+            split,
+            first: 0,
+            count: n,
+            seed: data::DATA_SEED,
+            mode: ScaleMode::ShapeUnit,
+        };
+        let refs = data::shapes(&set(Split::Test), threads, &|_| {});
+        let oracle = data::shapes(&set(Split::Train), threads, &|_| {});
+        let q =
+            |v: &[Vec<[f32; 3]>]| -> Vec<Cloud> { v.iter().map(|c| quality_cloud(c)).collect() };
+        let (g, r, o) = (q(&generated), q(&refs), q(&oracle));
+        let model_q = quality(&g, &r, options.nna, threads);
+        let oracle_q = quality(&o, &r, options.nna, threads);
+        bar.finish_and_clear();
+        let cov_ratio = model_q.cov / oracle_q.cov.max(1e-12);
+        let mmd_ratio = model_q.mmd / oracle_q.mmd.max(1e-12);
+        let panels: Vec<gallery::Panel<'_>> = generated
+            .iter()
+            .take(12)
+            .enumerate()
+            .map(|(i, c)| gallery::Panel {
+                title: format!("{} sample {i}", category.name()),
+                points: c,
+            })
+            .collect();
+        let png = out.join(format!("samples-{}.png", category.name()));
+        gallery::render(
+            &png,
+            &format!(
+                "{}: model samples ({} points, {} Euler steps)",
+                category.name(),
+                options.points,
+                options.steps
+            ),
+            &panels,
+            6,
+        )
+        .map_err(|e| io(&png, e))?;
+        let r = CategoryResult {
+            category: category.name().into(),
+            n,
+            cov_ratio,
+            mmd_ratio,
+            pass: cov_ratio >= 0.9 && mmd_ratio <= 1.25,
+            model: model_q,
+            oracle: oracle_q,
+            sample_s,
+        };
+        log::info!(
+            "{}: COV {:.3} (oracle {:.3}), MMD {:.2} (oracle {:.2})",
+            r.category,
+            r.model.cov,
+            r.oracle.cov,
+            r.model.mmd,
+            r.oracle.mmd
+        );
+        results.push(r);
+    }
+    let json = serde_json::to_string_pretty(&results).expect("results serialise");
+    let p = out.join("evaluation.json");
+    std::fs::write(&p, json).map_err(|e| io(&p, e))?;
+    let p = out.join("evaluation.md");
+    std::fs::write(&p, table(&results, options)).map_err(|e| io(&p, e))?;
+    Ok(results)
+}
+
+/// The results as a Markdown table.
+pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
+    let mut s = format!(
+        "Shape quality on the procedural test split ({} points, {} Euler steps, seed {}; \
+         CD at shape_bbox ×100). Goals: COV ≥ 0.9 × oracle, MMD ≤ 1.25 × oracle.\n\n",
+        options.points, options.steps, options.seed
+    );
+    s.push_str(
+        "| category | n | COV | oracle COV | COV ratio | MMD | oracle MMD | MMD ratio | goals |\n",
+    );
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---|\n");
+    for r in results {
+        s.push_str(&format!(
+            "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} | {} |\n",
+            r.category,
+            r.n,
+            r.model.cov,
+            r.oracle.cov,
+            r.cov_ratio,
+            r.model.mmd,
+            r.oracle.mmd,
+            r.mmd_ratio,
+            if r.pass { "met" } else { "missed" }
+        ));
+    }
+    s
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> crate::Error {
+    crate::Error::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn bar(show: bool, len: u64, label: &str) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(len);
+    let template = format!("{label:>9} [{{bar:30}}] {{pos}}/{{len}} samples  ETA {{eta}}  {{msg}}");
+    b.set_style(
+        indicatif::ProgressStyle::with_template(&template)
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    b
+}

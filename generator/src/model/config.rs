@@ -1,0 +1,126 @@
+//! Widths and depths of the model, as config values. [`ModelConfig::paper`] is method-spec §2
+//! exactly; [`ModelConfig::compact`] narrows the two per-point networks (velocity and encoder)
+//! so that training and 100-step sampling fit this project's 2-core CPU budget.
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::Category;
+
+/// The model's architecture.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Latent size D (paper 256).
+    pub latent_dim: usize,
+    /// Hidden widths of the velocity network's CSL stack (paper 128, 256, 512, 256, 128).
+    pub velocity_widths: Vec<usize>,
+    /// v_θ = x + MLP(x, c) (paper profile: true).
+    pub residual: bool,
+    /// Widths of the encoder's pointwise convolutions (paper 128, 128, 256, 512).
+    pub encoder_widths: Vec<usize>,
+    /// Hidden widths of each encoder head (paper 256, 128).
+    pub head_widths: Vec<usize>,
+    /// Coupling layers of the latent flow (paper 14).
+    pub flow_layers: usize,
+    /// Hidden width of each coupling conditioner (paper 256).
+    pub flow_hidden: usize,
+    /// Categories the model serves. With more than one, the flow's conditioners also see a
+    /// one-hot category (the category-conditioned prior); with one, the model is exactly the
+    /// paper's.
+    pub categories: Vec<Category>,
+}
+
+/// Width of the time embedding (method-spec §2.2).
+pub const TIME_DIM: usize = 8;
+
+impl ModelConfig {
+    /// Method-spec §2, for `categories`.
+    pub fn paper(categories: Vec<Category>) -> Self {
+        Self {
+            latent_dim: 256,
+            velocity_widths: vec![128, 256, 512, 256, 128],
+            residual: true,
+            encoder_widths: vec![128, 128, 256, 512],
+            head_widths: vec![256, 128],
+            flow_layers: 14,
+            flow_hidden: 256,
+            categories,
+        }
+    }
+
+    /// The paper's model with the per-point networks at half width (a quarter of the FLOPs per
+    /// point); the latent flow and latent size are the paper's.
+    pub fn compact(categories: Vec<Category>) -> Self {
+        Self {
+            velocity_widths: vec![64, 128, 256, 128, 64],
+            encoder_widths: vec![64, 64, 128, 256],
+            head_widths: vec![128, 128],
+            ..Self::paper(categories)
+        }
+    }
+
+    /// A preset by name (`paper`, `compact`).
+    pub fn preset(name: &str, categories: Vec<Category>) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper(categories)),
+            "compact" => Some(Self::compact(categories)),
+            _ => None,
+        }
+    }
+
+    /// Width of the CSL context: time embedding, then the latent (paper 264).
+    pub fn context_dim(&self) -> usize {
+        TIME_DIM + self.latent_dim
+    }
+
+    /// Width of the one-hot category input of the flow's conditioners (0 for one category).
+    pub fn condition_width(&self) -> usize {
+        if self.categories.len() > 1 {
+            self.categories.len()
+        } else {
+            0
+        }
+    }
+
+    /// Position of `cat` among the served categories.
+    pub fn category_index(&self, cat: Category) -> Option<usize> {
+        self.categories.iter().position(|c| *c == cat)
+    }
+
+    /// Multiply-accumulates of one velocity evaluation per drone (the context terms are per
+    /// shape and not counted).
+    pub fn velocity_macs_per_point(&self) -> usize {
+        let mut widths = vec![3];
+        widths.extend(&self.velocity_widths);
+        widths.push(3);
+        widths.windows(2).map(|w| w[0] * w[1]).sum()
+    }
+
+    /// Checks the values, naming the first bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.latent_dim < 2 || !self.latent_dim.is_multiple_of(2) {
+            return Err(format!(
+                "model.latent_dim must be even and at least 2, got {}",
+                self.latent_dim
+            ));
+        }
+        for (name, widths) in [
+            ("velocity_widths", &self.velocity_widths),
+            ("encoder_widths", &self.encoder_widths),
+            ("head_widths", &self.head_widths),
+        ] {
+            if widths.is_empty() || widths.contains(&0) {
+                return Err(format!(
+                    "model.{name} must be a non-empty list of positive widths, got {widths:?}"
+                ));
+            }
+        }
+        if self.flow_layers == 0 || self.flow_hidden == 0 {
+            return Err("model.flow_layers and model.flow_hidden must be positive".into());
+        }
+        if self.categories.is_empty() {
+            return Err("model.categories must name at least one category".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,47 @@
+//! The building blocks of the velocity network: ConcatSquashLinear (method-spec §2.1) and the
+//! sin/cos time embedding (§2.2).
+
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::activation::sigmoid;
+use burn::tensor::{Device, Tensor};
+
+/// CSL(h, c) = (W h + b) ⊙ sigmoid(W_g c + b_g) + W_h c: a per-point linear layer whose output
+/// is gated and shifted by the per-shape context.
+#[derive(Module, Debug)]
+pub struct ConcatSquashLinear {
+    /// W, b: d_in → d_out.
+    pub layer: Linear,
+    /// W_g, b_g: d_ctx → d_out (the gate).
+    pub gate: Linear,
+    /// W_h: d_ctx → d_out, no bias (the hyper-bias).
+    pub hyper_bias: Linear,
+}
+
+impl ConcatSquashLinear {
+    /// A layer d_in → d_out under a d_ctx context.
+    pub fn new(d_in: usize, d_out: usize, d_ctx: usize, device: &Device) -> Self {
+        Self {
+            layer: LinearConfig::new(d_in, d_out).init(device),
+            gate: LinearConfig::new(d_ctx, d_out).init(device),
+            hyper_bias: LinearConfig::new(d_ctx, d_out)
+                .with_bias(false)
+                .init(device),
+        }
+    }
+
+    /// `h` is B×N×d_in, `ctx` B×1×d_ctx (broadcast over the points).
+    pub fn forward(&self, h: Tensor<3>, ctx: Tensor<3>) -> Tensor<3> {
+        let gate = sigmoid(self.gate.forward(ctx.clone()));
+        self.layer.forward(h) * gate + self.hyper_bias.forward(ctx)
+    }
+}
+
+/// e(t) = [sin πt, sin 2πt, sin 3πt, sin 4πt, cos πt, …, cos 4πt] for `t` (B×1): B×8.
+pub fn time_embedding(t: Tensor<2>) -> Tensor<2> {
+    let pi = std::f32::consts::PI;
+    let freqs =
+        Tensor::<1>::from_floats([pi, 2.0 * pi, 3.0 * pi, 4.0 * pi], &t.device()).unsqueeze::<2>();
+    let arg = t * freqs;
+    Tensor::cat(vec![arg.clone().sin(), arg.cos()], 1)
+}

@@ -1,0 +1,227 @@
+//! The Gen-Swarms network (method-spec §2), in burn: the gated context network v_θ that gives
+//! every drone its velocity, the PointNet encoder q_φ(z | X₀) used in training, and the
+//! affine-coupling latent flow F_α that turns base noise w into a shape latent z.
+//!
+//! - [`config`]: widths and depths as config values, with the paper's preset and a smaller one;
+//! - [`layers`]: ConcatSquashLinear and the sin/cos time embedding;
+//! - [`velocity`], [`encoder`], [`flow`]: the three networks;
+//! - [`GenSwarms`]: the three together, the training loss and sampling;
+//! - [`weights`]: saving and loading (burnpack checkpoints, SafeTensors exports) with errors
+//!   that name the file.
+//!
+//! Everything runs on burn's `flex` CPU backend; a training device is the same device with
+//! autodiff switched on.
+
+pub mod config;
+pub mod encoder;
+pub mod flow;
+pub mod layers;
+pub mod velocity;
+pub mod weights;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+
+pub use config::ModelConfig;
+pub use encoder::PointNetEncoder;
+pub use flow::LatentFlow;
+pub use velocity::VelocityNet;
+
+use crate::data::Category;
+
+/// CFM minimum noise σ_min (method-spec §1).
+pub const SIGMA_MIN: f32 = 1e-4;
+
+/// Weight λ of the prior terms in the training loss (method-spec §4.1).
+pub const PRIOR_WEIGHT: f32 = 1e-3;
+
+/// The inference device: burn-flex on this machine's CPU.
+pub fn cpu() -> Device {
+    Device::flex()
+}
+
+/// The three networks of the model.
+#[derive(Module, Debug)]
+pub struct GenSwarms {
+    /// q_φ(z | X₀), used only in training.
+    pub encoder: PointNetEncoder,
+    /// F_α, category-conditioned when the model serves several categories.
+    pub flow: LatentFlow,
+    /// v_θ(x, t, z).
+    pub velocity: VelocityNet,
+}
+
+/// The terms of one training loss (scalars, for logs).
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
+pub struct LossTerms {
+    /// L = L_CFM + λ(−H − log q(z)).
+    pub total: f32,
+    /// The CFM regression, a per-coordinate mean.
+    pub cfm: f32,
+    /// Mean entropy H of q_φ(z | X₀) (nats).
+    pub entropy: f32,
+    /// Mean log q(z) under the flow prior (nats, with the correct normal constant).
+    pub log_prior: f32,
+}
+
+/// One training batch, already on the training device.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    /// Points the encoder sees, B×E×3.
+    pub encoder_points: Tensor<3>,
+    /// Points the CFM loss is estimated on, B×P×3.
+    pub x0: Tensor<3>,
+    /// Gaussian noise paired with `x0`, B×P×3.
+    pub noise: Tensor<3>,
+    /// Flow time per shape, B×1, in [0, 1).
+    pub t: Tensor<2>,
+    /// Reparameterisation noise of z, B×D.
+    pub latent_noise: Tensor<2>,
+    /// One-hot categories, B×C (None for a single-category model).
+    pub categories: Option<Tensor<2>>,
+}
+
+impl GenSwarms {
+    /// A model initialised from `seed` (weights U(±1/√fan_in), method-spec §2.6): the same
+    /// seed gives the same weights. burn's generator is per process, so seeding and drawing
+    /// happen under one lock.
+    pub fn seeded(config: &ModelConfig, device: &Device, seed: u64) -> Self {
+        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        device.seed(seed);
+        Self::new(config, device)
+    }
+
+    /// A freshly initialised model from burn's generator as it stands (use [`Self::seeded`]
+    /// for a reproducible one; loading weights overwrites these anyway).
+    pub fn new(config: &ModelConfig, device: &Device) -> Self {
+        Self {
+            encoder: PointNetEncoder::new(config, device),
+            flow: LatentFlow::new(config, device),
+            velocity: VelocityNet::new(config, device),
+        }
+    }
+
+    /// The training loss of method-spec §4.1 on `batch`: returns the loss tensor (for
+    /// `backward`) and its terms.
+    pub fn loss(&self, batch: &Batch) -> (Tensor<1>, LossTerms) {
+        let (mean, log_var) = self.encoder.forward(batch.encoder_points.clone());
+        let [_, d] = mean.dims();
+        let z = mean + log_var.clone().mul_scalar(0.5).exp() * batch.latent_noise.clone();
+        let ln_2pi = (2.0 * std::f32::consts::PI).ln();
+        // Entropy of a diagonal Gaussian: ½ Σ log σ² + (D/2)(1 + ln 2π).
+        let entropy = log_var
+            .sum_dim(1)
+            .mul_scalar(0.5)
+            .add_scalar(0.5 * d as f32 * (1.0 + ln_2pi));
+        let (w, log_det) = self.flow.forward(z.clone(), batch.categories.clone());
+        // log N(w; 0, I) with the constant counted once per sample (pitfall P5).
+        let log_normal = w
+            .square()
+            .sum_dim(1)
+            .mul_scalar(-0.5)
+            .sub_scalar(0.5 * d as f32 * ln_2pi);
+        let log_prior = log_normal + log_det;
+
+        let t = batch.t.clone();
+        let x_t = path_point(batch.x0.clone(), batch.noise.clone(), t.clone());
+        let target = target_velocity(batch.x0.clone(), batch.noise.clone());
+        let v = self.velocity.forward(x_t, t, z);
+        let cfm = (v - target).square().mean();
+
+        let entropy_mean = entropy.mean();
+        let prior_mean = log_prior.mean();
+        let total = cfm.clone()
+            + (entropy_mean.clone().neg() - prior_mean.clone()).mul_scalar(PRIOR_WEIGHT);
+        let terms = LossTerms {
+            total: scalar(&total),
+            cfm: scalar(&cfm),
+            entropy: scalar(&entropy_mean),
+            log_prior: scalar(&prior_mean),
+        };
+        (total, terms)
+    }
+
+    /// z = F_α(w | c) for base latents `w` (B×D).
+    pub fn latent(&self, w: Tensor<2>, categories: Option<Tensor<2>>) -> Tensor<2> {
+        self.flow.inverse(w, categories)
+    }
+
+    /// Open-loop Euler sampling (method-spec §5.3) on the paper grid t_k = 1 − k/K, from `x_t`
+    /// (B×M×3, model units) toward the data end; returns the final clouds.
+    pub fn sample(&self, z: Tensor<2>, mut x: Tensor<3>, steps: usize) -> Tensor<3> {
+        let [b, _, _] = x.dims();
+        let device = x.device();
+        let dt = 1.0 / steps as f32;
+        for k in 0..steps {
+            let t = Tensor::<2>::full([b, 1], 1.0 - k as f32 * dt, &device);
+            let v = self.velocity.forward(x.clone(), t, z.clone());
+            x = x + v.mul_scalar(dt);
+        }
+        x
+    }
+}
+
+/// X_t = (σ_min + (1 − σ_min) t) ε + (1 − t) X₀ (method-spec §1), `t` B×1.
+pub fn path_point(x0: Tensor<3>, noise: Tensor<3>, t: Tensor<2>) -> Tensor<3> {
+    let t3 = t.unsqueeze_dim::<3>(2);
+    let sigma = t3.clone().mul_scalar(1.0 - SIGMA_MIN).add_scalar(SIGMA_MIN);
+    noise * sigma + x0 * t3.neg().add_scalar(1.0)
+}
+
+/// V_* = X₀ − (1 − σ_min) ε, the CFM regression target (= −dX_t/dt).
+pub fn target_velocity(x0: Tensor<3>, noise: Tensor<3>) -> Tensor<3> {
+    x0 - noise.mul_scalar(1.0 - SIGMA_MIN)
+}
+
+/// One-hot rows for `cats` among the model's categories (None when it serves only one).
+pub fn one_hot(config: &ModelConfig, cats: &[Category], device: &Device) -> Option<Tensor<2>> {
+    let c = config.condition_width();
+    if c == 0 {
+        return None;
+    }
+    let mut data = vec![0f32; cats.len() * c];
+    for (row, cat) in cats.iter().enumerate() {
+        let col = config
+            .category_index(*cat)
+            .expect("the caller checked that the model serves this category");
+        data[row * c + col] = 1.0;
+    }
+    Some(Tensor::from_data(
+        TensorData::new(data, [cats.len(), c]),
+        device,
+    ))
+}
+
+/// A B×N×3 tensor from clouds of equal size.
+pub fn clouds_tensor(clouds: &[&[[f32; 3]]], device: &Device) -> Tensor<3> {
+    let n = clouds.first().map_or(0, |c| c.len());
+    let mut data: Vec<f32> = Vec::with_capacity(clouds.len() * n * 3);
+    for c in clouds {
+        assert_eq!(c.len(), n, "clouds of one batch have equal sizes");
+        data.extend(c.iter().flatten());
+    }
+    Tensor::from_data(TensorData::new(data, [clouds.len(), n, 3]), device)
+}
+
+/// The clouds of a B×N×3 tensor.
+pub fn tensor_clouds(x: Tensor<3>) -> Vec<Vec<[f32; 3]>> {
+    let [b, n, _] = x.dims();
+    let flat: Vec<f32> = x.into_data().try_to_vec::<f32>().expect("a float tensor");
+    (0..b)
+        .map(|i| {
+            flat[i * n * 3..(i + 1) * n * 3]
+                .chunks_exact(3)
+                .map(|p| [p[0], p[1], p[2]])
+                .collect()
+        })
+        .collect()
+}
+
+/// The value of a one-element tensor.
+pub fn scalar(t: &Tensor<1>) -> f32 {
+    t.clone().into_scalar::<f32>()
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

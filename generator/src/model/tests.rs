@@ -1,0 +1,310 @@
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Tensor, TensorData};
+use rand::SeedableRng;
+use rand::rngs::ChaCha8Rng;
+
+use super::*;
+use crate::data::Category;
+use crate::train::data::normal_tensor;
+
+/// Every float parameter's values, in visit order.
+pub(crate) fn params(model: &impl Module) -> Vec<Vec<f32>> {
+    struct Collect(Vec<Vec<f32>>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.0
+                .push(p.val().into_data().try_to_vec::<f32>().expect("f32"));
+        }
+    }
+    let mut c = Collect(Vec::new());
+    model.visit(&mut c);
+    c.0
+}
+
+/// A model small enough for unit tests.
+pub(crate) fn tiny(categories: Vec<Category>) -> ModelConfig {
+    ModelConfig {
+        latent_dim: 8,
+        velocity_widths: vec![16, 16],
+        residual: true,
+        encoder_widths: vec![16, 16],
+        head_widths: vec![16],
+        flow_layers: 4,
+        flow_hidden: 16,
+        categories,
+    }
+}
+
+#[test]
+fn paper_parameter_counts_match_the_spec() {
+    let device = cpu();
+    let model = GenSwarms::new(&ModelConfig::paper(vec![Category::Airplane]), &device);
+    assert_eq!(model.velocity.num_params(), 1_008_438);
+    // burn counts BatchNorm's running mean and variance; the spec counts trainable weights.
+    let e = &model.encoder;
+    let running: usize = e
+        .norms
+        .iter()
+        .chain(&e.mean.norms)
+        .chain(&e.log_var.norms)
+        .map(|n| 2 * n.gamma.dims()[0])
+        .sum();
+    assert_eq!(e.num_params() - running, 579_712);
+    assert_eq!(model.flow.num_params(), 2_304_512);
+    assert_eq!(model.num_params() - running, 3_892_662);
+    // Five categories add a one-hot input (5 × 256 weights) to each of the 14 conditioners.
+    let five = GenSwarms::new(&ModelConfig::paper(Category::ALL.to_vec()), &device);
+    assert_eq!(five.flow.num_params(), 2_304_512 + 14 * 5 * 256);
+    assert_eq!(five.velocity.num_params(), 1_008_438);
+    // One CSL layer: d_out · (d_in + 2·d_ctx + 2).
+    assert_eq!(
+        model.velocity.layers[2].num_params(),
+        512 * (256 + 2 * 264 + 2)
+    );
+}
+
+#[test]
+fn layer_shapes_follow_the_widths() {
+    let device = cpu();
+    let config = ModelConfig::paper(vec![Category::Airplane]);
+    let model = GenSwarms::new(&config, &device);
+    let x = Tensor::<3>::zeros([2, 5, 3], &device);
+    let t = Tensor::<2>::full([2, 1], 0.5, &device);
+    let z = Tensor::<2>::zeros([2, 256], &device);
+    assert_eq!(model.velocity.forward(x.clone(), t, z).dims(), [2, 5, 3]);
+    let (m, v) = model.encoder.forward(x);
+    assert_eq!((m.dims(), v.dims()), ([2, 256], [2, 256]));
+    let widths: Vec<usize> = model
+        .velocity
+        .layers
+        .iter()
+        .map(|l| l.layer.weight.dims()[1])
+        .collect();
+    assert_eq!(widths, [128, 256, 512, 256, 128, 3]);
+}
+
+#[test]
+fn time_embedding_is_sines_then_cosines() {
+    let device = cpu();
+    let t = Tensor::<2>::from_floats([[0.25]], &device);
+    let e: Vec<f32> = layers::time_embedding(t)
+        .into_data()
+        .try_to_vec()
+        .expect("f32");
+    let pi = std::f32::consts::PI;
+    for k in 0..4 {
+        let a = (k + 1) as f32 * pi * 0.25;
+        assert!((e[k] - a.sin()).abs() < 1e-6);
+        assert!((e[k + 4] - a.cos()).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn flow_inverts_exactly() {
+    let device = cpu();
+    let config = tiny(vec![Category::Airplane, Category::Car]);
+    device.seed(3);
+    let flow = LatentFlow::new(&config, &device);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let z = normal_tensor(&mut rng, [6, 8], &device);
+    let cats = one_hot(
+        &config,
+        &[
+            Category::Airplane,
+            Category::Car,
+            Category::Car,
+            Category::Airplane,
+            Category::Car,
+            Category::Airplane,
+        ],
+        &device,
+    );
+    let (w, _) = flow.forward(z.clone(), cats.clone());
+    let back = flow.inverse(w.clone(), cats.clone());
+    let err = (back - z).abs().max().into_scalar::<f32>();
+    assert!(err < 1e-5, "F⁻¹(F(z)) differs from z by {err}");
+    let z2 = flow.inverse(w.clone(), cats.clone());
+    let (w2, _) = flow.forward(z2, cats);
+    let err = (w2 - w).abs().max().into_scalar::<f32>();
+    assert!(err < 1e-5, "F(F⁻¹(w)) differs from w by {err}");
+}
+
+#[test]
+fn flow_log_det_matches_a_finite_difference_jacobian() {
+    let device = cpu();
+    let config = ModelConfig {
+        latent_dim: 4,
+        ..tiny(vec![Category::Airplane])
+    };
+    device.seed(5);
+    let flow = LatentFlow::new(&config, &device);
+    let z0 = [0.3f32, -0.7, 1.1, 0.2];
+    let f = |z: [f32; 4]| -> Vec<f32> {
+        let t = Tensor::<2>::from_data(TensorData::new(z.to_vec(), [1, 4]), &device);
+        flow.forward(t, None)
+            .0
+            .into_data()
+            .try_to_vec()
+            .expect("f32")
+    };
+    let h = 1e-2f32;
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(4, 4);
+    for j in 0..4 {
+        let (mut zp, mut zm) = (z0, z0);
+        zp[j] += h;
+        zm[j] -= h;
+        let (fp, fm) = (f(zp), f(zm));
+        for i in 0..4 {
+            jac[(i, j)] = ((fp[i] - fm[i]) / (2.0 * h)) as f64;
+        }
+    }
+    let numeric = jac.determinant().abs().ln();
+    let t = Tensor::<2>::from_data(TensorData::new(z0.to_vec(), [1, 4]), &device);
+    let analytic = flow.forward(t, None).1.into_scalar::<f32>() as f64;
+    assert!(
+        (numeric - analytic).abs() < 1e-2,
+        "log|det J| numeric {numeric}, analytic {analytic}"
+    );
+    assert!(
+        analytic <= 0.0,
+        "scales are below 1, so the log-det is negative"
+    );
+}
+
+#[test]
+fn cfm_path_and_target_match_hand_values() {
+    let device = cpu();
+    let x0 = Tensor::<3>::from_floats([[[1.0, 2.0, -1.0]]], &device);
+    let eps = Tensor::<3>::from_floats([[[0.5, -0.5, 2.0]]], &device);
+    let at = |t: f32| -> Vec<f32> {
+        let t = Tensor::<2>::from_floats([[t]], &device);
+        path_point(x0.clone(), eps.clone(), t)
+            .into_data()
+            .try_to_vec()
+            .expect("f32")
+    };
+    // t = 1 is noise; t = 0 is the data plus σ_min ε.
+    for (a, b) in at(1.0).iter().zip([0.5, -0.5, 2.0]) {
+        assert!((a - b).abs() < 1e-6);
+    }
+    for (a, b) in at(0.0)
+        .iter()
+        .zip([1.0 + 0.5e-4, 2.0 - 0.5e-4, -1.0 + 2e-4])
+    {
+        assert!((a - b).abs() < 1e-6);
+    }
+    // t = 0.25: (1e-4 + 0.9999·0.25)·ε + 0.75·x0, by hand for the first coordinate.
+    let s = 1e-4 + 0.9999 * 0.25;
+    assert!((at(0.25)[0] - (s * 0.5 + 0.75)).abs() < 1e-6);
+    // V* = −dX_t/dt, by central differences.
+    let v: Vec<f32> = target_velocity(x0.clone(), eps.clone())
+        .into_data()
+        .try_to_vec()
+        .expect("f32");
+    let (hi, lo) = (at(0.6), at(0.4));
+    for k in 0..3 {
+        let numeric = -(hi[k] - lo[k]) / 0.2;
+        assert!((v[k] - numeric).abs() < 1e-4, "{} vs {numeric}", v[k]);
+    }
+    assert!((v[0] - (1.0 - 0.9999 * 0.5)).abs() < 1e-6);
+}
+
+fn fixed_batch(config: &ModelConfig, device: &Device) -> Batch {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let shape = crate::data::shape(
+        Category::Chair,
+        crate::data::Split::Train,
+        0,
+        crate::data::DATA_SEED,
+        crate::data::ScaleMode::ShapeUnit,
+    );
+    let pts: Vec<[f32; 3]> = shape[..64].to_vec();
+    let x0 = clouds_tensor(&[&pts, &pts], device);
+    Batch {
+        encoder_points: x0.clone(),
+        x0,
+        noise: normal_tensor(&mut rng, [2, 64, 3], device),
+        t: Tensor::from_floats([[0.3], [0.7]], device),
+        latent_noise: normal_tensor(&mut rng, [2, config.latent_dim], device),
+        categories: None,
+    }
+}
+
+#[test]
+fn a_tiny_model_overfits_one_shape() {
+    let device = cpu().autodiff();
+    let config = ModelConfig {
+        velocity_widths: vec![64, 64, 64],
+        ..tiny(vec![Category::Chair])
+    };
+    let mut model = GenSwarms::seeded(&config, &device, 11);
+    let batch = fixed_batch(&config, &device);
+    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut first = None;
+    let mut cfm = f32::NAN;
+    for _ in 0..400 {
+        let (loss, terms) = model.loss(&batch);
+        first.get_or_insert(terms.cfm);
+        cfm = terms.cfm;
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(5e-3, model, grads);
+    }
+    let first = first.expect("ran");
+    assert!(cfm < first / 10.0, "CFM loss went from {first} to {cfm}");
+}
+
+#[test]
+fn checkpoints_round_trip_bit_exactly_and_bad_files_are_named() {
+    let device = cpu();
+    let config = tiny(vec![Category::Airplane, Category::Table]);
+    let model = GenSwarms::seeded(&config, &device, 1);
+    let dir = std::env::temp_dir().join(format!("gs-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("model.bpk");
+    weights::save_checkpoint(&model, &path).expect("saved");
+    let mut other = GenSwarms::seeded(&config, &device, 2);
+    assert_ne!(params(&model), params(&other));
+    weights::load_checkpoint(&mut other, &path).expect("loaded");
+    assert_eq!(params(&model), params(&other), "bit-exact round trip");
+
+    // A truncated file and a garbage file fail with the file's name in the message.
+    let bytes = std::fs::read(&path).expect("read");
+    let truncated = dir.join("truncated.bpk");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).expect("write");
+    let garbage = dir.join("garbage.bpk");
+    std::fs::write(&garbage, b"this is not a model").expect("write");
+    for bad in [&truncated, &garbage, &dir.join("missing.bpk")] {
+        let err = weights::load_checkpoint(&mut other, bad).expect_err("a bad checkpoint");
+        assert!(
+            err.to_string().contains(&bad.display().to_string()),
+            "{err}"
+        );
+    }
+
+    // The exported folder (half precision) loads back close to the original.
+    let export = dir.join("export");
+    weights::save_dir(&export, &config, &model, true).expect("exported");
+    let (cfg2, loaded) = weights::load_dir(&export, &device).expect("loaded");
+    assert_eq!(cfg2, config);
+    for (a, b) in params(&model).iter().zip(params(&loaded)) {
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 1e-3 * x.abs().max(1.0), "{x} vs {y}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sampling_is_deterministic_per_seed() {
+    let device = cpu();
+    let config = tiny(vec![Category::Airplane, Category::Car]);
+    let model = GenSwarms::seeded(&config, &device, 4);
+    let train = crate::train::TrainConfig::new(config);
+    let run = |seed| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        crate::train::validate::sample(&model, &train, Category::Car, 2, 50, 10, &mut rng, &device)
+    };
+    assert_eq!(run(7), run(7));
+    assert_ne!(run(7), run(8));
+}

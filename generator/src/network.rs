@@ -1,0 +1,152 @@
+//! The Gen-Swarms field: the trained velocity network v_θ(X_t, t, z) evaluated at the drones'
+//! actual positions every tick (closed loop, method-spec §5.4).
+//!
+//! Each episode draws w ~ N(0, I) from the episode seed, maps it through the category's flow
+//! prior to z = F_α(w | c), and keeps z for the whole episode. Positions arrive in the show
+//! frame (metres, Z up); the network works in model units (Y up); the field goes back in show
+//! units (metres per unit of flow time). The navigator owns X_T, so M may be any number of
+//! drones, not only the 2048 points of the training clouds.
+
+use std::path::{Path, PathBuf};
+
+use burn::tensor::{Tensor, TensorData};
+use rand_distr::{Distribution, StandardNormal};
+
+use genswarms_common::config::ShowConfig;
+use genswarms_common::episode::{Stream, model_to_show, rng, show_to_model};
+use genswarms_common::planes::{Planes, PlanesMut};
+
+use crate::data::Category;
+use crate::field::FieldSource;
+use crate::model::{self, GenSwarms, ModelConfig, weights};
+
+/// The bundled default model (see docs/model.md for how it was trained).
+pub const BUNDLED_CONFIG: &str = include_str!("../../models/default/model.toml");
+/// Its weights (SafeTensors, half precision).
+pub const BUNDLED_WEIGHTS: &[u8] = include_bytes!("../../models/default/model.safetensors");
+
+/// Loads the model of `dir`, or the bundled one.
+pub fn load_model(dir: Option<&Path>) -> crate::Result<(ModelConfig, GenSwarms)> {
+    let device = model::cpu();
+    match dir {
+        Some(d) => Ok(weights::load_dir(d, &device)?),
+        None => {
+            let path = PathBuf::from("<bundled>/models/default/model.safetensors");
+            let config = weights::parse_config(BUNDLED_CONFIG, Path::new("<bundled>/model.toml"))?;
+            let model =
+                weights::from_safetensors(&config, BUNDLED_WEIGHTS.to_vec(), &path, &device)?;
+            Ok((config, model))
+        }
+    }
+}
+
+/// Parses a category name, listing the valid ones on failure.
+pub fn parse_category(name: &str, served: &[Category]) -> crate::Result<Category> {
+    let found = Category::ALL.iter().find(|c| c.name() == name).copied();
+    match found {
+        Some(c) if served.contains(&c) => Ok(c),
+        _ => Err(genswarms_common::Error::Config {
+            field: "field.category",
+            value: name.to_string(),
+            expected: "a category the model serves (bundled: airplane, car, chair, table, guitar)",
+        }
+        .into()),
+    }
+}
+
+/// The network as a [`FieldSource`].
+pub struct NetworkField {
+    config: ModelConfig,
+    model: GenSwarms,
+    category: Category,
+    scale_m: f32,
+    z: Option<Tensor<2>>,
+    input: Vec<f32>,
+}
+
+impl NetworkField {
+    /// The field of `config.field.category` from `config.field.model` (or the bundled model).
+    pub fn from_config(config: &ShowConfig) -> crate::Result<Self> {
+        let name = config.field.category.as_deref().unwrap_or("airplane");
+        let (model_config, model) = load_model(config.field.model.as_deref())?;
+        let category = parse_category(name, &model_config.categories)?;
+        Ok(Self {
+            config: model_config,
+            model,
+            category,
+            scale_m: config.metrics.scale_m,
+            z: None,
+            input: Vec::new(),
+        })
+    }
+
+    /// The shape latent of an episode seed: z = F_α(w | c), w ~ N(0, I).
+    pub fn latent(&self, episode_seed: u64) -> Tensor<2> {
+        let device = model::cpu();
+        let mut r = rng(episode_seed, Stream::Latent);
+        let d = self.config.latent_dim;
+        let w: Vec<f32> = (0..d).map(|_| StandardNormal.sample(&mut r)).collect();
+        let w = Tensor::<2>::from_data(TensorData::new(w, [1, d]), &device);
+        let c = model::one_hot(&self.config, &[self.category], &device);
+        self.model.latent(w, c)
+    }
+
+    /// v_θ at `points` (model units, M×3 as a flat row-major slice) and flow time `t`.
+    pub fn velocity(&self, z: &Tensor<2>, t: f32, points: Vec<f32>) -> Vec<f32> {
+        let device = model::cpu();
+        let m = points.len() / 3;
+        let x = Tensor::<3>::from_data(TensorData::new(points, [1, m, 3]), &device);
+        let t = Tensor::<2>::full([1, 1], t, &device);
+        self.model
+            .velocity
+            .forward(x, t, z.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("a float tensor")
+    }
+}
+
+impl FieldSource for NetworkField {
+    fn name(&self) -> &'static str {
+        "gen-swarms"
+    }
+
+    fn begin_episode(
+        &mut self,
+        _config: &ShowConfig,
+        _episode: u64,
+        seed: u64,
+        _initial: Planes<'_>,
+    ) -> crate::Result<()> {
+        self.z = Some(self.latent(seed));
+        Ok(())
+    }
+
+    fn field(&mut self, t: f32, positions: Planes<'_>, out: PlanesMut<'_>) {
+        let m = positions.len();
+        let z = self.z.clone().unwrap_or_else(|| self.latent(0));
+        self.input.clear();
+        for i in 0..m {
+            self.input
+                .extend(show_to_model(positions.point(i), self.scale_m));
+        }
+        let input = std::mem::take(&mut self.input);
+        let v = self.velocity(&z, t, input);
+        for i in 0..m {
+            let s = model_to_show([v[3 * i], v[3 * i + 1], v[3 * i + 2]], self.scale_m);
+            out.x[i] = s[0];
+            out.y[i] = s[1];
+            out.z[i] = s[2];
+        }
+    }
+}
+
+/// The field `config` asks for: the network when `field.category` is set, otherwise the
+/// CFM-to-target field.
+pub fn field_source(config: &ShowConfig) -> crate::Result<Box<dyn FieldSource>> {
+    if config.field.category.is_some() {
+        Ok(Box::new(NetworkField::from_config(config)?))
+    } else {
+        Ok(Box::new(crate::target::TargetField::from_config(config)?))
+    }
+}

@@ -1,0 +1,128 @@
+//! The settings of a training run, stored as `train.toml` in its directory.
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::{DATA_SEED, ScaleMode};
+use crate::model::ModelConfig;
+
+/// Everything that determines a training run (with the seed, the run is reproducible step by
+/// step, across resumes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// The architecture (and the categories it serves).
+    pub model: ModelConfig,
+    /// Seed of initialisation, batches and noise (reference: 2020).
+    pub seed: u64,
+    /// Total optimiser steps of the run; the LR schedule is rescaled to it.
+    pub steps: u64,
+    /// Shapes per step.
+    pub batch: usize,
+    /// Points per shape on which the CFM loss (a per-point mean) is estimated.
+    pub points: usize,
+    /// Points per shape the encoder sees.
+    pub encoder_points: usize,
+    /// Adam learning rate of the first phase (reference 2e-3).
+    pub lr: f64,
+    /// Learning rate at the end of the run (reference 1e-4).
+    pub lr_final: f64,
+    /// Fraction of the run at constant LR before the linear decay (reference 200k of 400k).
+    pub decay_start: f64,
+    /// Global gradient L2-norm clip (reference 10).
+    pub clip_norm: f32,
+    /// Normalisation of the training shapes (paper: shape_unit).
+    pub scale_mode: ScaleMode,
+    /// Procedural training shapes per category (the pool reshuffled every epoch).
+    pub train_shapes: usize,
+    /// Seed of the procedural dataset.
+    pub data_seed: u64,
+    /// Steps between checkpoints.
+    pub checkpoint_every: u64,
+    /// Steps between validations (loss, MMD/COV and a gallery).
+    pub validate_every: u64,
+    /// Validation shapes per category.
+    pub val_shapes: usize,
+    /// Points per validation cloud.
+    pub val_points: usize,
+    /// Euler steps of validation sampling.
+    pub val_steps: usize,
+}
+
+impl TrainConfig {
+    /// The project's defaults for `model` (batch and point counts chosen by measurement; see
+    /// docs/model.md).
+    pub fn new(model: ModelConfig) -> Self {
+        Self {
+            model,
+            seed: 2020,
+            steps: 6000,
+            batch: 32,
+            points: 512,
+            encoder_points: 512,
+            lr: 2e-3,
+            lr_final: 1e-4,
+            decay_start: 0.5,
+            clip_norm: 10.0,
+            scale_mode: ScaleMode::ShapeUnit,
+            train_shapes: 2000,
+            data_seed: DATA_SEED,
+            checkpoint_every: 100,
+            validate_every: 500,
+            val_shapes: 16,
+            val_points: 1024,
+            val_steps: 100,
+        }
+    }
+
+    /// Learning rate of step `step` (0-based): constant, then linear to `lr_final` at the end.
+    pub fn lr_at(&self, step: u64) -> f64 {
+        let total = self.steps.max(1) as f64;
+        let start = self.decay_start.clamp(0.0, 1.0) * total;
+        let s = step as f64;
+        if s <= start {
+            self.lr
+        } else {
+            let f = ((s - start) / (total - start).max(1.0)).min(1.0);
+            self.lr + (self.lr_final - self.lr) * f
+        }
+    }
+
+    /// Checks the values, naming the first bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        self.model.validate()?;
+        let positive = [
+            ("steps", self.steps as usize),
+            ("batch", self.batch),
+            ("points", self.points),
+            ("encoder_points", self.encoder_points),
+            ("train_shapes", self.train_shapes),
+            ("checkpoint_every", self.checkpoint_every as usize),
+            ("validate_every", self.validate_every as usize),
+            ("val_points", self.val_points),
+            ("val_steps", self.val_steps),
+        ];
+        for (name, v) in positive {
+            if v == 0 {
+                return Err(format!("train.{name} must be positive"));
+            }
+        }
+        for (name, v) in [
+            ("points", self.points),
+            ("encoder_points", self.encoder_points),
+        ] {
+            if v > crate::data::POINTS {
+                return Err(format!(
+                    "train.{name} is {v}, more than the {} points of a shape",
+                    crate::data::POINTS
+                ));
+            }
+        }
+        if self.batch < 2 {
+            return Err("train.batch must be at least 2 (BatchNorm needs a batch)".into());
+        }
+        if !(self.lr > 0.0 && self.lr_final > 0.0 && self.clip_norm > 0.0) {
+            return Err("train.lr, train.lr_final and train.clip_norm must be positive".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,201 @@
+//! Training batches: a fixed pool of procedural shapes per category, reshuffled every epoch
+//! (pitfall P13), with every random draw of step s derived from (seed, s) so that a resumed run
+//! continues exactly where it stopped.
+
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::data::{self, Category, Selection, Split};
+use crate::model::{self, Batch};
+
+use super::config::TrainConfig;
+use burn::tensor::{Device, Tensor, TensorData};
+
+/// The shapes a run trains on.
+pub struct Pool {
+    /// (category, cloud) in pool order.
+    pub shapes: Vec<(Category, Vec<[f32; 3]>)>,
+}
+
+/// Streams of randomness, one per purpose.
+#[derive(Clone, Copy)]
+enum Stream {
+    Epoch = 1,
+    Step = 2,
+    Init = 3,
+    Validation = 4,
+}
+
+/// SplitMix-style mixing of (seed, stream, index) into one generator seed.
+fn rng(seed: u64, stream: Stream, index: u64) -> ChaCha8Rng {
+    let mut x = seed ^ ((stream as u64) << 56) ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ChaCha8Rng::seed_from_u64(x ^ (x >> 31))
+}
+
+/// The seed the model is initialised with.
+pub fn init_seed(config: &TrainConfig) -> u64 {
+    use rand::Rng;
+    rng(config.seed, Stream::Init, 0).next_u64()
+}
+
+/// The generator of validation draws (fixed over the run).
+pub fn validation_rng(config: &TrainConfig) -> ChaCha8Rng {
+    rng(config.seed, Stream::Validation, 0)
+}
+
+impl Pool {
+    /// Generates `config.train_shapes` training shapes of each category.
+    pub fn build(config: &TrainConfig, progress: &(dyn Fn(usize) + Sync)) -> Self {
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let mut shapes = Vec::new();
+        for (k, &category) in config.model.categories.iter().enumerate() {
+            let sel = Selection {
+                category,
+                split: Split::Train,
+                first: 0,
+                count: config.train_shapes,
+                seed: config.data_seed,
+                mode: config.scale_mode,
+            };
+            let offset = k * config.train_shapes;
+            let clouds = data::shapes(&sel, threads, &|d| progress(offset + d));
+            shapes.extend(clouds.into_iter().map(|c| (category, c)));
+        }
+        Self { shapes }
+    }
+
+    /// SHA-256 of the pool's points (for the run's data manifest).
+    pub fn digest(&self) -> String {
+        use sha2::Digest;
+        let mut h = sha2::Sha256::new();
+        for (cat, cloud) in &self.shapes {
+            h.update(cat.name().as_bytes());
+            for p in cloud {
+                for v in p {
+                    h.update(v.to_le_bytes());
+                }
+            }
+        }
+        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+}
+
+/// Pool indices of epoch `epoch`: a seeded permutation.
+pub fn epoch_order(config: &TrainConfig, len: usize, epoch: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..len).collect();
+    let mut r = rng(config.seed, Stream::Epoch, epoch);
+    for i in (1..len).rev() {
+        let j = r.random_range(0..=i);
+        order.swap(i, j);
+    }
+    order
+}
+
+/// `k` distinct indices of 0..n, seeded (partial Fisher–Yates).
+fn subset(n: usize, k: usize, r: &mut ChaCha8Rng, scratch: &mut Vec<usize>) -> Vec<usize> {
+    scratch.clear();
+    scratch.extend(0..n);
+    for i in 0..k.min(n) {
+        let j = r.random_range(i..n);
+        scratch.swap(i, j);
+    }
+    scratch[..k.min(n)].to_vec()
+}
+
+fn normal(r: &mut ChaCha8Rng) -> f32 {
+    StandardNormal.sample(r)
+}
+
+/// Builds batch `step` of the run on `device`.
+pub struct Batcher {
+    order: Vec<usize>,
+    epoch: Option<u64>,
+    scratch: Vec<usize>,
+}
+
+impl Default for Batcher {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Batcher {
+    /// An empty batcher (epoch orders are computed on demand).
+    pub fn new() -> Self {
+        Self {
+            order: Vec::new(),
+            epoch: None,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The pool indices of the shapes of step `step`.
+    pub fn shapes_of(&mut self, config: &TrainConfig, pool: &Pool, step: u64) -> Vec<usize> {
+        let len = pool.shapes.len();
+        (0..config.batch as u64)
+            .map(|j| {
+                let pos = step * config.batch as u64 + j;
+                let epoch = pos / len as u64;
+                if self.epoch != Some(epoch) {
+                    self.order = epoch_order(config, len, epoch);
+                    self.epoch = Some(epoch);
+                }
+                self.order[(pos % len as u64) as usize]
+            })
+            .collect()
+    }
+
+    /// Batch `step` (deterministic in (config, step)).
+    pub fn batch(
+        &mut self,
+        config: &TrainConfig,
+        pool: &Pool,
+        step: u64,
+        device: &Device,
+    ) -> Batch {
+        let ids = self.shapes_of(config, pool, step);
+        let mut r = rng(config.seed, Stream::Step, step);
+        let (b, p, e) = (ids.len(), config.points, config.encoder_points);
+        let d = config.model.latent_dim;
+        let mut enc = Vec::with_capacity(b * e * 3);
+        let mut x0 = Vec::with_capacity(b * p * 3);
+        let mut cats = Vec::with_capacity(b);
+        for &id in &ids {
+            let (cat, cloud) = &pool.shapes[id];
+            cats.push(*cat);
+            for i in subset(cloud.len(), e, &mut r, &mut self.scratch) {
+                enc.extend(cloud[i]);
+            }
+            for i in subset(cloud.len(), p, &mut r, &mut self.scratch) {
+                x0.extend(cloud[i]);
+            }
+        }
+        let noise: Vec<f32> = (0..b * p * 3).map(|_| normal(&mut r)).collect();
+        let t: Vec<f32> = (0..b).map(|_| r.random::<f32>()).collect();
+        let latent_noise: Vec<f32> = (0..b * d).map(|_| normal(&mut r)).collect();
+        let f3 =
+            |v: Vec<f32>, n: usize| Tensor::<3>::from_data(TensorData::new(v, [b, n, 3]), device);
+        Batch {
+            encoder_points: f3(enc, e),
+            x0: f3(x0, p),
+            noise: f3(noise, p),
+            t: Tensor::from_data(TensorData::new(t, [b, 1]), device),
+            latent_noise: Tensor::from_data(TensorData::new(latent_noise, [b, d]), device),
+            categories: model::one_hot(&config.model, &cats, device),
+        }
+    }
+}
+
+/// Standard-normal values from `r`, as a tensor of `shape`.
+pub fn normal_tensor<const D: usize>(
+    r: &mut ChaCha8Rng,
+    shape: [usize; D],
+    device: &Device,
+) -> Tensor<D> {
+    let n = shape.iter().product();
+    let v: Vec<f32> = (0..n).map(|_| normal(r)).collect();
+    Tensor::from_data(TensorData::new(v, shape), device)
+}

@@ -1,0 +1,140 @@
+use super::*;
+use crate::data::Category;
+use crate::model::ModelConfig;
+
+fn tiny_run() -> TrainConfig {
+    let model = ModelConfig {
+        flow_layers: 2,
+        ..crate::model::tests::tiny(vec![Category::Airplane, Category::Guitar])
+    };
+    TrainConfig {
+        steps: 6,
+        batch: 4,
+        points: 32,
+        encoder_points: 32,
+        train_shapes: 3,
+        checkpoint_every: 2,
+        validate_every: 1000,
+        val_shapes: 2,
+        val_points: 64,
+        val_steps: 4,
+        ..TrainConfig::new(model)
+    }
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("gs-train-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn options(dir: &Path, resume: bool, stop_after: Option<u64>) -> TrainOptions {
+    TrainOptions {
+        dir: dir.to_path_buf(),
+        resume,
+        stop_after,
+        progress: false,
+    }
+}
+
+#[test]
+fn a_resumed_run_equals_a_straight_run() {
+    let config = tiny_run();
+    let straight = temp("straight");
+    let split = temp("split");
+    train(config.clone(), &options(&straight, false, None)).expect("straight run");
+    let first = train(config.clone(), &options(&split, false, Some(3))).expect("first half");
+    assert_eq!(first.step, 3);
+    let second = train(config.clone(), &options(&split, true, None)).expect("second half");
+    assert_eq!((second.step, second.ran), (6, 3));
+    let device = crate::model::cpu();
+    let (_, a, sa) = load_model(&straight, &device).expect("straight model");
+    let (_, b, sb) = load_model(&split, &device).expect("split model");
+    assert_eq!((sa, sb), (6, 6));
+    for (x, y) in crate::model::tests::params(&a)
+        .iter()
+        .zip(crate::model::tests::params(&b))
+    {
+        for (u, v) in x.iter().zip(&y) {
+            assert!((u - v).abs() <= 1e-5 * u.abs().max(1.0), "{u} vs {v}");
+        }
+    }
+    // The log has one row per step, with no duplicates from the resume.
+    let log = std::fs::read_to_string(RunDir(split.clone()).log()).expect("log");
+    let steps: Vec<&str> = log
+        .lines()
+        .skip(1)
+        .map(|l| &l[..l.find(',').unwrap_or(0)])
+        .collect();
+    assert_eq!(steps, ["0", "1", "2", "3", "4", "5"]);
+    for d in [straight, split] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn validation_writes_metrics_and_a_gallery() {
+    let config = TrainConfig {
+        steps: 2,
+        validate_every: 2,
+        ..tiny_run()
+    };
+    let dir = temp("val");
+    train(config, &options(&dir, false, None)).expect("run");
+    let val = std::fs::read_to_string(dir.join("val.csv")).expect("val.csv");
+    let mut lines = val.lines();
+    assert_eq!(
+        lines.next(),
+        Some("step,val_loss,val_cfm,mmd_airplane,cov_airplane,mmd_guitar,cov_guitar")
+    );
+    let row: Vec<f64> = lines
+        .next()
+        .expect("one row")
+        .split(',')
+        .map(|v| v.parse().expect("a number"))
+        .collect();
+    assert_eq!(row[0], 2.0);
+    assert!(row.iter().all(|v| v.is_finite()));
+    assert!(dir.join("galleries/step-000002.png").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bad_runs_are_refused_clearly() {
+    let dir = temp("bad");
+    let err = train(tiny_run(), &options(&dir, true, None)).expect_err("nothing to resume");
+    assert!(err.to_string().contains("nothing to resume"), "{err}");
+    let bad = TrainConfig {
+        batch: 1,
+        ..tiny_run()
+    };
+    let err = train(bad, &options(&dir, false, None)).expect_err("batch 1");
+    assert!(err.to_string().contains("train.batch"), "{err}");
+    train(
+        TrainConfig {
+            steps: 1,
+            ..tiny_run()
+        },
+        &options(&dir, false, None),
+    )
+    .expect("run");
+    let err = train(tiny_run(), &options(&dir, false, None)).expect_err("existing run");
+    assert!(err.to_string().contains("--resume"), "{err}");
+    // A corrupt checkpoint names its file.
+    std::fs::write(dir.join("checkpoint/model.bpk"), b"junk").expect("write");
+    let err = train(tiny_run(), &options(&dir, true, None)).expect_err("corrupt");
+    assert!(err.to_string().contains("model.bpk"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_lr_schedule_is_constant_then_linear() {
+    let c = TrainConfig {
+        steps: 1000,
+        ..tiny_run()
+    };
+    assert_eq!(c.lr_at(0), 2e-3);
+    assert_eq!(c.lr_at(500), 2e-3);
+    assert!((c.lr_at(750) - 1.05e-3).abs() < 1e-12);
+    assert!((c.lr_at(1000) - 1e-4).abs() < 1e-12);
+}

@@ -1,0 +1,260 @@
+//! The Gen-Swarms network in the pipeline: the bundled model drives a real three-process show.
+
+use std::time::Duration;
+
+use genswarms_common::config::{Avoidance, ShowConfig};
+use genswarms_generator::network::NetworkField;
+use genswarms_tests::{TestRun, in_process, recorded_frames, run};
+
+fn model_show(t: &TestRun, extra: &[&str], code: i32) -> (serde_json::Value, ShowConfig) {
+    let out = t.path("out");
+    let mut args = vec![
+        "show",
+        "--category",
+        "airplane",
+        "--drones",
+        "512",
+        "--steps",
+        "30",
+        "--json",
+    ];
+    args.extend(extra);
+    let mut cmd = t.command("generator", &args, false);
+    cmd.arg("--out")
+        .arg(&out)
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    let done = run(t, "show", cmd, Duration::from_secs(180));
+    done.assert_code(code);
+    let summary = serde_json::from_str(&done.stdout).expect("--json prints the summary");
+    let config = ShowConfig::load(&out.join("show.toml")).expect("the resolved config");
+    (summary, config)
+}
+
+fn max_gap(recorded: &[Vec<[f32; 3]>], expected: &[Vec<[f32; 3]>]) -> f32 {
+    let mut gap = 0f32;
+    for (f, e) in recorded.iter().zip(expected) {
+        for (a, b) in f.iter().zip(e) {
+            for k in 0..3 {
+                gap = gap.max((a[k] - b[k]).abs());
+            }
+        }
+    }
+    gap
+}
+
+#[test]
+fn the_bundled_model_flies_a_closed_loop_show_equal_to_an_in_process_run() {
+    let t = TestRun::new("model-show");
+    let (summary, config) = model_show(&t, &[], 0);
+    assert_eq!(summary["ok"], true, "{summary}");
+    assert_eq!(summary["ticks_recorded"], 31);
+    assert_eq!(
+        summary["fin_pct"], 0.0,
+        "ORCA in the loop leaves no final collision"
+    );
+    assert_eq!(config.field.category.as_deref(), Some("airplane"));
+    assert_eq!(config.navigator.avoidance, Avoidance::Orca);
+    let frames = recorded_frames(&t.path("out/show.mcap"));
+    let recorded: Vec<Vec<[f32; 3]>> = frames.into_iter().map(|f| f.positions).collect();
+    let mut field = NetworkField::from_config(&config).expect("the bundled model");
+    let expected = in_process(&config, &mut field);
+    assert_eq!(recorded.len(), expected.len());
+    // Same model, seed and code: the same show (to float rounding of the matrix kernels).
+    let gap = max_gap(&recorded, &expected);
+    assert!(
+        gap < 1e-3,
+        "recorded and in-process shows differ by {gap} m"
+    );
+    // The drones moved from the noise toward a shape: the cloud is no longer the start.
+    let spread = |f: &[[f32; 3]]| {
+        let n = f.len() as f32;
+        let mean: [f32; 3] = [0, 1, 2].map(|k| f.iter().map(|p| p[k]).sum::<f32>() / n);
+        f.iter()
+            .map(|p| (0..3).map(|k| (p[k] - mean[k]).powi(2)).sum::<f32>())
+            .sum::<f32>()
+            / n
+    };
+    assert!((spread(&recorded[0]) - spread(&recorded[30])).abs() > 1.0);
+}
+
+#[test]
+fn method_cfm_flies_open_loop_collides_and_is_deterministic() {
+    let a = TestRun::new("model-cfm-a");
+    // Open loop, nothing keeps the drones apart: the show fails its final-frame check (exit 1)
+    // and says why, which is the CFM baseline's known weakness.
+    let (sa, ca) = model_show(&a, &["--method", "cfm"], 1);
+    assert_eq!(ca.navigator.avoidance, Avoidance::None);
+    assert_eq!(sa["ok"], false, "{sa}");
+    assert!(sa["fin_pct"].as_f64().unwrap() > 0.0, "{sa}");
+    assert!(
+        sa["failed_checks"][0]
+            .as_str()
+            .unwrap()
+            .contains("closer than κ"),
+        "{sa}"
+    );
+    let b = TestRun::new("model-cfm-b");
+    model_show(&b, &["--method", "cfm"], 1);
+    let fa = recorded_frames(&a.path("out/show.mcap"));
+    let fb = recorded_frames(&b.path("out/show.mcap"));
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(
+            x.positions, y.positions,
+            "tick {}: same seed, same show",
+            x.tick
+        );
+    }
+}
+
+#[test]
+fn a_bad_category_or_model_exits_2_naming_it() {
+    let t = TestRun::new("model-bad");
+    let cmd = t.command("generator", &["show", "--category", "spaceship"], false);
+    let done = run(&t, "bad-category", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(done.stderr.contains("field.category"), "{}", done.stderr);
+
+    let dir = t.path("broken-model");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("model.toml"),
+        genswarms_generator::network::BUNDLED_CONFIG,
+    )
+    .unwrap();
+    std::fs::write(dir.join("model.safetensors"), b"not a model").unwrap();
+    let mut cmd = t.command(
+        "generator",
+        &["show", "--category", "car", "--model"],
+        false,
+    );
+    cmd.arg(&dir);
+    let done = run(&t, "bad-model", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(done.stderr.contains("model.safetensors"), "{}", done.stderr);
+}
+
+#[test]
+fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
+    let t = TestRun::new("model-train");
+    let run_dir = t.path("run");
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--categories",
+            "airplane,guitar",
+            "--steps",
+            "4",
+            "--batch",
+            "4",
+            "--points",
+            "64",
+            "--encoder-points",
+            "64",
+            "--train-shapes",
+            "4",
+            "--val-shapes",
+            "2",
+            "--validate-every",
+            "2",
+            "--checkpoint-every",
+            "1",
+            "--json",
+        ];
+        args.extend(extra);
+        let mut cmd = t.command("generator", &args, false);
+        cmd.arg("--out").arg(&run_dir);
+        run(&t, "train", cmd, Duration::from_secs(300))
+    };
+    let first = train(&["--stop-after", "2"]);
+    first.assert_code(0);
+    let s: serde_json::Value = serde_json::from_str(&first.stdout).unwrap();
+    assert_eq!((s["step"].as_u64(), s["ran"].as_u64()), (Some(2), Some(2)));
+    // A second fresh run into the same folder is refused; --resume continues it.
+    train(&[]).assert_code(2);
+    let second = train(&["--resume"]);
+    second.assert_code(0);
+    let s: serde_json::Value = serde_json::from_str(&second.stdout).unwrap();
+    assert_eq!((s["step"].as_u64(), s["ran"].as_u64()), (Some(4), Some(2)));
+    for f in [
+        "train.toml",
+        "manifest.json",
+        "log.csv",
+        "val.csv",
+        "curves.png",
+        "galleries/step-000004.png",
+    ] {
+        assert!(run_dir.join(f).exists(), "{f}");
+    }
+    let log = std::fs::read_to_string(run_dir.join("log.csv")).unwrap();
+    assert_eq!(
+        log.lines().count(),
+        5,
+        "a header and one row per step:\n{log}"
+    );
+
+    let model = t.path("model");
+    let mut cmd = t.command("generator", &["export", "--half", "--run"], false);
+    cmd.arg(&run_dir).arg("--out").arg(&model);
+    run(&t, "export", cmd, Duration::from_secs(60)).assert_code(0);
+
+    let out = t.path("eval");
+    let mut cmd = t.command(
+        "generator",
+        &[
+            "evaluate",
+            "--samples",
+            "3",
+            "--airplane-samples",
+            "3",
+            "--points",
+            "128",
+            "--steps",
+            "4",
+            "--json",
+            "--model",
+        ],
+        false,
+    );
+    cmd.arg(&model).arg("--out").arg(&out);
+    let done = run(&t, "evaluate", cmd, Duration::from_secs(300));
+    // Four steps of training do not reach the oracle: exit 1, with the table written.
+    done.assert_code(1);
+    let rows: serde_json::Value = serde_json::from_str(&done.stdout).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 2);
+    assert_eq!(rows[1]["category"], "guitar");
+    assert!(rows[0]["oracle"]["mmd"].as_f64().unwrap() > 0.0);
+    assert!(out.join("evaluation.md").exists() && out.join("samples-guitar.png").exists());
+
+    // The exported model flies a show; a category it does not serve is refused.
+    let mut cmd = t.command(
+        "generator",
+        &[
+            "show",
+            "--category",
+            "guitar",
+            "--drones",
+            "64",
+            "--steps",
+            "5",
+            "--json",
+            "--model",
+        ],
+        false,
+    );
+    cmd.arg(&model)
+        .arg("--out")
+        .arg(t.path("show"))
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    run(&t, "show", cmd, Duration::from_secs(120)).assert_code(0);
+    let mut cmd = t.command(
+        "generator",
+        &["show", "--category", "chair", "--model"],
+        false,
+    );
+    cmd.arg(&model);
+    let done = run(&t, "show-chair", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(done.stderr.contains("field.category"), "{}", done.stderr);
+}
