@@ -1,6 +1,8 @@
 //! What every figure of the project shares: the bundled font (DejaVu Sans, so no system font
 //! library is needed), the magma colour map for time, and the drawing-error type.
 
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
 use plotters::style::{FontStyle, RGBColor, register_font};
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -35,6 +37,22 @@ pub fn magma(f: f64) -> RGBColor {
     let u = x - i as f64;
     let c = |k: usize| (MAGMA[i][k] as f64 * (1.0 - u) + MAGMA[i + 1][k] as f64 * u).round() as u8;
     RGBColor(c(0), c(1), c(2))
+}
+
+/// A 2-D chart on a bitmap, as every line figure of the project draws.
+pub type LineChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the series labels of `chart` in a boxed legend at its upper right.
+pub fn legend<'a, 'b: 'a>(chart: &mut LineChart<'a, 'b>) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| e.to_string())
 }
 
 /// A figure could not be drawn or written.

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use crate::figures::{FigureError, ensure_font, magma};
+use crate::figures::{FigureError, ensure_font, legend, magma};
 
 use super::{EpisodeFrames, EpisodeMetrics};
 
@@ -281,11 +281,7 @@ fn timeline(path: &Path, name: &str, m: &EpisodeMetrics, kappa_m: f64) -> DrawRe
     ))?
     .label("max over drones")
     .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
-    s.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
+    legend(&mut s)?;
     root.present()?;
     Ok(())
 }
