@@ -49,6 +49,10 @@ enum Cmd {
         /// Also compute 1-NNA (needs --reference)
         #[arg(long)]
         nna: bool,
+        /// Metric profile: paper (fixed show scale, X_T in TRAJ) or release (every frame
+        /// re-normalised to a 200 m box, X_T dropped, κ 2 m); default: each recording's own
+        #[arg(long, value_enum)]
+        metrics_profile: Option<genswarms_common::config::Profile>,
         /// Output folder
         #[arg(long, value_name = "DIR", default_value = "out/report")]
         out: PathBuf,
@@ -66,6 +70,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         runs,
         reference,
         nna,
+        metrics_profile,
         out,
         no_figures,
         json,
@@ -73,6 +78,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
     {
         use genswarms_monitor::report;
         let options = report::ReportOptions {
+            profile: metrics_profile,
             reference,
             nna,
             out: out.clone(),

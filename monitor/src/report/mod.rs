@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use genswarms_common::config::{Avoidance, ShowConfig};
+use genswarms_common::config::{Avoidance, Profile, ShowConfig};
 use genswarms_common::episode::show_to_model;
 use genswarms_common::nearest::NearestNeighbours;
 use genswarms_common::planes::{Planes, to_planes};
@@ -172,6 +172,8 @@ pub struct RunReport {
     pub path: PathBuf,
     /// Method, from the config: Gen-Swarms, CFM, CFM-to-target, … (`+ORCA` when in the loop).
     pub method: String,
+    /// Metric profile the values follow (`paper` or `release`).
+    pub metrics_profile: String,
     /// Episodes read.
     pub episodes: usize,
     /// Whether the recording ended early.
@@ -222,9 +224,58 @@ pub fn method_of(config: &ShowConfig) -> String {
     }
 }
 
+/// The frames the metrics of `profile` are computed on, and κ in metres (method-spec §5.6,
+/// §8.1): `paper` takes the recorded frames at the fixed show scale with κ from the config;
+/// `release` (what the reference code does) drops X_T and re-normalises every frame on its own
+/// with `shape_bbox`, ×100 (longest side 200 m), with κ = 2 m.
+pub fn profile_frames(ep: &EpisodeFrames, profile: Profile, kappa_m: f32) -> (EpisodeFrames, f32) {
+    match profile {
+        Profile::Paper => (ep.clone(), kappa_m),
+        Profile::Release => {
+            let skip = usize::from(ep.frames.len() > 1);
+            let frames = ep.frames[skip..]
+                .iter()
+                .map(|f| bbox_scaled(f, 100.0))
+                .collect();
+            let ticks = ep.ticks[skip..].to_vec();
+            (
+                EpisodeFrames {
+                    episode: ep.episode,
+                    ticks,
+                    frames,
+                },
+                2.0,
+            )
+        }
+    }
+}
+
+/// `points` centred on their bounding box and scaled so the longest side spans 2·`half`.
+fn bbox_scaled(points: &[[f32; 3]], half: f32) -> Vec<[f32; 3]> {
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let centre: [f32; 3] = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let side = (0..3)
+        .map(|k| hi[k] - lo[k])
+        .fold(0.0f32, f32::max)
+        .max(1e-12)
+        * 0.5;
+    points
+        .iter()
+        .map(|p| [0, 1, 2].map(|k| (p[k] - centre[k]) / side * half))
+        .collect()
+}
+
 /// Options of a report.
 #[derive(Debug, Clone, Default)]
 pub struct ReportOptions {
+    /// Metric profile (default: each recording's own config profile).
+    pub profile: Option<Profile>,
     /// Reference clouds (.npy [K, N, 3], model units) for COV/MMD.
     pub reference: Option<PathBuf>,
     /// Also compute 1-NNA.
@@ -237,24 +288,7 @@ pub struct ReportOptions {
 
 /// The quality-scale cloud (shape_bbox, ×100) of a model-frame cloud.
 pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
-    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-    for p in points {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let centre: [f32; 3] = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
-    let half = (0..3)
-        .map(|k| hi[k] - lo[k])
-        .fold(0.0f32, f32::max)
-        .max(1e-12)
-        * 0.5;
-    let scaled: Vec<[f32; 3]> = points
-        .iter()
-        .map(|p| [0, 1, 2].map(|k| (p[k] - centre[k]) / half * 100.0))
-        .collect();
-    Cloud::new(&scaled)
+    Cloud::new(&bbox_scaled(points, 100.0))
 }
 
 /// Reports on `paths`; writes report.md, report.json and figures into `options.out`.
@@ -281,11 +315,17 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             );
             ShowConfig::default()
         });
-        let kappa_m = config.metrics.kappa * config.metrics.scale_m;
+        let profile = options.profile.unwrap_or(config.profile);
+        let show_kappa = config.metrics.kappa * config.metrics.scale_m;
+        let mut kappa_m = show_kappa;
         let metrics: Vec<EpisodeMetrics> = rec
             .episodes
             .iter()
-            .map(|e| episode_metrics(e, kappa_m))
+            .map(|e| {
+                let (frames, k) = profile_frames(e, profile, show_kappa);
+                kappa_m = k;
+                episode_metrics(&frames, k)
+            })
             .collect();
         let stat = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
             Stat::of(&metrics.iter().map(f).collect::<Vec<_>>())
@@ -314,10 +354,11 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         if options.figures
             && let (Some(ep), Some(m)) = (rec.episodes.first(), metrics.first())
         {
-            figs = figures::run_figures(&options.out, &name, ep, m, kappa_m as f64)?;
+            figs = figures::run_figures(&options.out, &name, ep, m, show_kappa as f64)?;
         }
         rows.push(RunReport {
             method: method_of(&config),
+            metrics_profile: format!("{profile:?}").to_lowercase(),
             path: path.clone(),
             episodes: rec.episodes.len(),
             truncated: rec.truncated,
@@ -390,10 +431,11 @@ pub fn markdown(rows: &[RunReport]) -> String {
     );
     for r in rows {
         s.push_str(&format!(
-            "\n### {}\n\n`{}` — {} episode(s), κ = {:.2} m, closest pair {:.3} m, INIT {:.2} %, config hash `{}`.\n",
+            "\n### {}\n\n`{}` — {} episode(s), {} metric profile, κ = {:.2} m, closest pair {:.3} m, INIT {:.2} %, config hash `{}`.\n",
             r.name,
             r.path.display(),
             r.episodes,
+            r.metrics_profile,
             r.kappa_m,
             r.min_distance_m,
             r.init.mean,

@@ -100,3 +100,29 @@ fn a_missing_or_foreign_file_is_named() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn the_release_profile_drops_x_t_and_rescales_every_frame() {
+    let ep = episode(vec![
+        vec![[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]],
+        vec![[0.0, 0.0, 0.0], [10.0, 1.0, 0.0]],
+        vec![[5.0, 5.0, 5.0], [5.0, 5.0, 6.0]],
+    ]);
+    let (paper, k) = profile_frames(&ep, Profile::Paper, 2.0);
+    assert_eq!((paper.frames.len(), k), (3, 2.0));
+    let (release, k) = profile_frames(&ep, Profile::Release, 0.5);
+    assert_eq!(
+        (release.frames.len(), release.ticks.clone(), k),
+        (2, vec![1, 2], 2.0)
+    );
+    // Every frame's longest side becomes 200 m: a 1 m pair is as far apart as a 10 m one.
+    for f in &release.frames {
+        let d: f32 = (0..3)
+            .map(|i| (f[0][i] - f[1][i]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        assert!(d > 199.0, "{d}");
+    }
+    let m = episode_metrics(&release, k);
+    assert_eq!(m.collision_pct, [0.0, 0.0]);
+}
