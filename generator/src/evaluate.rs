@@ -14,11 +14,10 @@ use rand::rngs::ChaCha8Rng;
 use serde::Serialize;
 
 use genswarms_monitor::metrics::quality::{Cloud, Quality, quality};
+use genswarms_monitor::report::quality_cloud;
 
 use crate::data::{self, Category, ScaleMode, Selection, Split, gallery};
 use crate::model::{self, GenSwarms, ModelConfig};
-use crate::train::data::normal_tensor;
-use crate::train::validate::quality_cloud;
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -62,32 +61,6 @@ pub struct CategoryResult {
     pub sample_s: f64,
 }
 
-/// Samples `n` shapes of `category` with `points` points, `batch` at a time.
-#[allow(clippy::too_many_arguments)]
-pub fn sample_shapes(
-    model: &GenSwarms,
-    config: &ModelConfig,
-    category: Category,
-    n: usize,
-    points: usize,
-    steps: usize,
-    rng: &mut ChaCha8Rng,
-    progress: &dyn Fn(usize),
-) -> Vec<Vec<[f32; 3]>> {
-    let device = model::cpu();
-    let batch = 8;
-    let mut out = Vec::with_capacity(n);
-    while out.len() < n {
-        let b = batch.min(n - out.len());
-        let w = normal_tensor(rng, [b, config.latent_dim], &device);
-        let z = model.latent(w, model::one_hot(config, &vec![category; b], &device));
-        let x = normal_tensor(rng, [b, points, 3], &device);
-        out.extend(model::tensor_clouds(model.sample(z, x, steps)));
-        progress(out.len());
-    }
-    out
-}
-
 /// Evaluates `model` as `options` says; writes `evaluation.json`, `evaluation.md` and one
 /// gallery per category into `out`.
 pub fn evaluate(
@@ -113,21 +86,21 @@ pub fn evaluate(
         } else {
             options.samples
         };
-        let bar = bar(options.progress, n as u64, category.name());
+        let bar = crate::progress_bar(options.progress, n as u64, category.name(), "samples");
         let mut rng = ChaCha8Rng::seed_from_u64(
             options.seed ^ (config.category_index(category).unwrap_or(0) as u64) << 32,
         );
         let t0 = std::time::Instant::now();
-        let generated = sample_shapes(
-            model,
-            config,
+        let spec = model::SampleSpec {
             category,
-            n,
-            options.points,
-            options.steps,
-            &mut rng,
-            &|d| bar.set_position(d as u64),
-        );
+            count: n,
+            points: options.points,
+            steps: options.steps,
+            batch: 8,
+        };
+        let generated = model::sample_clouds(model, config, spec, &mut rng, &|d| {
+            bar.set_position(d as u64)
+        });
         let sample_s = t0.elapsed().as_secs_f64();
         bar.set_message("distances");
         let set = |split| Selection {
@@ -231,18 +204,4 @@ fn io(path: &Path, e: impl std::fmt::Display) -> crate::Error {
         path: path.to_path_buf(),
         message: e.to_string(),
     }
-}
-
-fn bar(show: bool, len: u64, label: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let b = indicatif::ProgressBar::new(len);
-    let template = format!("{label:>9} [{{bar:30}}] {{pos}}/{{len}} samples  ETA {{eta}}  {{msg}}");
-    b.set_style(
-        indicatif::ProgressStyle::with_template(&template)
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    b
 }

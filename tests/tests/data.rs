@@ -27,43 +27,34 @@ fn dataset_writes_a_numpy_readable_split_and_a_gallery() {
     let t = TestRun::new("dataset");
     let npy = t.path("chairs.npy");
     let png = t.path("chairs.png");
-    let mut cmd = t.command(
-        "generator",
-        &[
-            "dataset",
-            "--category",
-            "chair",
-            "--split",
-            "val",
-            "--count",
-            "5",
-            "--out",
-        ],
-        false,
-    );
-    cmd.arg(&npy).arg("--png").arg(&png);
+    // Five validation chairs into `out`.
+    let chairs = |out: &std::path::Path| {
+        let mut cmd = t.command(
+            "generator",
+            &[
+                "dataset",
+                "--category",
+                "chair",
+                "--split",
+                "val",
+                "--count",
+                "5",
+                "--out",
+            ],
+            false,
+        );
+        cmd.arg(out);
+        cmd
+    };
+    let mut cmd = chairs(&npy);
+    cmd.arg("--png").arg(&png);
     run(&t, "dataset", cmd, LONG).assert_code(0);
     assert_eq!(numpy_shape(&npy), "float32 (5, 2048, 3) True");
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000);
     // The same command gives the same file.
     let again = t.path("again.npy");
-    let mut cmd = t.command(
-        "generator",
-        &[
-            "dataset",
-            "--category",
-            "chair",
-            "--split",
-            "val",
-            "--count",
-            "5",
-            "--out",
-        ],
-        false,
-    );
-    cmd.arg(&again);
-    run(&t, "dataset-again", cmd, LONG).assert_code(0);
+    run(&t, "dataset-again", chairs(&again), LONG).assert_code(0);
     assert_eq!(std::fs::read(&npy).unwrap(), std::fs::read(&again).unwrap());
 }
 

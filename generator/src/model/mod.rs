@@ -193,6 +193,58 @@ pub fn one_hot(config: &ModelConfig, cats: &[Category], device: &Device) -> Opti
     ))
 }
 
+/// Standard-normal values drawn from `rng`, as a tensor of `shape`.
+pub fn normal_tensor<const D: usize>(
+    rng: &mut rand::rngs::ChaCha8Rng,
+    shape: [usize; D],
+    device: &Device,
+) -> Tensor<D> {
+    use rand_distr::Distribution;
+    let n = shape.iter().product();
+    let v: Vec<f32> = (0..n)
+        .map(|_| rand_distr::StandardNormal.sample(rng))
+        .collect();
+    Tensor::from_data(TensorData::new(v, shape), device)
+}
+
+/// What [`sample_clouds`] draws.
+#[derive(Debug, Clone, Copy)]
+pub struct SampleSpec {
+    /// Category of every sample.
+    pub category: Category,
+    /// Number of samples.
+    pub count: usize,
+    /// Points (drones) per sample.
+    pub points: usize,
+    /// Euler steps.
+    pub steps: usize,
+    /// Samples per network call.
+    pub batch: usize,
+}
+
+/// Open-loop samples (w ~ N(0, I), z = F_α(w | c), X_T ~ N(0, I), Euler on the paper grid),
+/// drawn `spec.batch` at a time from `rng` (w, then X_T, per batch); `progress` gets the count
+/// done.
+pub fn sample_clouds(
+    model: &GenSwarms,
+    config: &ModelConfig,
+    spec: SampleSpec,
+    rng: &mut rand::rngs::ChaCha8Rng,
+    progress: &dyn Fn(usize),
+) -> Vec<Vec<[f32; 3]>> {
+    let device = cpu();
+    let mut out = Vec::with_capacity(spec.count);
+    while out.len() < spec.count {
+        let b = spec.batch.max(1).min(spec.count - out.len());
+        let w = normal_tensor(rng, [b, config.latent_dim], &device);
+        let z = model.latent(w, one_hot(config, &vec![spec.category; b], &device));
+        let x = normal_tensor(rng, [b, spec.points, 3], &device);
+        out.extend(tensor_clouds(model.sample(z, x, spec.steps)));
+        progress(out.len());
+    }
+    out
+}
+
 /// A B×N×3 tensor from clouds of equal size.
 pub fn clouds_tensor(clouds: &[&[[f32; 3]]], device: &Device) -> Tensor<3> {
     let n = clouds.first().map_or(0, |c| c.len());

@@ -6,7 +6,6 @@ use rand::rngs::ChaCha8Rng;
 
 use super::*;
 use crate::data::Category;
-use crate::train::data::normal_tensor;
 
 /// Every float parameter's values, in visit order.
 pub(crate) fn params(model: &impl Module) -> Vec<Vec<f32>> {
@@ -300,10 +299,16 @@ fn sampling_is_deterministic_per_seed() {
     let device = cpu();
     let config = tiny(vec![Category::Airplane, Category::Car]);
     let model = GenSwarms::seeded(&config, &device, 4);
-    let train = crate::train::TrainConfig::new(config);
     let run = |seed| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        crate::train::validate::sample(&model, &train, Category::Car, 2, 50, 10, &mut rng, &device)
+        let spec = SampleSpec {
+            category: Category::Car,
+            count: 2,
+            points: 50,
+            steps: 10,
+            batch: 2,
+        };
+        sample_clouds(&model, &config, spec, &mut rng, &|_| {})
     };
     assert_eq!(run(7), run(7));
     assert_ne!(run(7), run(8));

@@ -95,7 +95,12 @@ pub fn epoch_order(config: &TrainConfig, len: usize, epoch: u64) -> Vec<usize> {
 }
 
 /// `k` distinct indices of 0..n, seeded (partial Fisher–Yates).
-fn subset(n: usize, k: usize, r: &mut ChaCha8Rng, scratch: &mut Vec<usize>) -> Vec<usize> {
+pub(crate) fn subset(
+    n: usize,
+    k: usize,
+    r: &mut ChaCha8Rng,
+    scratch: &mut Vec<usize>,
+) -> Vec<usize> {
     scratch.clear();
     scratch.extend(0..n);
     for i in 0..k.min(n) {
@@ -187,15 +192,4 @@ impl Batcher {
             categories: model::one_hot(&config.model, &cats, device),
         }
     }
-}
-
-/// Standard-normal values from `r`, as a tensor of `shape`.
-pub fn normal_tensor<const D: usize>(
-    r: &mut ChaCha8Rng,
-    shape: [usize; D],
-    device: &Device,
-) -> Tensor<D> {
-    let n = shape.iter().product();
-    let v: Vec<f32> = (0..n).map(|_| normal(r)).collect();
-    Tensor::from_data(TensorData::new(v, shape), device)
 }

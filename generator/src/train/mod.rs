@@ -300,9 +300,10 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
     truncate_log(&run.log(), LOG_HEADER, state.step)?;
     truncate_log(&run.val(), &validate::header(&config), state.step + 1)?;
 
-    let pool_bar = progress_bar(
+    let pool_bar = crate::progress_bar(
         options.progress,
         (config.train_shapes * config.model.categories.len()) as u64,
+        "data",
         "shapes",
     );
     let pool = data::Pool::build(&config, &|d| pool_bar.set_position(d as u64));
@@ -318,7 +319,7 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
     }
-    let bar = progress_bar(options.progress, config.steps, "steps");
+    let bar = crate::progress_bar(options.progress, config.steps, "train", "steps");
     bar.set_position(state.step);
     let mut log = std::fs::OpenOptions::new()
         .append(true)
@@ -456,21 +457,6 @@ fn write_manifest(run: &RunDir, config: &TrainConfig, pool: &data::Pool) -> Resu
             .expect("json")
             .as_bytes(),
     )
-}
-
-fn progress_bar(show: bool, len: u64, unit: &str) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(len);
-    let template =
-        format!("{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {unit}  ETA {{eta}}  {{msg}}");
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(&template)
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
-    bar
 }
 
 #[cfg(test)]

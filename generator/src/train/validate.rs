@@ -2,18 +2,18 @@
 //! COV of fresh samples against validation shapes (the monitor's implementation, at the
 //! spec's quality scale), and a gallery, so quality-versus-steps is a curve.
 
+use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
-use rand::{RngExt, SeedableRng};
 
 use genswarms_monitor::metrics::quality::{Cloud, quality};
+use genswarms_monitor::report::quality_cloud;
 
 use crate::data::{self, Category, Selection, Split, gallery};
 use crate::model::{self, GenSwarms, LossTerms};
 
 use super::config::TrainConfig;
-use super::data::{Batcher, Pool, normal_tensor, validation_rng};
+use super::data::{Batcher, Pool, subset, validation_rng};
 use super::{RunDir, TrainError, io_err};
-use burn::tensor::Device;
 
 /// Fixed inputs of every validation of a run.
 pub struct Validator {
@@ -61,24 +61,11 @@ pub fn header(config: &TrainConfig) -> String {
     h
 }
 
-/// Normalises a cloud to the quality scale (method-spec §8.1: shape_bbox, ×100).
-pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
-    let mut p = points.to_vec();
-    data::normalize(&mut p, data::ScaleMode::ShapeBbox);
-    p.iter_mut().flatten().for_each(|v| *v *= 100.0);
-    Cloud::new(&p)
-}
-
 /// A seeded subset of `k` points of `cloud`.
-pub fn subsample(cloud: &[[f32; 3]], k: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
-    let mut idx: Vec<usize> = (0..cloud.len()).collect();
-    for i in 0..k.min(idx.len()) {
-        let j = rng.random_range(i..idx.len());
-        idx.swap(i, j);
-    }
-    idx[..k.min(cloud.len())]
-        .iter()
-        .map(|&i| cloud[i])
+fn subsample(cloud: &[[f32; 3]], k: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
+    subset(cloud.len(), k, rng, &mut Vec::new())
+        .into_iter()
+        .map(|i| cloud[i])
         .collect()
 }
 
@@ -142,16 +129,14 @@ impl Validator {
         let mut samples_per_cat = Vec::new();
         for (category, refs) in &self.references {
             let n = refs.len();
-            let clouds = sample(
-                model,
-                config,
-                *category,
-                n,
-                config.val_points,
-                config.val_steps,
-                &mut rng,
-                &device,
-            );
+            let spec = model::SampleSpec {
+                category: *category,
+                count: n,
+                points: config.val_points,
+                steps: config.val_steps,
+                batch: n,
+            };
+            let clouds = model::sample_clouds(model, &config.model, spec, &mut rng, &|_| {});
             let generated: Vec<Cloud> = clouds.iter().map(|c| quality_cloud(c)).collect();
             let q = quality(&generated, refs, false, 2);
             row.quality.push((*category, q.mmd, q.cov));
@@ -184,24 +169,4 @@ impl Validator {
         super::curves::draw(&text, &png).map_err(|e| io_err(&png, e))?;
         Ok(row)
     }
-}
-
-/// `n` open-loop samples of `category` with `points` points each, from draws of `rng`.
-#[allow(clippy::too_many_arguments)]
-pub fn sample(
-    model: &GenSwarms,
-    config: &TrainConfig,
-    category: Category,
-    n: usize,
-    points: usize,
-    steps: usize,
-    rng: &mut ChaCha8Rng,
-    device: &Device,
-) -> Vec<Vec<[f32; 3]>> {
-    let d = config.model.latent_dim;
-    let w = normal_tensor(rng, [n, d], device);
-    let cats = vec![category; n];
-    let z = model.latent(w, model::one_hot(&config.model, &cats, device));
-    let x = normal_tensor(rng, [n, points, 3], device);
-    model::tensor_clouds(model.sample(z, x, steps))
 }

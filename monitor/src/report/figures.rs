@@ -63,31 +63,21 @@ type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
 /// Which drones of `frame` have a neighbour closer than `kappa_m`.
 fn colliding(frame: &[[f32; 3]], kappa_m: f64) -> Vec<bool> {
-    let planes = genswarms_common::planes::to_planes(frame);
-    let mut d = vec![0.0; frame.len()];
-    genswarms_common::nearest::NearestNeighbours::default().distances(
-        genswarms_common::planes::Planes::new(&planes, frame.len()).expect("3·M values"),
-        &mut d,
-    );
+    let mut d = Vec::new();
+    super::nearest_distances(&mut Default::default(), frame, &mut d);
     d.iter().map(|&x| (x as f64) < kappa_m).collect()
 }
 
-fn final_shape(path: &Path, name: &str, ep: &EpisodeFrames, kappa_m: f64) -> DrawResult {
-    let last = ep.frames.last().ok_or("no frames")?;
-    let hit = colliding(last, kappa_m);
-    let n_hit = hit.iter().filter(|h| **h).count();
-    let root = BitMapBackend::new(path, (900, 820)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let b = bounds(&[last]);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{name}: final shape, tick {} — {n_hit} of {} drones in collision (red, < {kappa_m:.1} m)",
-                ep.ticks.last().copied().unwrap_or(0),
-                last.len()
-            ),
-            ("sans-serif", 20),
-        )
+/// A 3-D chart of show-frame points (Z up drawn up), in the project's oblique view, axes
+/// labelled in metres.
+fn show_frame_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: String,
+    caption_size: u32,
+    b: [(f64, f64); 3],
+) -> Result<Chart3d<'a, 'b>, Box<dyn std::error::Error>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", caption_size))
         .margin(20)
         .build_cartesian_3d(b[0].0..b[0].1, b[2].0..b[2].1, b[1].0..b[1].1)?;
     chart.with_projection(|mut p| {
@@ -103,6 +93,32 @@ fn final_shape(path: &Path, name: &str, ep: &EpisodeFrames, kappa_m: f64) -> Dra
         .z_formatter(&|v| format!("y {v:.0} m"))
         .label_style(("sans-serif", 13))
         .draw()?;
+    Ok(chart)
+}
+
+type Chart3d<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    plotters::coord::cartesian::Cartesian3d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+fn final_shape(path: &Path, name: &str, ep: &EpisodeFrames, kappa_m: f64) -> DrawResult {
+    let last = ep.frames.last().ok_or("no frames")?;
+    let hit = colliding(last, kappa_m);
+    let n_hit = hit.iter().filter(|h| **h).count();
+    let root = BitMapBackend::new(path, (900, 820)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let b = bounds(&[last]);
+    let caption = format!(
+        "{name}: final shape, tick {} — {n_hit} of {} drones in collision (red, < {kappa_m:.1} m)",
+        ep.ticks.last().copied().unwrap_or(0),
+        last.len()
+    );
+    let mut chart = show_frame_chart(&root, caption, 20, b)?;
     let pt = |p: &[f32; 3]| (p[0] as f64, p[2] as f64, p[1] as f64);
     chart.draw_series(
         last.iter()
@@ -179,29 +195,11 @@ fn trajectories(path: &Path, name: &str, ep: &EpisodeFrames) -> DrawResult {
     let all: Vec<&[[f32; 3]]> = ep.frames.iter().map(|f| f.as_slice()).collect();
     let b = bounds(&all);
     let ids = chosen(ep.frames[0].len());
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!(
-                "{name}: trajectories of {} drones, coloured by time (purple: start → yellow: end)",
-                ids.len()
-            ),
-            ("sans-serif", 18),
-        )
-        .margin(20)
-        .build_cartesian_3d(b[0].0..b[0].1, b[2].0..b[2].1, b[1].0..b[1].1)?;
-    chart.with_projection(|mut p| {
-        p.yaw = 0.8;
-        p.pitch = 0.35;
-        p.scale = 0.85;
-        p.into_matrix()
-    });
-    chart
-        .configure_axes()
-        .x_formatter(&|v| format!("x {v:.0} m"))
-        .y_formatter(&|v| format!("z {v:.0} m"))
-        .z_formatter(&|v| format!("y {v:.0} m"))
-        .label_style(("sans-serif", 13))
-        .draw()?;
+    let caption = format!(
+        "{name}: trajectories of {} drones, coloured by time (purple: start → yellow: end)",
+        ids.len()
+    );
+    let mut chart = show_frame_chart(&root, caption, 18, b)?;
     let last = ep.frames.len().saturating_sub(1).max(1) as f64;
     for w in 0..ep.frames.len().saturating_sub(1) {
         let colour = magma(w as f64 / last);

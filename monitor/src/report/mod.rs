@@ -9,6 +9,7 @@
 pub mod figures;
 pub mod reader;
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
@@ -117,15 +118,21 @@ pub struct EpisodeMetrics {
     pub dist: f64,
 }
 
+/// Nearest-neighbour distance of every drone of `frame` into `out` (self excluded by
+/// subscript), reusing `nn`'s grid.
+pub fn nearest_distances(nn: &mut NearestNeighbours, frame: &[[f32; 3]], out: &mut Vec<f32>) {
+    let planes = to_planes(frame);
+    out.resize(frame.len(), 0.0);
+    nn.distances(Planes::new(&planes, frame.len()).expect("3·M values"), out);
+}
+
 /// Computes the metrics of `ep` with collision threshold `kappa_m` (metres).
 pub fn episode_metrics(ep: &EpisodeFrames, kappa_m: f32) -> EpisodeMetrics {
     let mut nn = NearestNeighbours::default();
     let mut d = Vec::new();
     let (mut pct, mut mind) = (Vec::new(), Vec::new());
     for f in &ep.frames {
-        let planes = to_planes(f);
-        d.resize(f.len(), 0.0);
-        nn.distances(Planes::new(&planes, f.len()).expect("3·M values"), &mut d);
+        nearest_distances(&mut nn, f, &mut d);
         let c = d.iter().filter(|&&x| x < kappa_m).count();
         pct.push(100.0 * c as f64 / f.len().max(1) as f64);
         mind.push(d.iter().copied().fold(f32::INFINITY, f32::min) as f64);
@@ -228,9 +235,13 @@ pub fn method_of(config: &ShowConfig) -> String {
 /// §8.1): `paper` takes the recorded frames at the fixed show scale with κ from the config;
 /// `release` (what the reference code does) drops X_T and re-normalises every frame on its own
 /// with `shape_bbox`, ×100 (longest side 200 m), with κ = 2 m.
-pub fn profile_frames(ep: &EpisodeFrames, profile: Profile, kappa_m: f32) -> (EpisodeFrames, f32) {
+pub fn profile_frames(
+    ep: &EpisodeFrames,
+    profile: Profile,
+    kappa_m: f32,
+) -> (Cow<'_, EpisodeFrames>, f32) {
     match profile {
-        Profile::Paper => (ep.clone(), kappa_m),
+        Profile::Paper => (Cow::Borrowed(ep), kappa_m),
         Profile::Release => {
             let skip = usize::from(ep.frames.len() > 1);
             let frames = ep.frames[skip..]
@@ -238,14 +249,12 @@ pub fn profile_frames(ep: &EpisodeFrames, profile: Profile, kappa_m: f32) -> (Ep
                 .map(|f| bbox_scaled(f, 100.0))
                 .collect();
             let ticks = ep.ticks[skip..].to_vec();
-            (
-                EpisodeFrames {
-                    episode: ep.episode,
-                    ticks,
-                    frames,
-                },
-                2.0,
-            )
+            let frames = EpisodeFrames {
+                episode: ep.episode,
+                ticks,
+                frames,
+            };
+            (Cow::Owned(frames), 2.0)
         }
     }
 }
@@ -318,15 +327,12 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         let profile = options.profile.unwrap_or(config.profile);
         let show_kappa = config.metrics.kappa * config.metrics.scale_m;
         let mut kappa_m = show_kappa;
-        let metrics: Vec<EpisodeMetrics> = rec
-            .episodes
-            .iter()
-            .map(|e| {
-                let (frames, k) = profile_frames(e, profile, show_kappa);
-                kappa_m = k;
-                episode_metrics(&frames, k)
-            })
-            .collect();
+        let mut metrics = Vec::with_capacity(rec.episodes.len());
+        for e in &rec.episodes {
+            let (frames, k) = profile_frames(e, profile, show_kappa);
+            kappa_m = k;
+            metrics.push(episode_metrics(&frames, k));
+        }
         let stat = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
             Stat::of(&metrics.iter().map(f).collect::<Vec<_>>())
         };
