@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use crate::config::{Avoidance, BuiltinShape, Frame, Profile, ShowConfig};
+use crate::config::{Approach, Avoidance, BuiltinShape, Frame, Objective, Profile, ShowConfig};
 use crate::error::{Error, Result};
 use crate::ipc::IpcSettings;
 use crate::session::SessionError;
@@ -26,6 +26,8 @@ pub enum Method {
     Genswarms,
     /// Open loop, no avoidance (the CFM baseline).
     Cfm,
+    /// The diffusion model (DPM's DDPM), open loop, no avoidance (the Diffusion baseline).
+    Diffusion,
 }
 
 /// Flags that build the show config: a TOML file, then these overrides.
@@ -69,9 +71,14 @@ pub struct ConfigArgs {
     #[arg(long, value_name = "DIR")]
     pub model: Option<PathBuf>,
     /// genswarms: the field goes through ORCA in the loop (closed loop); cfm: the field is
-    /// integrated as is (open loop, the CFM baseline). Shorthand for --avoidance orca|none
+    /// integrated as is (open loop, the CFM baseline); diffusion: the bundled diffusion model,
+    /// open loop (the Diffusion baseline). Shorthand for --avoidance and the model's objective
     #[arg(long, value_enum, conflicts_with = "avoidance")]
     pub method: Option<Method>,
+    /// How drones approach --target/--shape: cfm (land on it at t = 0) or goal (prefer goal − x,
+    /// capped at the ORCA speed limit: the CFM+ORCA baseline's rule)
+    #[arg(long, value_enum)]
+    pub approach: Option<Approach>,
     /// Collision-avoidance stage of the navigator
     #[arg(long, value_enum)]
     pub avoidance: Option<Avoidance>,
@@ -128,8 +135,15 @@ impl ConfigArgs {
         if let Some(m) = self.method {
             c.navigator.avoidance = match m {
                 Method::Genswarms => Avoidance::Orca,
-                Method::Cfm => Avoidance::None,
+                Method::Cfm | Method::Diffusion => Avoidance::None,
             };
+            c.field.objective = match m {
+                Method::Diffusion => Objective::Diffusion,
+                Method::Genswarms | Method::Cfm => Objective::Cfm,
+            };
+        }
+        if let Some(v) = self.approach {
+            c.field.approach = v;
         }
         if let Some(v) = &self.start {
             c.start.path = Some(v.clone());

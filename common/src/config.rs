@@ -79,6 +79,40 @@ pub enum Assignment {
     Index,
 }
 
+/// What the generative model was trained to predict (method-spec §4.1, §7.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Objective {
+    /// Conditional flow matching: a velocity field (Gen-Swarms; default).
+    #[default]
+    Cfm,
+    /// DPM's DDPM: the noise of x_t, sampled with DPM's stochastic update (the Diffusion
+    /// baseline).
+    Diffusion,
+}
+
+impl Objective {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Cfm => "cfm",
+            Objective::Diffusion => "diffusion",
+        }
+    }
+}
+
+/// How a drone approaches its target point (when the field flies to a target).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Approach {
+    /// The CFM conditional field: lands on the target at t = 0 (default).
+    #[default]
+    Cfm,
+    /// Goal-directed: prefer (goal − x), unit gain, capped at `orca.max_speed` (the CFM+ORCA
+    /// baseline of method-spec §7.3; it closes about 63% of the gap in one unit of time).
+    Goal,
+}
+
 /// Largest swarm for which an optimal assignment is computed (O(n³) worst case).
 pub const MAX_OPTIMAL_ASSIGNMENT: u32 = 12_000;
 
@@ -89,17 +123,22 @@ pub struct FieldConfig {
     /// A built-in target formation (used when `target` is not set).
     pub shape: BuiltinShape,
     /// A target point file (.npy float32/float64 [N, 3] or CSV x,y,z); overrides `shape`.
+    /// A .npy [E, N, 3] holds one target per episode: episode e flies to cloud e.
     pub target: Option<PathBuf>,
     /// Frame of `target`.
     pub target_frame: Frame,
     /// Pairing of drones and target points.
     pub assignment: Assignment,
+    /// How drones approach their target points.
+    pub approach: Approach,
     /// Sample this category from the Gen-Swarms network instead of flying to a target
     /// (`airplane`, `car`, `chair`, `table`, `guitar` with the bundled model).
     pub category: Option<String>,
     /// Model folder (`model.toml` + `model.safetensors`) for `category`; default: the
-    /// bundled model.
+    /// bundled model of `objective`.
     pub model: Option<PathBuf>,
+    /// What the model predicts; the generator checks it against the model it loads.
+    pub objective: Objective,
 }
 
 impl Default for FieldConfig {
@@ -109,8 +148,10 @@ impl Default for FieldConfig {
             target: None,
             target_frame: Frame::Model,
             assignment: Assignment::Optimal,
+            approach: Approach::Cfm,
             category: None,
             model: None,
+            objective: Objective::Cfm,
         }
     }
 }
@@ -284,6 +325,9 @@ pub struct ShowConfig {
     pub steps: u32,
     /// Episodes flown one after another (each with its own seed).
     pub episodes: u32,
+    /// Number of the first episode: a show flies episodes first_episode ..
+    /// first_episode + episodes, so a long evaluation can run in resumable parts.
+    pub first_episode: u64,
     /// Base seed; episode e uses [`crate::episode::episode_seed`]`(seed, e)`.
     pub seed: u64,
     /// Sampler settings.
@@ -309,6 +353,7 @@ impl Default for ShowConfig {
             drones: 2048,
             steps: 100,
             episodes: 1,
+            first_episode: 0,
             seed: 998,
             sample: SampleConfig::default(),
             start: StartConfig::default(),

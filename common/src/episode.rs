@@ -21,6 +21,8 @@ pub enum Stream {
     Start = 1,
     /// The generator's latent draw w.
     Latent = 2,
+    /// The diffusion sampler's noise ξ, tick after tick.
+    Diffusion = 3,
 }
 
 fn splitmix64(mut x: u64) -> u64 {

@@ -6,7 +6,8 @@
 //! - [`target`]: the conditional flow-matching field toward a known formation;
 //! - [`assign`], [`shapes`]: drone-to-target pairing and the built-in formations;
 //! - [`node`]: the iceoryx2 loop (state in, field out, lockstep);
-//! - [`show`]: the launcher that runs monitor, navigator and generator as child processes.
+//! - [`show`]: the launcher that runs monitor, navigator and generator as child processes;
+//! - [`tables`]: `generator eval`, the paper's tables through that launcher.
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -26,6 +27,7 @@ pub mod network;
 pub mod node;
 pub mod shapes;
 pub mod show;
+pub mod tables;
 pub mod target;
 pub mod train;
 

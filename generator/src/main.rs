@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
 use genswarms_generator::data::{self, Category, DATA_SEED, ScaleMode, Selection, Split};
-use genswarms_generator::{network, node, show};
+use genswarms_generator::{model, network, node, show};
 
 /// genswarms turns a target into a safe, smooth drone show: a conditional flow-matching field
 /// drives the drones from a random cloud to the shape, tick by tick, through three processes
@@ -56,6 +56,17 @@ enum Cmd {
     /// Measure the model's shape quality (COV, MMD) on the procedural test split against an
     /// oracle of training shapes; writes evaluation.md, evaluation.json and galleries.
     Evaluate(EvaluateArgs),
+    /// Reproduce the paper's Table 1 (Diffusion, CFM, CFM+ORCA, Gen-Swarms) or Table 2
+    /// (Gen-Swarms at 5–100 steps) through the real three-process pipeline.
+    ///
+    /// Every sample is one episode of each method, seeded from --seed and its number, so all
+    /// methods start sample e from the same X_T. Episodes fly in parts of --part-size; an
+    /// interrupted evaluation resumes at its first unfinished part. Writes one MCAP per method,
+    /// report/ (the monitor's report.md, report.json and figures, against the first --samples
+    /// shapes of the procedural test split), table1.md/json or table2.md/json, galleries of
+    /// final shapes and, for Table 1, evolution.png (every category, X_T to shape). This is
+    /// the pipeline's comparison; `generator evaluate` measures the model alone.
+    Eval(EvalArgs),
     /// Draw a run's curves.png (validation loss and MMD per category against the step) from
     /// its val.csv; training redraws it after every validation.
     Curves {
@@ -161,6 +172,101 @@ struct ImportArgs {
 }
 
 #[derive(Debug, clap::Args)]
+struct EvalArgs {
+    /// Shape category
+    #[arg(long, value_enum, default_value = "airplane")]
+    category: Category,
+    /// Samples per method (= episodes = reference test shapes; the paper: 607)
+    #[arg(long, default_value_t = 607)]
+    samples: u32,
+    /// Methods of Table 1 (comma-separated, or all); cfm-orca brings cfm with it
+    #[arg(long, value_delimiter = ',', default_value = "all", value_parser = parse_methods)]
+    methods: Vec<Vec<genswarms_generator::tables::Method>>,
+    /// Sampling steps K of Table 1 (100 with diffusion)
+    #[arg(long, default_value_t = 100)]
+    steps: u32,
+    /// Which table: methods (Table 1) or steps (Table 2)
+    #[arg(long, value_enum, default_value = "methods")]
+    table: genswarms_generator::tables::Table,
+    /// Drones per episode
+    #[arg(long, default_value_t = 2048)]
+    drones: u32,
+    /// Base seed of the episodes (the reference code's 998)
+    #[arg(long, default_value_t = 998)]
+    seed: u64,
+    /// Episodes per part, the unit of resumption
+    #[arg(long, default_value_t = 16)]
+    part_size: u32,
+    /// Gen-Swarms model folder (default: the bundled model)
+    #[arg(long, value_name = "DIR")]
+    model: Option<PathBuf>,
+    /// Diffusion model folder (default: the bundled diffusion model)
+    #[arg(long, value_name = "DIR")]
+    diffusion_model: Option<PathBuf>,
+    /// Also compute 1-NNA
+    #[arg(long)]
+    nna: bool,
+    /// Skip the figures (report figures, galleries, evolution)
+    #[arg(long)]
+    no_figures: bool,
+    /// Output folder
+    #[arg(long, value_name = "DIR", default_value = "out/eval")]
+    out: PathBuf,
+    /// Also rewrite the table's generated block in this document (e.g. docs/results.md)
+    #[arg(long, value_name = "FILE")]
+    doc: Option<PathBuf>,
+    /// iceoryx2 root directory (default: iceoryx2's own)
+    #[arg(long, value_name = "DIR")]
+    ipc_root: Option<PathBuf>,
+    /// Print the summary as JSON
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_methods(s: &str) -> Result<Vec<genswarms_generator::tables::Method>, String> {
+    use clap::ValueEnum;
+    use genswarms_generator::tables::Method;
+    if s == "all" {
+        return Ok(Method::ALL.to_vec());
+    }
+    Method::from_str(s, false).map(|m| vec![m]).map_err(|_| {
+        format!("unknown method {s:?}: expected all, diffusion, cfm, cfm-orca or gen-swarms")
+    })
+}
+
+fn run_eval(a: EvalArgs) -> anyhow::Result<u8> {
+    use genswarms_generator::tables;
+    let options = tables::EvalOptions {
+        category: a.category,
+        samples: a.samples,
+        methods: a.methods.into_iter().flatten().collect(),
+        steps: a.steps,
+        table: a.table,
+        drones: a.drones,
+        seed: a.seed,
+        part_size: a.part_size,
+        model: a.model,
+        diffusion_model: a.diffusion_model,
+        nna: a.nna,
+        figures: !a.no_figures,
+        out: a.out.clone(),
+        ipc_root: a.ipc_root,
+        progress: !a.json,
+    };
+    let (summary, rows) = tables::evaluate(&options)?;
+    if let Some(doc) = &a.doc {
+        tables::results::update_doc(doc, &summary, &rows)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", tables::results::render(&summary, &rows));
+        println!("\nwritten to {}", a.out.display());
+    }
+    Ok(EXIT_OK)
+}
+
+#[derive(Debug, clap::Args)]
 struct EvaluateArgs {
     /// Model folder (default: the bundled model)
     #[arg(long, value_name = "DIR")]
@@ -213,6 +319,10 @@ struct TrainArgs {
     /// Architecture preset: paper (method-spec §2) or compact (half-width per-point networks)
     #[arg(long, default_value = "compact", value_parser = ["paper", "compact"])]
     preset: String,
+    /// What to learn: cfm (the Gen-Swarms model) or diffusion (DPM's DDPM, the Diffusion
+    /// baseline of method-spec §7.1)
+    #[arg(long, value_enum, default_value = "cfm")]
+    objective: model::Objective,
     /// Total steps of the run (the LR schedule is rescaled to it)
     #[arg(long, default_value_t = 6000)]
     steps: u64,
@@ -287,9 +397,12 @@ fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
 }
 
 fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
-    use genswarms_generator::{model, train};
-    let model_config = model::ModelConfig::preset(&a.preset, a.categories.clone())
-        .expect("clap checked the preset");
+    use genswarms_generator::train;
+    let model_config = model::ModelConfig {
+        objective: a.objective,
+        ..model::ModelConfig::preset(&a.preset, a.categories.clone())
+            .expect("clap checked the preset")
+    };
     let config = train::TrainConfig {
         seed: a.seed,
         steps: a.steps,
@@ -537,6 +650,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         Cmd::Import(a) => run_import(a),
         Cmd::Train(a) => run_train(a),
         Cmd::Evaluate(a) => run_evaluate(a),
+        Cmd::Eval(a) => run_eval(a),
         Cmd::Curves { run } => {
             let csv = run.join("val.csv");
             let text =

@@ -6,38 +6,74 @@
 //! frame (metres, Z up); the network works in model units (Y up); the field goes back in show
 //! units (metres per unit of flow time). The navigator owns X_T, so M may be any number of
 //! drones, not only the 2048 points of the training clouds.
+//!
+//! The Diffusion baseline (method-spec §7.1) runs through the same node: with a diffusion model
+//! tick k is DDPM step t = T − k, and the field is that step's displacement divided by Δt, so
+//! the navigator's Euler step (without avoidance) reproduces DPM's stochastic update; its noise
+//! ξ is drawn from the episode seed.
 
 use std::path::{Path, PathBuf};
 
 use burn::tensor::{Tensor, TensorData};
+use rand::rngs::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use genswarms_common::config::ShowConfig;
+use genswarms_common::config::{Grid, Objective, ShowConfig};
 use genswarms_common::episode::{Stream, model_to_show, rng, show_to_model};
 use genswarms_common::planes::{Planes, PlanesMut};
 
 use crate::data::Category;
 use crate::field::FieldSource;
+use crate::model::diffusion::Schedule;
 use crate::model::{self, GenSwarms, ModelConfig, weights};
 
-/// The bundled default model (see docs/model.md for how it was trained).
-pub const BUNDLED_CONFIG: &str = include_str!("../../models/default/model.toml");
-/// Its weights (SafeTensors, half precision).
-pub const BUNDLED_WEIGHTS: &[u8] = include_bytes!("../../models/default/model.safetensors");
+/// A model compiled into the binary: its folder name, config and weights.
+struct Bundled {
+    folder: &'static str,
+    config: &'static str,
+    weights: &'static [u8],
+}
 
-/// Loads the model of `dir`, or the bundled one.
+/// The bundled Gen-Swarms (CFM) model (see docs/model.md for how it was trained).
+const BUNDLED_CFM: Bundled = Bundled {
+    folder: "models/default",
+    config: include_str!("../../models/default/model.toml"),
+    weights: include_bytes!("../../models/default/model.safetensors"),
+};
+
+/// The bundled Diffusion-baseline model (see docs/model.md).
+const BUNDLED_DIFFUSION: Bundled = Bundled {
+    folder: "models/diffusion",
+    config: include_str!("../../models/diffusion/model.toml"),
+    weights: include_bytes!("../../models/diffusion/model.safetensors"),
+};
+
+/// The bundled Gen-Swarms model's config (TOML).
+pub const BUNDLED_CONFIG: &str = BUNDLED_CFM.config;
+
+/// Loads the model of `dir`, or the bundled Gen-Swarms model.
 pub fn load_model(dir: Option<&Path>) -> crate::Result<(ModelConfig, GenSwarms)> {
+    load_model_for(dir, Objective::Cfm)
+}
+
+/// Loads the model of `dir`, or the bundled model of `objective`.
+pub fn load_model_for(
+    dir: Option<&Path>,
+    objective: Objective,
+) -> crate::Result<(ModelConfig, GenSwarms)> {
     let device = model::cpu();
-    match dir {
-        Some(d) => Ok(weights::load_dir(d, &device)?),
-        None => {
-            let path = PathBuf::from("<bundled>/models/default/model.safetensors");
-            let config = weights::parse_config(BUNDLED_CONFIG, Path::new("<bundled>/model.toml"))?;
-            let model =
-                weights::from_safetensors(&config, BUNDLED_WEIGHTS.to_vec(), &path, &device)?;
-            Ok((config, model))
-        }
+    if let Some(d) = dir {
+        return Ok(weights::load_dir(d, &device)?);
     }
+    let bundled = match objective {
+        Objective::Cfm => &BUNDLED_CFM,
+        Objective::Diffusion => &BUNDLED_DIFFUSION,
+    };
+    let folder = format!("<bundled>/{}", bundled.folder);
+    let config = weights::parse_config(bundled.config, &PathBuf::from(&folder).join("model.toml"))?;
+    let path = PathBuf::from(&folder).join("model.safetensors");
+    let model = weights::from_safetensors(&config, bundled.weights.to_vec(), &path, &device)?;
+    Ok((config, model))
 }
 
 /// Parses a category name, listing the valid ones on failure.
@@ -62,14 +98,64 @@ pub struct NetworkField {
     scale_m: f32,
     z: Option<Tensor<2>>,
     input: Vec<f32>,
+    /// The diffusion model's schedule, Δt and the episode's noise stream.
+    diffusion: Option<DiffusionSampler>,
+}
+
+/// What a diffusion model needs besides the network: its schedule, the show's Δt and the noise
+/// stream ξ of the current episode.
+struct DiffusionSampler {
+    schedule: Schedule,
+    dt: f32,
+    noise: ChaCha8Rng,
 }
 
 impl NetworkField {
     /// The field of `config.field.category` from `config.field.model` (or the bundled model).
     pub fn from_config(config: &ShowConfig) -> crate::Result<Self> {
         let name = config.field.category.as_deref().unwrap_or("airplane");
-        let (model_config, model) = load_model(config.field.model.as_deref())?;
+        let objective = config.field.objective;
+        let (model_config, model) = load_model_for(config.field.model.as_deref(), objective)?;
+        if model_config.objective != objective {
+            return Err(genswarms_common::Error::Config {
+                field: "field.objective",
+                value: objective.name().into(),
+                expected: if model_config.objective == Objective::Diffusion {
+                    "\"diffusion\": the model in field.model is a diffusion model"
+                } else {
+                    "\"cfm\": the model in field.model is a CFM model"
+                },
+            }
+            .into());
+        }
         let category = parse_category(name, &model_config.categories)?;
+        let diffusion = match objective {
+            Objective::Cfm => None,
+            Objective::Diffusion => {
+                let schedule = Schedule::default();
+                if config.steps as usize != schedule.steps() {
+                    return Err(genswarms_common::Error::Config {
+                        field: "steps",
+                        value: config.steps.to_string(),
+                        expected: "must be 100 for the diffusion model (one tick per DDPM step)",
+                    }
+                    .into());
+                }
+                if config.sample.grid != Grid::Paper {
+                    return Err(genswarms_common::Error::Config {
+                        field: "sample.grid",
+                        value: "release".into(),
+                        expected: "\"paper\" for the diffusion model (tick k is DDPM step T − k)",
+                    }
+                    .into());
+                }
+                Some(DiffusionSampler {
+                    schedule,
+                    dt: config.dt(),
+                    noise: rng(0, Stream::Diffusion),
+                })
+            }
+        };
         Ok(Self {
             config: model_config,
             model,
@@ -77,6 +163,7 @@ impl NetworkField {
             scale_m: config.metrics.scale_m,
             z: None,
             input: Vec::new(),
+            diffusion,
         })
     }
 
@@ -91,24 +178,38 @@ impl NetworkField {
         self.model.latent(w, c)
     }
 
-    /// v_θ at `points` (model units, M×3 as a flat row-major slice) and flow time `t`.
-    pub fn velocity(&self, z: &Tensor<2>, t: f32, points: Vec<f32>) -> Vec<f32> {
+    /// v_θ at `points` (model units, M×3 as a flat row-major slice) and flow time `t`; for
+    /// a diffusion model, the displacement of DDPM step round(t·T) divided by Δt.
+    pub fn velocity(&mut self, z: &Tensor<2>, t: f32, points: Vec<f32>) -> Vec<f32> {
         let device = model::cpu();
         let m = points.len() / 3;
         let x = Tensor::<3>::from_data(TensorData::new(points, [1, m, 3]), &device);
-        let t = Tensor::<2>::full([1, 1], t, &device);
-        self.model
-            .velocity
-            .forward(x, t, z.clone())
-            .into_data()
-            .try_to_vec::<f32>()
-            .expect("a float tensor")
+        let v = match &mut self.diffusion {
+            None => {
+                let t = Tensor::<2>::full([1, 1], t, &device);
+                self.model.velocity.forward(x, t, z.clone())
+            }
+            Some(d) => {
+                let steps = d.schedule.steps();
+                let step = ((t * steps as f32).round() as usize).clamp(1, steps);
+                let beta = Tensor::<2>::full([1, 1], d.schedule.beta[step], &device);
+                let eps = self.model.velocity.forward(x.clone(), beta, z.clone());
+                let xi = (step > 1).then(|| model::normal_tensor(&mut d.noise, [1, m, 3], &device));
+                let next = d.schedule.reverse(step, x.clone(), eps, xi);
+                (next - x).div_scalar(d.dt)
+            }
+        };
+        v.into_data().try_to_vec::<f32>().expect("a float tensor")
     }
 }
 
 impl FieldSource for NetworkField {
     fn name(&self) -> &'static str {
-        "gen-swarms"
+        if self.diffusion.is_some() {
+            "diffusion"
+        } else {
+            "gen-swarms"
+        }
     }
 
     fn begin_episode(
@@ -119,6 +220,9 @@ impl FieldSource for NetworkField {
         _initial: Planes<'_>,
     ) -> crate::Result<()> {
         self.z = Some(self.latent(seed));
+        if let Some(d) = &mut self.diffusion {
+            d.noise = rng(seed, Stream::Diffusion);
+        }
         Ok(())
     }
 

@@ -11,10 +11,16 @@
 //! off its path would then be asked to move (x0 − x)/σ_min in one step. The denominator is
 //! therefore floored at Δt, which asks for at most the whole remaining gap in one step; on the
 //! paper grid (t ≥ Δt) the floor never applies.
+//!
+//! With `field.approach = "goal"` the field is instead the goal-directed preferred velocity of
+//! the CFM+ORCA baseline (method-spec §7.3): v = g − x in model units per unit of flow time,
+//! scaled down to `orca.max_speed` when longer. A target file of shape [E, N, 3] gives every
+//! episode its own target (episode e flies to cloud e): the CFM+ORCA baseline flies each CFM
+//! episode's final shape.
 
 use std::path::PathBuf;
 
-use genswarms_common::config::{Assignment, Frame, ShowConfig};
+use genswarms_common::config::{Approach, Assignment, Frame, ShowConfig};
 use genswarms_common::episode::{model_to_show, show_to_model};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::points;
@@ -24,14 +30,16 @@ use crate::assign::optimal_assignment;
 use crate::field::FieldSource;
 use crate::shapes;
 
-/// CFM field toward a fixed target cloud.
+/// CFM (or goal-directed) field toward a target cloud.
 #[derive(Debug, Clone)]
 pub struct TargetField {
-    /// Target points, model frame.
-    target: Vec<[f32; 3]>,
+    /// Target clouds, model frame: one for every episode, or one per episode.
+    targets: Vec<Vec<[f32; 3]>>,
     /// Where the target came from (for messages).
     origin: String,
     assignment: Assignment,
+    approach: Approach,
+    max_speed: f32,
     sigma_min: f32,
     dt: f32,
     scale_m: f32,
@@ -44,35 +52,59 @@ impl TargetField {
     pub fn from_config(config: &ShowConfig) -> Result<Self> {
         let m = config.drones as usize;
         let scale = config.metrics.scale_m;
-        let (target, origin) = match &config.field.target {
+        let (targets, origin) = match &config.field.target {
             Some(path) => {
-                let pts = points::read_points(path)?;
-                let pts = match config.field.target_frame {
-                    Frame::Model => pts,
-                    Frame::Show => pts.into_iter().map(|p| show_to_model(p, scale)).collect(),
+                let is_npy = path
+                    .extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+                let clouds = if is_npy {
+                    points::read_clouds(path)?
+                } else {
+                    vec![points::read_points(path)?]
                 };
-                (pts, path.display().to_string())
+                let clouds = match config.field.target_frame {
+                    Frame::Model => clouds,
+                    Frame::Show => clouds
+                        .into_iter()
+                        .map(|c| c.into_iter().map(|p| show_to_model(p, scale)).collect())
+                        .collect(),
+                };
+                (clouds, path.display().to_string())
             }
             None => (
-                shapes::sample(config.field.shape, m),
+                vec![shapes::sample(config.field.shape, m)],
                 format!("built-in {}", config.field.shape.name()),
             ),
         };
-        if target.len() < m {
+        let smallest = targets.iter().map(Vec::len).min().unwrap_or(0);
+        if smallest < m {
             return Err(genswarms_common::Error::Points {
                 path: config
                     .field
                     .target
                     .clone()
                     .unwrap_or_else(|| PathBuf::from(&origin)),
-                message: format!("holds {} points but the show has {m} drones", target.len()),
+                message: format!("holds {smallest} points but the show has {m} drones"),
+            }
+            .into());
+        }
+        let last_episode = config.first_episode + config.episodes as u64 - 1;
+        if targets.len() > 1 && last_episode >= targets.len() as u64 {
+            return Err(genswarms_common::Error::Points {
+                path: config.field.target.clone().unwrap_or_default(),
+                message: format!(
+                    "holds {} per-episode targets but the show flies up to episode {last_episode}",
+                    targets.len()
+                ),
             }
             .into());
         }
         Ok(Self {
-            target,
+            targets,
             origin,
             assignment: config.field.assignment,
+            approach: config.field.approach,
+            max_speed: config.orca.max_speed,
             sigma_min: config.sample.sigma_min,
             dt: config.dt(),
             scale_m: scale,
@@ -93,27 +125,37 @@ impl TargetField {
 
 impl FieldSource for TargetField {
     fn name(&self) -> &'static str {
-        "cfm-target"
+        match self.approach {
+            Approach::Cfm => "cfm-target",
+            Approach::Goal => "goal",
+        }
     }
 
     fn begin_episode(
         &mut self,
         _config: &ShowConfig,
-        _episode: u64,
+        episode: u64,
         _seed: u64,
         initial: Planes<'_>,
     ) -> Result<()> {
         let m = initial.len();
+        let target = match self.targets.len() {
+            1 => &self.targets[0],
+            _ => self
+                .targets
+                .get(episode as usize)
+                .expect("from_config checked the episode range"),
+        };
         let start: Vec<[f32; 3]> = (0..m)
             .map(|i| show_to_model(initial.point(i), self.scale_m))
             .collect();
         let pairs: Vec<usize> = match self.assignment {
-            Assignment::Optimal => optimal_assignment(&start, &self.target),
+            Assignment::Optimal => optimal_assignment(&start, target),
             Assignment::Index => (0..m).collect(),
         };
         self.x0 = vec![0.0; 3 * m];
         for (i, &j) in pairs.iter().enumerate() {
-            let p = self.target[j];
+            let p = target[j];
             self.x0[i] = p[0];
             self.x0[m + i] = p[1];
             self.x0[2 * m + i] = p[2];
@@ -131,11 +173,23 @@ impl FieldSource for TargetField {
         let (ty, tz) = rest.split_at(m);
         for i in 0..m {
             let x = show_to_model(positions.point(i), self.scale_m);
-            let v = [
-                (tx[i] - keep * x[0]) / denom,
-                (ty[i] - keep * x[1]) / denom,
-                (tz[i] - keep * x[2]) / denom,
-            ];
+            let v = match self.approach {
+                Approach::Cfm => [
+                    (tx[i] - keep * x[0]) / denom,
+                    (ty[i] - keep * x[1]) / denom,
+                    (tz[i] - keep * x[2]) / denom,
+                ],
+                Approach::Goal => {
+                    let g = [tx[i] - x[0], ty[i] - x[1], tz[i] - x[2]];
+                    let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                    let shrink = if len > self.max_speed {
+                        self.max_speed / len
+                    } else {
+                        1.0
+                    };
+                    g.map(|c| c * shrink)
+                }
+            };
             let s = model_to_show(v, self.scale_m);
             out.x[i] = s[0];
             out.y[i] = s[1];
@@ -255,6 +309,47 @@ mod tests {
         assert!(
             step.is_finite() && step.abs() <= 1.0 + 1e-3,
             "one step moves {step}"
+        );
+    }
+
+    #[test]
+    fn goal_approach_prefers_the_gap_capped_at_max_speed_per_episode_target() {
+        let dir = std::env::temp_dir().join(format!("gs-goal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("two.npy");
+        // Two episodes of one drone: targets (1, 0, 0) and (0, 20, 0), model units.
+        points::write_npy_f32(&path, &[2, 1, 3], &[1.0, 0.0, 0.0, 0.0, 20.0, 0.0]).unwrap();
+        let mut c = config(1, 10);
+        c.episodes = 2;
+        c.field.target = Some(path);
+        c.field.assignment = Assignment::Index;
+        c.field.approach = Approach::Goal;
+        let s = c.metrics.scale_m;
+        let origin = [0.0f32; 3];
+        let mut f = TargetField::from_config(&c).unwrap();
+        for (episode, expected) in [(0u64, [1.0f32, 0.0, 0.0]), (1, [0.0, 6.0, 0.0])] {
+            f.begin_episode(&c, episode, 0, Planes::new(&origin, 1).unwrap())
+                .unwrap();
+            let mut out = [0.0f32; 3];
+            f.field(
+                0.5,
+                Planes::new(&origin, 1).unwrap(),
+                PlanesMut::new(&mut out, 1).unwrap(),
+            );
+            let v = show_to_model(out, s);
+            for k in 0..3 {
+                assert!(
+                    (v[k] - expected[k]).abs() < 1e-5,
+                    "episode {episode}: {v:?}"
+                );
+            }
+        }
+        // A third episode has no target: a clear error before the show starts.
+        c.episodes = 3;
+        let e = TargetField::from_config(&c).unwrap_err().to_string();
+        assert!(
+            e.contains("2 per-episode targets") && e.contains("episode 2"),
+            "{e}"
         );
     }
 

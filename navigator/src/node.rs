@@ -102,7 +102,8 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     let mut waits = Vec::with_capacity(config.steps as usize);
     let mut steps_ns = Vec::with_capacity(config.steps as usize);
     let started = Instant::now();
-    'episodes: for episode in 0..config.episodes as u64 {
+    let episodes = config.first_episode..config.first_episode + config.episodes as u64;
+    'episodes: for episode in episodes {
         let seed = episode_seed(config.seed, episode);
         match session.start_episode(config, episode, seed, startup) {
             Err(SessionError::Interrupted) => {

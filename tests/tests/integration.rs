@@ -4,9 +4,11 @@
 //!   independent MCAP readers;
 //! - `faults`: bad input, config mismatches, signals and killed processes;
 //! - `data`: the dataset and import commands, read back with numpy;
-//! - `model`: the bundled Gen-Swarms model driving a show.
+//! - `model`: the bundled Gen-Swarms and diffusion models driving shows;
+//! - `eval`: `generator eval`, the paper's tables through the pipeline, and its resumption.
 
 mod data;
+mod eval;
 mod faults;
 mod model;
 mod pipeline;

@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use genswarms_common::config::{Avoidance, ShowConfig};
+use genswarms_common::config::{Avoidance, Objective, ShowConfig};
 use genswarms_generator::network::NetworkField;
 use genswarms_tests::{TestRun, in_process, recorded_frames, run};
 
@@ -14,10 +14,11 @@ fn model_show(t: &TestRun, extra: &[&str], code: i32) -> (serde_json::Value, Sho
         "airplane",
         "--drones",
         "512",
-        "--steps",
-        "30",
         "--json",
     ];
+    if !extra.contains(&"--steps") {
+        args.extend(["--steps", "30"]);
+    }
     args.extend(extra);
     let mut cmd = t.command("generator", &args, false);
     cmd.arg("--out")
@@ -105,6 +106,52 @@ fn method_cfm_flies_open_loop_collides_and_is_deterministic() {
             x.tick
         );
     }
+}
+
+#[test]
+fn the_bundled_diffusion_model_flies_dpms_sampler_through_the_pipeline() {
+    let t = TestRun::new("model-diffusion");
+    // Open loop like CFM: the final-frame check fails (exit 1), which the baseline is for.
+    let (summary, config) = model_show(&t, &["--method", "diffusion", "--steps", "100"], 1);
+    assert_eq!(config.field.objective, Objective::Diffusion);
+    assert_eq!(config.navigator.avoidance, Avoidance::None);
+    assert_eq!(summary["ticks_recorded"], 101);
+    let frames = recorded_frames(&t.path("out/show.mcap"));
+    let recorded: Vec<Vec<[f32; 3]>> = frames.into_iter().map(|f| f.positions).collect();
+    let mut field = NetworkField::from_config(&config).expect("the bundled diffusion model");
+    let expected = in_process(&config, &mut field);
+    // The navigator's Euler step reproduces DPM's update, noise ξ included (from the seed).
+    let gap = max_gap(&recorded, &expected);
+    assert!(
+        gap < 1e-2,
+        "recorded and in-process shows differ by {gap} m"
+    );
+    // DDPM's per-step noise: the mean displacement per tick is metres, not centimetres.
+    let step: f32 = recorded[1]
+        .iter()
+        .zip(&recorded[2])
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt())
+        .sum::<f32>()
+        / recorded[1].len() as f32;
+    assert!(step > 1.0, "mean step {step} m");
+
+    // One tick per DDPM step: any other step count is refused before the show starts.
+    let cmd = t.command(
+        "generator",
+        &[
+            "show",
+            "--category",
+            "airplane",
+            "--method",
+            "diffusion",
+            "--steps",
+            "30",
+        ],
+        false,
+    );
+    let done = run(&t, "diffusion-steps", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(done.stderr.contains("steps = 30"), "{}", done.stderr);
 }
 
 #[test]

@@ -151,7 +151,7 @@ fn monitor_report_reads_the_recording_and_agrees_with_the_live_summary() {
         close(&row[k]["mean"], &ep["smoothness"][k], k);
     }
     assert_eq!(row["episodes"], 1);
-    assert_eq!(row["method"], "CFM-to-target+ORCA (in loop)");
+    assert_eq!(row["method"], "CFM-to-target+ORCA");
     // The final shape is one of the references: it covers one of two, at distance zero.
     assert_eq!(row["cov"], 0.5);
     assert!(row["mmd"].as_f64().unwrap() > 0.0);

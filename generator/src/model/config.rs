@@ -6,10 +6,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::data::Category;
 
+/// What the per-point network learns (shared with the show config's `field.objective`).
+pub use genswarms_common::config::Objective;
+
 /// The model's architecture.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
+    /// What the per-point network learns (absent in older model files: CFM).
+    #[serde(default)]
+    pub objective: Objective,
     /// Latent size D (paper 256).
     pub latent_dim: usize,
     /// Hidden widths of the velocity network's CSL stack (paper 128, 256, 512, 256, 128).
@@ -33,10 +39,14 @@ pub struct ModelConfig {
 /// Width of the time embedding (method-spec §2.2).
 pub const TIME_DIM: usize = 8;
 
+/// Width of DPM's time context [β, sin β, cos β] (method-spec §7.1).
+pub const BETA_DIM: usize = 3;
+
 impl ModelConfig {
     /// Method-spec §2, for `categories`.
     pub fn paper(categories: Vec<Category>) -> Self {
         Self {
+            objective: Objective::Cfm,
             latent_dim: 256,
             velocity_widths: vec![128, 256, 512, 256, 128],
             residual: true,
@@ -68,9 +78,13 @@ impl ModelConfig {
         }
     }
 
-    /// Width of the CSL context: time embedding, then the latent (paper 264).
+    /// Width of the CSL context: time embedding, then the latent (paper 264; the diffusion
+    /// baseline's [β, sin β, cos β, z] is 259).
     pub fn context_dim(&self) -> usize {
-        TIME_DIM + self.latent_dim
+        match self.objective {
+            Objective::Cfm => TIME_DIM + self.latent_dim,
+            Objective::Diffusion => BETA_DIM + self.latent_dim,
+        }
     }
 
     /// Width of the one-hot category input of the flow's conditioners (0 for one category).

@@ -1,5 +1,5 @@
 //! The building blocks of the velocity network: ConcatSquashLinear (method-spec §2.1) and the
-//! sin/cos time embedding (§2.2).
+//! sin/cos time embedding (§2.2), and the diffusion baseline's β context (§7.1).
 
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
@@ -44,4 +44,9 @@ pub fn time_embedding(t: Tensor<2>) -> Tensor<2> {
         Tensor::<1>::from_floats([pi, 2.0 * pi, 3.0 * pi, 4.0 * pi], &t.device()).unsqueeze::<2>();
     let arg = t * freqs;
     Tensor::cat(vec![arg.clone().sin(), arg.cos()], 1)
+}
+
+/// DPM's time context [β, sin β, cos β] for `beta` (B×1): B×3 (method-spec §7.1).
+pub fn beta_context(beta: Tensor<2>) -> Tensor<2> {
+    Tensor::cat(vec![beta.clone(), beta.clone().sin(), beta.cos()], 1)
 }

@@ -6,6 +6,7 @@
 //! - [`layers`]: ConcatSquashLinear and the sin/cos time embedding;
 //! - [`velocity`], [`encoder`], [`flow`]: the three networks;
 //! - [`GenSwarms`]: the three together, the training loss and sampling;
+//! - [`diffusion`]: the DDPM objective and sampler of the Diffusion baseline (method-spec §7.1);
 //! - [`weights`]: saving and loading (burnpack checkpoints, SafeTensors exports) with errors
 //!   that name the file.
 //!
@@ -13,6 +14,7 @@
 //! autodiff switched on.
 
 pub mod config;
+pub mod diffusion;
 pub mod encoder;
 pub mod flow;
 pub mod layers;
@@ -22,7 +24,7 @@ pub mod weights;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 
-pub use config::ModelConfig;
+pub use config::{ModelConfig, Objective};
 pub use encoder::PointNetEncoder;
 pub use flow::LatentFlow;
 pub use velocity::VelocityNet;
@@ -56,7 +58,8 @@ pub struct GenSwarms {
 pub struct LossTerms {
     /// L = L_CFM + λ(−H − log q(z)).
     pub total: f32,
-    /// The CFM regression, a per-coordinate mean.
+    /// The regression term, a per-coordinate mean: the CFM velocity error, or for the
+    /// diffusion baseline the noise-prediction error.
     pub cfm: f32,
     /// Mean entropy H of q_φ(z | X₀) (nats).
     pub entropy: f32,
@@ -123,11 +126,22 @@ impl GenSwarms {
             .sub_scalar(0.5 * d as f32 * ln_2pi);
         let log_prior = log_normal + log_det;
 
-        let t = batch.t.clone();
-        let x_t = path_point(batch.x0.clone(), batch.noise.clone(), t.clone());
-        let target = target_velocity(batch.x0.clone(), batch.noise.clone());
-        let v = self.velocity.forward(x_t, t, z);
-        let cfm = (v - target).square().mean();
+        let cfm = if self.velocity.diffusion {
+            diffusion::regression(
+                &self.velocity,
+                &diffusion::Schedule::default(),
+                batch.x0.clone(),
+                batch.noise.clone(),
+                batch.t.clone(),
+                z,
+            )
+        } else {
+            let t = batch.t.clone();
+            let x_t = path_point(batch.x0.clone(), batch.noise.clone(), t.clone());
+            let target = target_velocity(batch.x0.clone(), batch.noise.clone());
+            let v = self.velocity.forward(x_t, t, z);
+            (v - target).square().mean()
+        };
 
         let entropy_mean = entropy.mean();
         let prior_mean = log_prior.mean();
@@ -147,9 +161,25 @@ impl GenSwarms {
         self.flow.inverse(w, categories)
     }
 
-    /// Open-loop Euler sampling (method-spec §5.3) on the paper grid t_k = 1 − k/K, from `x_t`
-    /// (B×M×3, model units) toward the data end; returns the final clouds.
-    pub fn sample(&self, z: Tensor<2>, mut x: Tensor<3>, steps: usize) -> Tensor<3> {
+    /// Open-loop sampling from `x` (B×M×3, model units) toward the data end; returns the final
+    /// clouds. CFM: Euler on the paper grid t_k = 1 − k/K (method-spec §5.3; `rng` unused).
+    /// Diffusion: DPM's stochastic sampler over its T steps (`steps` unused), ξ from `rng`.
+    pub fn sample(
+        &self,
+        z: Tensor<2>,
+        x: Tensor<3>,
+        steps: usize,
+        rng: &mut rand::rngs::ChaCha8Rng,
+    ) -> Tensor<3> {
+        if self.velocity.diffusion {
+            let schedule = diffusion::Schedule::default();
+            return diffusion::sample(&self.velocity, &schedule, z, x, rng);
+        }
+        self.euler(z, x, steps)
+    }
+
+    /// Open-loop Euler on the paper grid (the CFM sampler).
+    fn euler(&self, z: Tensor<2>, mut x: Tensor<3>, steps: usize) -> Tensor<3> {
         let [b, _, _] = x.dims();
         let device = x.device();
         let dt = 1.0 / steps as f32;
@@ -222,9 +252,9 @@ pub struct SampleSpec {
     pub batch: usize,
 }
 
-/// Open-loop samples (w ~ N(0, I), z = F_α(w | c), X_T ~ N(0, I), Euler on the paper grid),
-/// drawn `spec.batch` at a time from `rng` (w, then X_T, per batch); `progress` gets the count
-/// done.
+/// Open-loop samples (w ~ N(0, I), z = F_α(w | c), X_T ~ N(0, I), then the model's sampler),
+/// drawn `spec.batch` at a time from `rng` (w, then X_T, then any sampler noise, per batch);
+/// `progress` gets the count done.
 pub fn sample_clouds(
     model: &GenSwarms,
     config: &ModelConfig,
@@ -239,7 +269,7 @@ pub fn sample_clouds(
         let w = normal_tensor(rng, [b, config.latent_dim], &device);
         let z = model.latent(w, one_hot(config, &vec![spec.category; b], &device));
         let x = normal_tensor(rng, [b, spec.points, 3], &device);
-        out.extend(tensor_clouds(model.sample(z, x, spec.steps)));
+        out.extend(tensor_clouds(model.sample(z, x, spec.steps, rng)));
         progress(out.len());
     }
     out

@@ -24,6 +24,7 @@ pub(crate) fn params(model: &impl Module) -> Vec<Vec<f32>> {
 /// A model small enough for unit tests.
 pub(crate) fn tiny(categories: Vec<Category>) -> ModelConfig {
     ModelConfig {
+        objective: Objective::Cfm,
         latent_dim: 8,
         velocity_widths: vec![16, 16],
         residual: true,
@@ -312,4 +313,84 @@ fn sampling_is_deterministic_per_seed() {
     };
     assert_eq!(run(7), run(7));
     assert_ne!(run(7), run(8));
+}
+
+#[test]
+fn the_diffusion_baseline_has_dpms_parameter_count_and_context() {
+    let device = cpu();
+    let config = ModelConfig {
+        objective: Objective::Diffusion,
+        ..ModelConfig::paper(vec![Category::Airplane])
+    };
+    let model = GenSwarms::new(&config, &device);
+    // Method-spec §7.1: PointwiseNet has 995,608 parameters (context 3 + 256 = 259).
+    assert_eq!(config.context_dim(), 259);
+    assert_eq!(model.velocity.num_params(), 995_608);
+    assert!(model.velocity.diffusion);
+    let ctx = layers::beta_context(Tensor::<2>::from_floats([[0.02f32]], &device));
+    let v = ctx.into_data().try_to_vec::<f32>().unwrap();
+    assert_eq!(v, vec![0.02, 0.02f32.sin(), 0.02f32.cos()]);
+}
+
+#[test]
+fn the_ddpm_schedule_and_reverse_step_match_method_spec_7_1() {
+    let s = diffusion::Schedule::default();
+    assert_eq!(s.steps(), 100);
+    assert_eq!(s.beta[0], 0.0);
+    assert!((s.beta[1] - 1e-4).abs() < 1e-9 && (s.beta[100] - 0.02).abs() < 1e-9);
+    let product: f64 = (1..=100).map(|t| 1.0 - s.beta[t] as f64).product();
+    assert!((s.alpha_bar[100] as f64 - product).abs() < 1e-6);
+    // σ_1 = 0: the first step's posterior has no spread (1 − ᾱ_0 = 0).
+    assert_eq!(s.sigma[1], 0.0);
+    let t = 50;
+    let expected_sigma = (s.beta[t] as f64 * (1.0 - s.alpha_bar[t - 1] as f64)
+        / (1.0 - s.alpha_bar[t] as f64))
+        .sqrt();
+    assert!((s.sigma[t] as f64 - expected_sigma).abs() < 1e-7);
+    // t ~ uniform{1..T} from u ∈ [0, 1).
+    assert_eq!(
+        (s.step_of(0.0), s.step_of(0.999_99), s.step_of(0.5)),
+        (1, 100, 51)
+    );
+    // One reverse step on hand values: x = 1, ε = 0.5, ξ = 2.
+    let device = cpu();
+    let one = |v: f32| Tensor::<1>::from_floats([v], &device);
+    let x = s.reverse(t, one(1.0), one(0.5), Some(one(2.0)));
+    let hand = (1.0 - s.beta[t] / (1.0 - s.alpha_bar[t]).sqrt() * 0.5) / s.alpha[t].sqrt()
+        + s.sigma[t] * 2.0;
+    assert!((scalar(&x) - hand).abs() < 1e-6);
+    // The last step adds no noise.
+    let last = s.reverse(1, one(1.0), one(0.5), Some(one(2.0)));
+    let hand = (1.0 - s.beta[1] / (1.0 - s.alpha_bar[1]).sqrt() * 0.5) / s.alpha[1].sqrt();
+    assert!((scalar(&last) - hand).abs() < 1e-6);
+}
+
+#[test]
+fn a_tiny_diffusion_model_learns_and_samples_deterministically() {
+    let device = cpu();
+    let config = ModelConfig {
+        objective: Objective::Diffusion,
+        ..tiny(vec![Category::Airplane])
+    };
+    let model = GenSwarms::seeded(&config, &device, 3);
+    let batch = fixed_batch(&config, &device);
+    let (loss, terms) = model.loss(&batch);
+    // ε-prediction of unit noise by an untrained net: an MSE of order 1, finite.
+    assert!(terms.cfm.is_finite() && terms.cfm > 0.1, "{terms:?}");
+    assert!(scalar(&loss).is_finite());
+    let run = |seed| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let spec = SampleSpec {
+            category: Category::Airplane,
+            count: 1,
+            points: 20,
+            steps: 100,
+            batch: 1,
+        };
+        sample_clouds(&model, &config, spec, &mut rng, &|_| {})
+    };
+    let a = run(5);
+    assert_eq!(a, run(5));
+    assert_ne!(a, run(6), "the sampler's noise ξ comes from the seed");
+    assert!(a[0].iter().flatten().all(|v| v.is_finite()));
 }

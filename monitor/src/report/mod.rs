@@ -12,9 +12,9 @@ pub mod reader;
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use genswarms_common::config::{Avoidance, Profile, ShowConfig};
+use genswarms_common::config::{Approach, Avoidance, Objective, Profile, ShowConfig};
 use genswarms_common::episode::show_to_model;
 use genswarms_common::nearest::NearestNeighbours;
 use genswarms_common::planes::{Planes, to_planes};
@@ -47,7 +47,7 @@ pub enum ReportError {
 }
 
 /// Mean, median, std (population), min and max over episodes.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
 pub struct Stat {
     /// Mean.
     pub mean: f64,
@@ -171,7 +171,7 @@ pub fn episode_metrics(ep: &EpisodeFrames, kappa_m: f32) -> EpisodeMetrics {
 }
 
 /// One run's row.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunReport {
     /// Row label (the file stem).
     pub name: String,
@@ -217,17 +217,25 @@ pub struct RunReport {
     pub figures: Vec<PathBuf>,
 }
 
-/// The method a config flies.
+/// The method a config flies: Gen-Swarms, CFM, Diffusion (sampled shapes), CFM-to-target or
+/// Goal (flights to a target file), with `+ORCA` when ORCA is in the loop of a baseline.
 pub fn method_of(config: &ShowConfig) -> String {
-    let base = if config.field.category.is_some() {
-        "CFM"
-    } else {
-        "CFM-to-target"
+    let orca = config.navigator.avoidance == Avoidance::Orca;
+    let base = match (
+        &config.field.category,
+        config.field.objective,
+        config.field.approach,
+    ) {
+        (Some(_), Objective::Cfm, _) if orca => return "Gen-Swarms".into(),
+        (Some(_), Objective::Cfm, _) => "CFM",
+        (Some(_), Objective::Diffusion, _) => "Diffusion",
+        (None, _, Approach::Cfm) => "CFM-to-target",
+        (None, _, Approach::Goal) => "Goal",
     };
-    match (config.field.category.is_some(), config.navigator.avoidance) {
-        (true, Avoidance::Orca) => "Gen-Swarms".into(),
-        (_, Avoidance::Orca) => format!("{base}+ORCA (in loop)"),
-        (_, Avoidance::None) => base.into(),
+    if orca {
+        format!("{base}+ORCA")
+    } else {
+        base.into()
     }
 }
 

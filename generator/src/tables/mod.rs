@@ -1,0 +1,577 @@
+//! `generator eval`: the paper's comparison (Table 1) and its sampling-steps study (Table 2),
+//! reproduced through the real three-process pipeline (method-spec §7, §8).
+//!
+//! Every method is a show config; every sample is one episode of it, seeded from the base seed
+//! and the episode number, so a method's episode e starts from the same X_T as every other
+//! method's episode e. A run flies its episodes in parts of a few episodes (each part is one
+//! `generator show` with its own processes); a finished part leaves `part.json`, so an
+//! interrupted evaluation resumes at the first unfinished part. When all parts are in, they are
+//! joined into one MCAP per method and the part recordings are removed. The monitor's report
+//! then computes every metric from those recordings, against the procedural test split.
+//!
+//! - [`results`]: Table 1 and Table 2 in the paper's layout, next to the paper's numbers;
+//! - [`figures`]: the paper-style figures that are not per-run report figures.
+
+pub mod figures;
+pub mod results;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use genswarms_common::config::{Approach, Assignment, Avoidance, Frame, Objective, ShowConfig};
+use genswarms_common::episode::show_to_model;
+use genswarms_monitor::record::concat::concat;
+use genswarms_monitor::report::{self, ReportOptions, RunReport, read_recording};
+
+use crate::data::{self, Category, ScaleMode, Selection, Split};
+use crate::show::{ShowSummary, run_show};
+
+/// A method of Table 1 (method-spec §7).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// DPM's DDPM, open loop, no avoidance.
+    Diffusion,
+    /// The Gen-Swarms model open loop, no avoidance.
+    Cfm,
+    /// ORCA alone, from the same X_T to each CFM episode's final shape.
+    CfmOrca,
+    /// Closed-loop CFM with ORCA inside the loop.
+    GenSwarms,
+}
+
+impl Method {
+    /// Every method, in the paper's row order.
+    pub const ALL: [Method; 4] = [
+        Method::Diffusion,
+        Method::Cfm,
+        Method::CfmOrca,
+        Method::GenSwarms,
+    ];
+
+    /// File and row name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Diffusion => "diffusion",
+            Method::Cfm => "cfm",
+            Method::CfmOrca => "cfm-orca",
+            Method::GenSwarms => "gen-swarms",
+        }
+    }
+
+    /// The paper's label.
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Diffusion => "Diffusion",
+            Method::Cfm => "CFM",
+            Method::CfmOrca => "CFM+ORCA",
+            Method::GenSwarms => "Gen-Swarms",
+        }
+    }
+}
+
+/// Which table to produce.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Table {
+    /// Table 1: the methods at K steps.
+    Methods,
+    /// Table 2: Gen-Swarms at 5, 10, 25, 50 and 100 steps.
+    Steps,
+}
+
+/// The step counts of Table 2.
+pub const TABLE2_STEPS: [u32; 5] = [5, 10, 25, 50, 100];
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalOptions {
+    /// Category (the paper: airplane).
+    pub category: Category,
+    /// Samples = episodes per method = reference shapes (the paper: 607).
+    pub samples: u32,
+    /// Methods of Table 1 (CFM+ORCA brings CFM with it).
+    pub methods: Vec<Method>,
+    /// Sampling steps K of Table 1.
+    pub steps: u32,
+    /// Which table.
+    pub table: Table,
+    /// Drones per episode.
+    pub drones: u32,
+    /// Base seed of the episodes.
+    pub seed: u64,
+    /// Episodes per part (the unit of resumption).
+    pub part_size: u32,
+    /// Gen-Swarms (CFM) model folder; default: the bundled model.
+    pub model: Option<PathBuf>,
+    /// Diffusion model folder; default: the bundled diffusion model.
+    pub diffusion_model: Option<PathBuf>,
+    /// Also compute 1-NNA.
+    pub nna: bool,
+    /// Draw figures (report figures, final-shape galleries, the evolution figure).
+    pub figures: bool,
+    /// Output folder.
+    pub out: PathBuf,
+    /// IPC root for the shows' processes (tests isolate runs with it).
+    pub ipc_root: Option<PathBuf>,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// One run of the evaluation: a method at a step count.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunPlan {
+    /// File and row name (`gen-swarms`, `gen-swarms-k25`, …).
+    pub name: String,
+    /// Method.
+    pub method: Method,
+    /// Steps K.
+    pub steps: u32,
+}
+
+/// What one run cost and where its time went.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// The run.
+    pub plan: RunPlan,
+    /// Episodes recorded.
+    pub episodes: u64,
+    /// Parts flown.
+    pub parts: u32,
+    /// Wall time of its shows, summed over parts (s), including process start-up.
+    pub wall_s: f64,
+    /// Median over parts of the navigator's median generator + IPC wait per tick (µs).
+    pub field_wait_us: f64,
+    /// Median over parts of the navigator's median step (avoidance + integration) (µs).
+    pub navigator_step_us: f64,
+    /// The joined recording.
+    pub mcap: PathBuf,
+    /// The run's config (its first part's, with the whole episode range).
+    pub config_hash: String,
+}
+
+/// What `generator eval` produced.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EvalSummary {
+    /// Category.
+    pub category: String,
+    /// Samples per method.
+    pub samples: u32,
+    /// Drones per episode.
+    pub drones: u32,
+    /// Base seed.
+    pub seed: u64,
+    /// Which table.
+    pub table: Table,
+    /// The runs, in table order.
+    pub runs: Vec<RunRecord>,
+    /// Wall time of the report (metrics of every recording, quality, figures) (s).
+    pub report_s: f64,
+    /// Wall time of this invocation (s); resumed parts are not counted again.
+    pub wall_s: f64,
+    /// The reference set.
+    pub reference: PathBuf,
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> crate::Error {
+    crate::Error::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn bad(field: &'static str, value: impl ToString, expected: &'static str) -> crate::Error {
+    genswarms_common::Error::Config {
+        field,
+        value: value.to_string(),
+        expected,
+    }
+    .into()
+}
+
+/// The runs of `options`, in table order (dependencies first: CFM before CFM+ORCA).
+pub fn plan(options: &EvalOptions) -> crate::Result<Vec<RunPlan>> {
+    match options.table {
+        Table::Methods => {
+            let mut methods = options.methods.clone();
+            if methods.contains(&Method::CfmOrca) && !methods.contains(&Method::Cfm) {
+                log::info!("CFM+ORCA flies to the CFM run's final shapes: adding CFM");
+                methods.push(Method::Cfm);
+            }
+            if methods.contains(&Method::Diffusion) && options.steps != 100 {
+                return Err(bad(
+                    "--steps",
+                    options.steps,
+                    "must be 100 with the diffusion method (one tick per DDPM step); leave diffusion out of --methods",
+                ));
+            }
+            methods.sort();
+            methods.dedup();
+            Ok(methods
+                .into_iter()
+                .map(|method| RunPlan {
+                    name: method.name().into(),
+                    method,
+                    steps: options.steps,
+                })
+                .collect())
+        }
+        Table::Steps => Ok(TABLE2_STEPS
+            .iter()
+            .map(|&steps| RunPlan {
+                name: steps_run_name(steps),
+                method: Method::GenSwarms,
+                steps,
+            })
+            .collect()),
+    }
+}
+
+/// Name of Table 2's run at `steps` (the 100-step run is Table 1's Gen-Swarms run).
+pub fn steps_run_name(steps: u32) -> String {
+    if steps == 100 {
+        Method::GenSwarms.name().into()
+    } else {
+        format!("{}-k{steps}", Method::GenSwarms.name())
+    }
+}
+
+/// The show config of a run (all of its episodes).
+pub fn run_config(options: &EvalOptions, plan: &RunPlan, goals: &Path) -> ShowConfig {
+    let mut c = ShowConfig {
+        drones: options.drones,
+        steps: plan.steps,
+        episodes: options.samples,
+        seed: options.seed,
+        ..ShowConfig::default()
+    };
+    c.field.category = Some(options.category.name().into());
+    c.field.model = options.model.clone();
+    match plan.method {
+        Method::GenSwarms => c.navigator.avoidance = Avoidance::Orca,
+        Method::Cfm => c.navigator.avoidance = Avoidance::None,
+        Method::Diffusion => {
+            c.navigator.avoidance = Avoidance::None;
+            c.field.objective = Objective::Diffusion;
+            c.field.model = options.diffusion_model.clone();
+        }
+        Method::CfmOrca => {
+            c.navigator.avoidance = Avoidance::Orca;
+            c.field.category = None;
+            c.field.model = None;
+            c.field.target = Some(goals.to_path_buf());
+            c.field.target_frame = Frame::Model;
+            c.field.assignment = Assignment::Index;
+            c.field.approach = Approach::Goal;
+        }
+    }
+    c
+}
+
+/// Runs the evaluation: every run (resuming finished parts), the report, the tables.
+pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunReport>)> {
+    let started = Instant::now();
+    if options.samples == 0 || options.part_size == 0 {
+        return Err(bad(
+            "--samples",
+            options.samples,
+            "samples and --part-size must be ≥ 1",
+        ));
+    }
+    let out = &options.out;
+    std::fs::create_dir_all(out.join("runs")).map_err(|e| io(out, e))?;
+    let plans = plan(options)?;
+    // A show in flight handles Ctrl-C itself; between parts this flag stops the run.
+    let interrupted = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&interrupted)).map_err(|e| io(out, e))?;
+    }
+    let reference = write_reference(options)?;
+    let goals = out.join("runs").join(Method::Cfm.name()).join("finals.npy");
+    let mut runs = Vec::new();
+    for (i, p) in plans.iter().enumerate() {
+        let config = run_config(options, p, &goals);
+        config.validate()?;
+        log::info!(
+            "run {}/{}: {} ({} steps)",
+            i + 1,
+            plans.len(),
+            p.name,
+            p.steps
+        );
+        runs.push(fly_run(options, p, &config, &interrupted)?);
+    }
+    let report_started = Instant::now();
+    let mcaps: Vec<PathBuf> = runs.iter().map(|r| r.mcap.clone()).collect();
+    let rows = report::report(
+        &mcaps,
+        &ReportOptions {
+            profile: None,
+            reference: Some(reference.clone()),
+            nna: options.nna,
+            out: out.join("report"),
+            figures: options.figures,
+        },
+    )
+    .map_err(|e| io(&out.join("report"), e))?;
+    let summary = EvalSummary {
+        category: options.category.name().into(),
+        samples: options.samples,
+        drones: options.drones,
+        seed: options.seed,
+        table: options.table,
+        runs,
+        report_s: report_started.elapsed().as_secs_f64(),
+        wall_s: started.elapsed().as_secs_f64(),
+        reference,
+    };
+    let name = match options.table {
+        Table::Methods => "table1",
+        Table::Steps => "table2",
+    };
+    let p = out.join(format!("{name}.json"));
+    let json = serde_json::to_string_pretty(&summary).expect("the summary serialises");
+    std::fs::write(&p, json).map_err(|e| io(&p, e))?;
+    let p = out.join(format!("{name}.md"));
+    std::fs::write(&p, results::render(&summary, &rows)).map_err(|e| io(&p, e))?;
+    if options.figures {
+        figures::finals_gallery(out, &summary)?;
+        if options.table == Table::Methods {
+            let (model, _) = crate::network::load_model(options.model.as_deref())?;
+            figures::evolution(options, &model.categories)?;
+        }
+    }
+    Ok((summary, rows))
+}
+
+/// The first `samples` test-split shapes of the category (model units), as the report's
+/// reference set; written once.
+fn write_reference(options: &EvalOptions) -> crate::Result<PathBuf> {
+    let path = options.out.join(format!(
+        "reference-{}-{}.npy",
+        options.category.name(),
+        options.samples
+    ));
+    if path.is_file() {
+        return Ok(path);
+    }
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let shapes = data::shapes(
+        &Selection {
+            category: options.category,
+            split: Split::Test,
+            first: 0,
+            count: options.samples as usize,
+            seed: data::DATA_SEED,
+            mode: ScaleMode::ShapeUnit,
+        },
+        threads,
+        &|_| {},
+    );
+    write_clouds(&path, &shapes)?;
+    Ok(path)
+}
+
+fn write_clouds(path: &Path, clouds: &[Vec<[f32; 3]>]) -> crate::Result<()> {
+    let n = clouds.first().map_or(0, Vec::len);
+    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
+    let tmp = path.with_extension("npy.partial");
+    genswarms_common::points::write_npy_f32(&tmp, &[clouds.len() as u64, n as u64, 3], &flat)?;
+    std::fs::rename(&tmp, path).map_err(|e| io(path, e))
+}
+
+/// What a finished part leaves behind.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct PartRecord {
+    first_episode: u64,
+    episodes: u32,
+    config_hash: String,
+    wall_s: f64,
+    field_wait_us: f64,
+    navigator_step_us: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Flies every unfinished part of a run, joins the recordings and writes the run's finals.
+/// `interrupted` (Ctrl-C) stops it before the next part.
+fn fly_run(
+    options: &EvalOptions,
+    plan: &RunPlan,
+    config: &ShowConfig,
+    interrupted: &AtomicBool,
+) -> crate::Result<RunRecord> {
+    let dir = options.out.join("runs").join(&plan.name);
+    std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
+    let hash = format!("{:016x}", config.hash());
+    let marker = dir.join("run.toml");
+    match std::fs::read_to_string(&marker) {
+        Ok(text)
+            if ShowConfig::from_toml(&text, &marker).ok().map(|c| c.hash())
+                != Some(config.hash()) =>
+        {
+            return Err(bad(
+                "--out",
+                options.out.display(),
+                "holds this run with a different config (seed, samples, model …): use another --out or remove it",
+            ));
+        }
+        Ok(_) => {}
+        Err(_) => config.save(&marker)?,
+    }
+    let mcap = options.out.join(format!("{}.mcap", plan.name));
+    let record_path = dir.join("run.json");
+    if mcap.is_file()
+        && let Ok(text) = std::fs::read_to_string(&record_path)
+        && let Ok(record) = serde_json::from_str::<RunRecord>(&text)
+    {
+        log::info!("{}: already recorded ({})", plan.name, mcap.display());
+        return Ok(record);
+    }
+    let parts = options.samples.div_ceil(options.part_size);
+    let bar = crate::progress_bar(
+        options.progress,
+        options.samples as u64,
+        &plan.name,
+        "episodes",
+    );
+    let mut records = Vec::new();
+    let mut part_mcaps = Vec::new();
+    let mut finals: Vec<Vec<[f32; 3]>> = Vec::new();
+    for p in 0..parts {
+        let first = (p * options.part_size) as u64;
+        let count = options
+            .part_size
+            .min(options.samples - p * options.part_size);
+        let part_dir = dir.join(format!("part-{p:04}"));
+        let part_json = part_dir.join("part.json");
+        let part_config = ShowConfig {
+            first_episode: first,
+            episodes: count,
+            ..config.clone()
+        };
+        let part_mcap = part_dir.join("show.mcap");
+        let done = std::fs::read_to_string(&part_json)
+            .ok()
+            .and_then(|t| serde_json::from_str::<PartRecord>(&t).ok())
+            .filter(|r| r.config_hash == format!("{:016x}", part_config.hash()))
+            .filter(|_| part_mcap.is_file());
+        if done.is_none() && interrupted.load(Ordering::Relaxed) {
+            return Err(io(
+                &dir,
+                "interrupted: run the same command again to resume from the finished parts",
+            ));
+        }
+        let record = match done {
+            Some(r) => r,
+            None => {
+                bar.set_message(format!("part {}/{parts}", p + 1));
+                let summary = run_show(&part_config, &part_dir, options.ipc_root.as_deref(), true)
+                    .map_err(|e| io(&part_dir, format!("{e:#}")))?;
+                check_complete(&summary, &part_config, &part_dir)?;
+                let r = PartRecord {
+                    first_episode: first,
+                    episodes: count,
+                    config_hash: format!("{:016x}", part_config.hash()),
+                    wall_s: summary.wall_s,
+                    field_wait_us: summary.median_field_wait_us,
+                    navigator_step_us: navigator_step_us(&part_dir),
+                };
+                let json = serde_json::to_string_pretty(&r).expect("a part record serialises");
+                std::fs::write(&part_json, json).map_err(|e| io(&part_json, e))?;
+                r
+            }
+        };
+        let rec = read_recording(&part_mcap).map_err(|e| io(&part_mcap, e))?;
+        for ep in &rec.episodes {
+            let last = ep.frames.last().expect("an episode has frames");
+            finals.push(
+                last.iter()
+                    .map(|p| show_to_model(*p, config.metrics.scale_m))
+                    .collect(),
+            );
+        }
+        part_mcaps.push(part_mcap);
+        records.push(record);
+        bar.set_position(first + count as u64);
+    }
+    bar.finish_and_clear();
+    write_clouds(&dir.join("finals.npy"), &finals)?;
+    let metadata = BTreeMap::from([
+        ("config_toml".to_string(), config.to_toml()),
+        ("config_hash".to_string(), hash.clone()),
+        (
+            "genswarms_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        ("parts".to_string(), parts.to_string()),
+    ]);
+    concat(&part_mcaps, &mcap, metadata).map_err(|e| io(&mcap, e))?;
+    let record = RunRecord {
+        plan: plan.clone(),
+        episodes: finals.len() as u64,
+        parts,
+        wall_s: records.iter().map(|r| r.wall_s).sum(),
+        field_wait_us: median(records.iter().map(|r| r.field_wait_us).collect()),
+        navigator_step_us: median(records.iter().map(|r| r.navigator_step_us).collect()),
+        mcap,
+        config_hash: hash,
+    };
+    let json = serde_json::to_string_pretty(&record).expect("a run record serialises");
+    std::fs::write(&record_path, json).map_err(|e| io(&record_path, e))?;
+    // The joined file holds every message: the parts' copies only cost disk.
+    for m in &part_mcaps {
+        let _ = std::fs::remove_file(m);
+    }
+    Ok(record)
+}
+
+/// A part counts as done when every process exited cleanly and every frame was recorded (the
+/// show's safety checks are what the evaluation measures, so they do not fail a part).
+fn check_complete(summary: &ShowSummary, config: &ShowConfig, dir: &Path) -> crate::Result<()> {
+    let expected = config.episodes as u64 * (config.steps as u64 + 1);
+    let crashed: Vec<String> = summary
+        .children
+        .iter()
+        .filter(|c| c.code != Some(0))
+        .map(|c| format!("the {} exited with {:?}", c.role, c.code))
+        .collect();
+    if !crashed.is_empty() || summary.ticks != expected || summary.ticks_recorded != expected {
+        return Err(io(
+            dir,
+            format!(
+                "the part did not complete ({}; {} of {expected} frames published, {} recorded); \
+                 run the command again to retry it",
+                if crashed.is_empty() {
+                    "no process failed".to_string()
+                } else {
+                    crashed.join(", ")
+                },
+                summary.ticks,
+                summary.ticks_recorded
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn navigator_step_us(dir: &Path) -> f64 {
+    std::fs::read_to_string(dir.join("navigator.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["median_step_us"].as_f64())
+        .unwrap_or(0.0)
+}

@@ -1,0 +1,448 @@
+//! Table 1 and Table 2 in the paper's layout, our numbers next to the paper's (method-spec
+//! §9), the paper's qualitative claims checked on our numbers, and where the time went.
+//!
+//! Everything here is computed from the evaluation summary and the monitor's report rows, so
+//! `docs/results.md` can be regenerated from the JSON files at any time ([`update_doc`]); a
+//! test checks that the committed document matches its committed JSON.
+
+use std::path::Path;
+
+use genswarms_monitor::report::RunReport;
+
+use super::{EvalSummary, Method, Table, steps_run_name};
+
+/// One row of a published table, collisions in % (Table 2's counts converted).
+#[derive(Debug, Clone, Copy)]
+pub struct PaperRow {
+    /// Row label.
+    pub label: &'static str,
+    /// COV ↑.
+    pub cov: f64,
+    /// MMD ↓.
+    pub mmd: f64,
+    /// TRAJ (%).
+    pub traj: f64,
+    /// FIN (%).
+    pub fin: f64,
+    /// ACC (m/frame²).
+    pub acc: f64,
+    /// JERK (m/frame³).
+    pub jerk: f64,
+    /// DIR (rad).
+    pub dir: f64,
+    /// DIST (m).
+    pub dist: f64,
+}
+
+/// Table 1 of the paper (method-spec §9.1), with the Diffusion and CFM smoothness cells read
+/// as (DIR, ACC, JERK) (the column shift of §9.2): printed ACC/JERK/DIR 0.97/7.05/12.19 and
+/// 0.54/0.01/0.003 become ACC 7.05, JERK 12.19, DIR 0.97 and ACC 0.01, JERK 0.003, DIR 0.54.
+pub const PAPER_TABLE1: [PaperRow; 4] = [
+    PaperRow {
+        label: "Diffusion",
+        cov: 0.49,
+        mmd: 29.81,
+        traj: 11.31,
+        fin: 48.98,
+        acc: 7.05,
+        jerk: 12.19,
+        dir: 0.97,
+        dist: 495.25,
+    },
+    PaperRow {
+        label: "CFM",
+        cov: 0.45,
+        mmd: 32.24,
+        traj: 15.38,
+        fin: 42.87,
+        acc: 0.01,
+        jerk: 0.003,
+        dir: 0.54,
+        dist: 44.07,
+    },
+    PaperRow {
+        label: "CFM+ORCA",
+        cov: 0.01,
+        mmd: 2836.74,
+        traj: 0.05,
+        fin: 0.02,
+        acc: 0.008,
+        jerk: 0.005,
+        dir: 0.05,
+        dist: 46.45,
+    },
+    PaperRow {
+        label: "Gen-Swarms",
+        cov: 0.46,
+        mmd: 31.87,
+        traj: 0.04,
+        fin: 0.0,
+        acc: 0.014,
+        jerk: 0.004,
+        dir: 0.54,
+        dist: 44.04,
+    },
+];
+
+/// Table 2 of the paper (method-spec §9.3); its collision columns are drone counts out of
+/// 2048, converted here to % (count / 2048 · 100).
+pub const PAPER_TABLE2: [(u32, PaperRow); 5] = [
+    (
+        5,
+        paper_steps_row("5", 0.29, 43.09, 119.0, 395.0, 5.40, 5.32, 0.64, 43.21),
+    ),
+    (
+        10,
+        paper_steps_row("10", 0.42, 34.15, 46.16, 315.26, 1.39, 0.97, 0.58, 44.05),
+    ),
+    (
+        25,
+        paper_steps_row("25", 0.46, 31.85, 3.85, 11.56, 0.23, 0.11, 0.55, 47.74),
+    ),
+    (
+        50,
+        paper_steps_row("50", 0.45, 31.81, 1.68, 0.58, 0.058, 0.02, 0.55, 44.04),
+    ),
+    (
+        100,
+        paper_steps_row("100", 0.46, 31.87, 0.83, 0.0, 0.014, 0.004, 0.54, 44.0),
+    ),
+];
+
+#[allow(clippy::too_many_arguments)]
+const fn paper_steps_row(
+    label: &'static str,
+    cov: f64,
+    mmd: f64,
+    traj_count: f64,
+    fin_count: f64,
+    acc: f64,
+    jerk: f64,
+    dir: f64,
+    dist: f64,
+) -> PaperRow {
+    PaperRow {
+        label,
+        cov,
+        mmd,
+        traj: traj_count / 2048.0 * 100.0,
+        fin: fin_count / 2048.0 * 100.0,
+        acc,
+        jerk,
+        dir,
+        dist,
+    }
+}
+
+/// The table head with `first` as the label column.
+fn header(first: &str) -> String {
+    format!(
+        "| {first} | COV ↑ | MMD ↓ | TRAJ % ↓ | FIN % ↓ | ACC ↓ | JERK ↓ | DIR ↓ | DIST ↓ |\n|---|{}\n",
+        "---:|".repeat(8)
+    )
+}
+
+/// `value` with about three significant digits.
+fn num(value: f64) -> String {
+    let a = value.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if a >= 100.0 {
+        format!("{value:.1}")
+    } else if a >= 1.0 {
+        format!("{value:.2}")
+    } else if a >= 0.01 {
+        format!("{value:.3}")
+    } else {
+        format!("{value:.4}")
+    }
+}
+
+fn opt(value: Option<f64>) -> String {
+    value.map_or_else(|| "–".into(), num)
+}
+
+fn our_cells(r: &RunReport) -> String {
+    format!(
+        "{} | {} | {} | {} | {} | {} | {} | {}",
+        opt(r.cov),
+        opt(r.mmd),
+        num(r.traj.mean),
+        num(r.fin.mean),
+        num(r.acc.mean),
+        num(r.jerk.mean),
+        num(r.dir.mean),
+        num(r.dist.mean)
+    )
+}
+
+fn paper_cells(p: &PaperRow) -> String {
+    [p.cov, p.mmd, p.traj, p.fin, p.acc, p.jerk, p.dir, p.dist]
+        .map(num)
+        .join(" | ")
+}
+
+fn row<'a>(rows: &'a [RunReport], name: &str) -> Option<&'a RunReport> {
+    rows.iter().find(|r| r.name == name)
+}
+
+/// The Markdown block of an evaluation: the table with the paper's rows, the claims checked,
+/// and the time.
+pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
+    let mut s = String::new();
+    match summary.table {
+        Table::Methods => {
+            s.push_str(&format!(
+                "Table 1 — {} drones, {} {} samples, seed {}; ours from the pipeline, the \
+                 paper's below each (its Diffusion and CFM smoothness cells read as method-spec \
+                 §9.2 explains).\n\n{}",
+                summary.drones,
+                summary.samples,
+                summary.category,
+                summary.seed,
+                header("model")
+            ));
+            for method in Method::ALL {
+                let paper = PAPER_TABLE1.iter().find(|p| p.label == method.label());
+                if let Some(r) = row(rows, method.name()) {
+                    s.push_str(&format!(
+                        "| **{}** (ours) | {} |\n",
+                        method.label(),
+                        our_cells(r)
+                    ));
+                }
+                if let Some(p) = paper {
+                    s.push_str(&format!("| {} (paper) | {} |\n", p.label, paper_cells(p)));
+                }
+            }
+            s.push_str(&checks(rows));
+        }
+        Table::Steps => {
+            s.push_str(&format!(
+                "Table 2 — Gen-Swarms, {} drones, {} {} samples, seed {}; the paper's collision \
+                 counts converted to % of 2048 drones.\n\n{}",
+                summary.drones,
+                summary.samples,
+                summary.category,
+                summary.seed,
+                header("steps (Δt)")
+            ));
+            for (steps, p) in &PAPER_TABLE2 {
+                let dt = 1.0 / *steps as f64;
+                if let Some(r) = row(rows, &steps_run_name(*steps)) {
+                    s.push_str(&format!(
+                        "| **{steps}** ({dt}) (ours) | {} |\n",
+                        our_cells(r)
+                    ));
+                }
+                s.push_str(&format!(
+                    "| {steps} ({dt}) (paper) | {} |\n",
+                    paper_cells(p)
+                ));
+            }
+        }
+    }
+    s.push_str(
+        "\nUnits: collisions in % of drones whose nearest neighbour is closer than κ = 2 m (TRAJ \
+         over all K + 1 frames, X_T included; FIN at the last frame); ACC m/frame², JERK \
+         m/frame³, DIR rad, DIST m (one frame is the time unit, method-spec §8.5); MMD is the \
+         squared Chamfer distance at the quality scale (shape_bbox ×100, §8.1). Means over \
+         samples; report.json has median, std, min and max.\n",
+    );
+    s.push_str(&timing(summary));
+    s
+}
+
+/// The paper's claims (issue 7, method-spec §9), each checked on our rows.
+fn checks(rows: &[RunReport]) -> String {
+    let (Some(gs), Some(cfm)) = (row(rows, "gen-swarms"), row(rows, "cfm")) else {
+        return String::new();
+    };
+    let orca = row(rows, "cfm-orca");
+    let diffusion = row(rows, "diffusion");
+    let mark = |ok: bool| if ok { "✓" } else { "✗" };
+    let mut items = vec![(
+        gs.fin.mean == 0.0,
+        format!("Gen-Swarms has FIN = 0 (ours {}).", num(gs.fin.mean)),
+    )];
+    let worst_open = diffusion.map_or(cfm.traj.mean, |d| d.traj.mean.min(cfm.traj.mean));
+    items.push((
+        gs.traj.mean * 10.0 <= worst_open,
+        format!(
+            "Gen-Swarms' TRAJ ({}) is far below CFM's{} (at least 10× below).",
+            num(gs.traj.mean),
+            diffusion.map_or_else(String::new, |_| " and Diffusion's".into())
+        ),
+    ));
+    if let Some(o) = orca {
+        let ratio = gs.traj.mean / o.traj.mean.max(1e-12);
+        items.push((
+            (0.1..=10.0).contains(&ratio),
+            format!(
+                "Gen-Swarms' TRAJ is of the same order as CFM+ORCA's ({} vs {}, within 10×).",
+                num(gs.traj.mean),
+                num(o.traj.mean)
+            ),
+        ));
+    }
+    items.push((
+        gs.acc.mean <= cfm.acc.mean && gs.jerk.mean <= cfm.jerk.mean,
+        format!(
+            "Gen-Swarms is at least as smooth as CFM (ACC {} vs {}, JERK {} vs {}).",
+            num(gs.acc.mean),
+            num(cfm.acc.mean),
+            num(gs.jerk.mean),
+            num(cfm.jerk.mean)
+        ),
+    ));
+    items.push((
+        gs.dist.mean <= cfm.dist.mean,
+        format!(
+            "Gen-Swarms' DIST is at most CFM's ({} vs {} m).",
+            num(gs.dist.mean),
+            num(cfm.dist.mean)
+        ),
+    ));
+    if let (Some(gc), Some(cc), Some(gm), Some(cm)) = (gs.cov, cfm.cov, gs.mmd, cfm.mmd) {
+        items.push((
+            gc >= 0.9 * cc && gm <= 1.1 * cm,
+            format!(
+                "Gen-Swarms' quality is within 10% of CFM's (COV {} vs {}, MMD {} vs {}).",
+                num(gc),
+                num(cc),
+                num(gm),
+                num(cm)
+            ),
+        ));
+        if let Some(o) = orca
+            && let (Some(oc), Some(om)) = (o.cov, o.mmd)
+        {
+            items.push((
+                oc <= 0.5 * cc && om >= 2.0 * cm,
+                format!(
+                    "CFM+ORCA fails to form the shape (COV {} ≤ half of CFM's, MMD {} ≥ twice CFM's).",
+                    num(oc),
+                    num(om)
+                ),
+            ));
+        }
+    }
+    if let Some(d) = diffusion {
+        let others = [Some(cfm), orca, Some(gs)];
+        let least_smooth = others
+            .iter()
+            .flatten()
+            .all(|r| d.acc.mean > r.acc.mean && d.jerk.mean > r.jerk.mean);
+        items.push((
+            least_smooth,
+            format!(
+                "Diffusion is the least smooth (ACC {}, JERK {}: the highest of all rows).",
+                num(d.acc.mean),
+                num(d.jerk.mean)
+            ),
+        ));
+    }
+    let mut s = String::from("\nThe paper's claims, checked on our numbers:\n\n");
+    for (ok, text) in items {
+        s.push_str(&format!("- {} {text}\n", mark(ok)));
+    }
+    s
+}
+
+fn timing(summary: &EvalSummary) -> String {
+    let mut s = String::from(
+        "\n| run | episodes | wall (s) | s / episode | generator + IPC per tick (µs, median) | navigator step per tick (µs, median) |\n\
+         |---|---:|---:|---:|---:|---:|\n",
+    );
+    for r in &summary.runs {
+        s.push_str(&format!(
+            "| {} | {} | {:.0} | {:.2} | {:.0} | {:.0} |\n",
+            r.plan.name,
+            r.episodes,
+            r.wall_s,
+            r.wall_s / r.episodes.max(1) as f64,
+            r.field_wait_us,
+            r.navigator_step_us
+        ));
+    }
+    let flown: f64 = summary.runs.iter().map(|r| r.wall_s).sum();
+    s.push_str(&format!(
+        "\nShows: {flown:.0} s in all (process start-up included); report (metrics of every \
+         frame, COV/MMD, figures): {:.0} s.\n",
+        summary.report_s
+    ));
+    s
+}
+
+/// Marker lines around a generated block in a document.
+fn markers(table: Table) -> (String, String) {
+    let name = match table {
+        Table::Methods => "table1",
+        Table::Steps => "table2",
+    };
+    (
+        format!("<!-- BEGIN generated {name}: generator eval --doc; do not edit by hand -->"),
+        format!("<!-- END generated {name} -->"),
+    )
+}
+
+/// `doc` with the block of `summary.table` replaced by `block` (appended when absent).
+pub fn with_block(doc: &str, table: Table, block: &str) -> String {
+    let (begin, end) = markers(table);
+    let fresh = format!("{begin}\n{block}{end}");
+    match (doc.find(&begin), doc.find(&end)) {
+        (Some(b), Some(e)) if e > b => format!("{}{fresh}{}", &doc[..b], &doc[e + end.len()..]),
+        _ => format!("{doc}\n{fresh}\n"),
+    }
+}
+
+/// The block of `table` in `doc`, if present.
+pub fn block_of(doc: &str, table: Table) -> Option<&str> {
+    let (begin, end) = markers(table);
+    let b = doc.find(&begin)? + begin.len() + 1;
+    let e = doc.find(&end)?;
+    (e >= b).then(|| &doc[b..e])
+}
+
+/// Rewrites the generated block of `summary.table` in the document at `path`.
+pub fn update_doc(path: &Path, summary: &EvalSummary, rows: &[RunReport]) -> crate::Result<()> {
+    let doc = std::fs::read_to_string(path).unwrap_or_default();
+    let text = with_block(&doc, summary.table, &render(summary, rows));
+    std::fs::write(path, text).map_err(|e| crate::Error::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_table2_counts_become_percent_of_2048() {
+        let (_, p) = PAPER_TABLE2[4];
+        assert!((p.traj - 0.83 / 2048.0 * 100.0).abs() < 1e-12);
+        // The 100-step row's TRAJ is Table 1's 0.04 %.
+        assert!((p.traj - 0.04).abs() < 0.001);
+    }
+
+    #[test]
+    fn a_block_is_replaced_in_place_and_appended_when_missing() {
+        let doc = "intro\n";
+        let once = with_block(doc, Table::Methods, "A\n");
+        assert_eq!(block_of(&once, Table::Methods), Some("A\n"));
+        let twice = with_block(&once, Table::Methods, "B\n");
+        assert_eq!(block_of(&twice, Table::Methods), Some("B\n"));
+        assert!(twice.starts_with("intro\n") && !twice.contains("A\n<!--"));
+        assert_eq!(block_of(&twice, Table::Steps), None);
+    }
+
+    #[test]
+    fn numbers_keep_about_three_significant_digits() {
+        assert_eq!(num(2836.74), "2836.7");
+        assert_eq!(num(44.07), "44.07");
+        assert_eq!(num(0.54), "0.540");
+        assert_eq!(num(0.003), "0.0030");
+        assert_eq!(num(0.0), "0");
+    }
+}
