@@ -62,10 +62,12 @@ enum Cmd {
     /// Every sample is one episode of each method, seeded from --seed and its number, so all
     /// methods start sample e from the same X_T. Episodes fly in parts of --part-size; an
     /// interrupted evaluation resumes at its first unfinished part. Writes one MCAP per method,
-    /// report/ (the monitor's report.md, report.json and figures, against the first --samples
-    /// shapes of the procedural test split), table1.md/json or table2.md/json, galleries of
-    /// final shapes and, for Table 1, evolution.png (every category, X_T to shape). This is
-    /// the pipeline's comparison; `generator evaluate` measures the model alone.
+    /// report-table1/ or report-table2/ (the monitor's report.md, report.json and figures,
+    /// against the first --samples shapes of the procedural test split), table1.md/json or
+    /// table2.md/json, galleries of final shapes and, for Table 1, evolution.png (every
+    /// category, X_T to shape). Both tables may share one --out (they share the 100-step
+    /// Gen-Swarms run). This is the pipeline's comparison; `generator evaluate` measures the
+    /// model alone.
     Eval(EvalArgs),
     /// Draw a run's curves.png (validation loss and MMD per category against the step) from
     /// its val.csv; training redraws it after every validation.
@@ -185,6 +187,9 @@ struct EvalArgs {
     /// Sampling steps K of Table 1 (100 with diffusion)
     #[arg(long, default_value_t = 100)]
     steps: u32,
+    /// Where CFM+ORCA starts: the CFM episode's own X_T, or a fresh cloud (method-spec §7.3)
+    #[arg(long, value_enum, default_value = "same-noise")]
+    orca_start: genswarms_generator::tables::OrcaStart,
     /// Which table: methods (Table 1) or steps (Table 2)
     #[arg(long, value_enum, default_value = "methods")]
     table: genswarms_generator::tables::Table,
@@ -212,9 +217,16 @@ struct EvalArgs {
     /// Output folder
     #[arg(long, value_name = "DIR", default_value = "out/eval")]
     out: PathBuf,
+    /// Show config every run starts from (ORCA, metrics, IPC …; each method sets its own
+    /// field and avoidance): for ablations such as another orca.radius
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
     /// Also rewrite the table's generated block in this document (e.g. docs/results.md)
     #[arg(long, value_name = "FILE")]
     doc: Option<PathBuf>,
+    /// Name of that block (default: table1 or table2)
+    #[arg(long, value_name = "NAME", requires = "doc")]
+    block: Option<String>,
     /// iceoryx2 root directory (default: iceoryx2's own)
     #[arg(long, value_name = "DIR")]
     ipc_root: Option<PathBuf>,
@@ -236,11 +248,21 @@ fn parse_methods(s: &str) -> Result<Vec<genswarms_generator::tables::Method>, St
 
 fn run_eval(a: EvalArgs) -> anyhow::Result<u8> {
     use genswarms_generator::tables;
+    let base = match &a.config {
+        Some(path) => {
+            let c = genswarms_common::config::ShowConfig::load(path)?;
+            c.validate()?;
+            c
+        }
+        None => genswarms_common::config::ShowConfig::default(),
+    };
     let options = tables::EvalOptions {
+        base,
         category: a.category,
         samples: a.samples,
         methods: a.methods.into_iter().flatten().collect(),
         steps: a.steps,
+        orca_start: a.orca_start,
         table: a.table,
         drones: a.drones,
         seed: a.seed,
@@ -252,10 +274,18 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<u8> {
         out: a.out.clone(),
         ipc_root: a.ipc_root,
         progress: !a.json,
+        command: std::env::args()
+            .enumerate()
+            .map(|(i, a)| if i == 0 { "generator".into() } else { a })
+            .collect::<Vec<_>>()
+            .join(" "),
     };
     let (summary, rows) = tables::evaluate(&options)?;
     if let Some(doc) = &a.doc {
-        tables::results::update_doc(doc, &summary, &rows)?;
+        let name = a
+            .block
+            .unwrap_or_else(|| tables::results::block_name(a.table).to_string());
+        tables::results::update_doc(doc, &name, &summary, &rows)?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

@@ -39,9 +39,10 @@ fn table1_runs_every_method_through_the_pipeline_into_one_mcap_each() {
         .map(|r| r["plan"]["name"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["diffusion", "cfm", "cfm-orca", "gen-swarms"]);
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report/report.json")).unwrap())
-            .unwrap();
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("report-table1/report.json")).unwrap(),
+    )
+    .unwrap();
     let row = |name: &str| {
         report
             .as_array()

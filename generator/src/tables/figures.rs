@@ -61,8 +61,10 @@ pub fn evolution(options: &EvalOptions, categories: &[Category]) -> crate::Resul
         let mut config = ShowConfig {
             drones: options.drones,
             steps,
+            episodes: 1,
+            first_episode: 0,
             seed: options.seed,
-            ..ShowConfig::default()
+            ..options.base.clone()
         };
         config.field.category = Some(category.name().into());
         config.field.model = options.model.clone();

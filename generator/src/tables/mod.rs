@@ -7,7 +7,8 @@
 //! `generator show` with its own processes); a finished part leaves `part.json`, so an
 //! interrupted evaluation resumes at the first unfinished part. When all parts are in, they are
 //! joined into one MCAP per method and the part recordings are removed. The monitor's report
-//! then computes every metric from those recordings, against the procedural test split.
+//! then computes every metric from those recordings, against the procedural test split, into
+//! `report-table1/` or `report-table2/` (one folder can hold both tables).
 //!
 //! - [`results`]: Table 1 and Table 2 in the paper's layout, next to the paper's numbers;
 //! - [`figures`]: the paper-style figures that are not per-run report figures.
@@ -23,7 +24,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use genswarms_common::config::{Approach, Assignment, Avoidance, Frame, Objective, ShowConfig};
+use genswarms_common::config::{
+    Approach, Assignment, Avoidance, Frame, Objective, OrcaConfig, ShowConfig,
+};
 use genswarms_common::episode::show_to_model;
 use genswarms_monitor::record::concat::concat;
 use genswarms_monitor::report::{self, ReportOptions, RunReport, read_recording};
@@ -87,6 +90,20 @@ pub enum Table {
     Steps,
 }
 
+/// Where CFM+ORCA's drones start (method-spec §7.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum OrcaStart {
+    /// The CFM episode's own X_T (default).
+    #[default]
+    SameNoise,
+    /// A fresh X_T (another seed); the goals stay the CFM episode's final shape.
+    FreshNoise,
+}
+
+/// Seed offset of CFM+ORCA's fresh start clouds.
+const FRESH_NOISE_SEED: u64 = 0x5EED_F4E5;
+
 /// The step counts of Table 2.
 pub const TABLE2_STEPS: [u32; 5] = [5, 10, 25, 50, 100];
 
@@ -101,6 +118,8 @@ pub struct EvalOptions {
     pub methods: Vec<Method>,
     /// Sampling steps K of Table 1.
     pub steps: u32,
+    /// Start cloud of CFM+ORCA.
+    pub orca_start: OrcaStart,
     /// Which table.
     pub table: Table,
     /// Drones per episode.
@@ -113,6 +132,9 @@ pub struct EvalOptions {
     pub model: Option<PathBuf>,
     /// Diffusion model folder; default: the bundled diffusion model.
     pub diffusion_model: Option<PathBuf>,
+    /// The show config every run starts from (ORCA, metrics, IPC settings …); each run then
+    /// sets drones, steps, episodes, seed, field and avoidance. Default: the paper profile.
+    pub base: ShowConfig,
     /// Also compute 1-NNA.
     pub nna: bool,
     /// Draw figures (report figures, final-shape galleries, the evolution figure).
@@ -123,6 +145,8 @@ pub struct EvalOptions {
     pub ipc_root: Option<PathBuf>,
     /// Show progress bars.
     pub progress: bool,
+    /// The command line, recorded with the results.
+    pub command: String,
 }
 
 /// One run of the evaluation: a method at a step count.
@@ -170,6 +194,11 @@ pub struct EvalSummary {
     pub seed: u64,
     /// Which table.
     pub table: Table,
+    /// The ORCA parameters of the ORCA runs (model units, flow time).
+    pub orca: OrcaConfig,
+    /// Where CFM+ORCA started (absent in summaries of Table 2 runs: the default).
+    #[serde(default)]
+    pub orca_start: OrcaStart,
     /// The runs, in table order.
     pub runs: Vec<RunRecord>,
     /// Wall time of the report (metrics of every recording, quality, figures) (s).
@@ -178,6 +207,8 @@ pub struct EvalSummary {
     pub wall_s: f64,
     /// The reference set.
     pub reference: PathBuf,
+    /// The command that produced the evaluation (its last invocation when resumed).
+    pub command: String,
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> crate::Error {
@@ -249,9 +280,11 @@ pub fn run_config(options: &EvalOptions, plan: &RunPlan, goals: &Path) -> ShowCo
         drones: options.drones,
         steps: plan.steps,
         episodes: options.samples,
+        first_episode: 0,
         seed: options.seed,
-        ..ShowConfig::default()
+        ..options.base.clone()
     };
+    c.field = Default::default();
     c.field.category = Some(options.category.name().into());
     c.field.model = options.model.clone();
     match plan.method {
@@ -270,6 +303,11 @@ pub fn run_config(options: &EvalOptions, plan: &RunPlan, goals: &Path) -> ShowCo
             c.field.target_frame = Frame::Model;
             c.field.assignment = Assignment::Index;
             c.field.approach = Approach::Goal;
+            if options.orca_start == OrcaStart::FreshNoise {
+                // Episode e keeps CFM episode e's goals (targets are by episode number) and
+                // starts from another cloud.
+                c.seed ^= FRESH_NOISE_SEED;
+            }
         }
     }
     c
@@ -310,31 +348,34 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
     }
     let report_started = Instant::now();
     let mcaps: Vec<PathBuf> = runs.iter().map(|r| r.mcap.clone()).collect();
+    let name = results::block_name(options.table);
+    // One folder may hold both tables: they share the reference set and the 100-step
+    // Gen-Swarms run, and each keeps its own report.
+    let report_dir = out.join(format!("report-{name}"));
     let rows = report::report(
         &mcaps,
         &ReportOptions {
             profile: None,
             reference: Some(reference.clone()),
             nna: options.nna,
-            out: out.join("report"),
+            out: report_dir.clone(),
             figures: options.figures,
         },
     )
-    .map_err(|e| io(&out.join("report"), e))?;
+    .map_err(|e| io(&report_dir, e))?;
     let summary = EvalSummary {
         category: options.category.name().into(),
         samples: options.samples,
         drones: options.drones,
         seed: options.seed,
         table: options.table,
+        orca: options.base.orca.clone(),
+        orca_start: options.orca_start,
         runs,
         report_s: report_started.elapsed().as_secs_f64(),
         wall_s: started.elapsed().as_secs_f64(),
         reference,
-    };
-    let name = match options.table {
-        Table::Methods => "table1",
-        Table::Steps => "table2",
+        command: options.command.clone(),
     };
     let p = out.join(format!("{name}.json"));
     let json = serde_json::to_string_pretty(&summary).expect("the summary serialises");

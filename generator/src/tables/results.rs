@@ -216,6 +216,18 @@ pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
                 }
             }
             s.push_str(&checks(rows));
+            if row(rows, Method::CfmOrca.name()).is_some() {
+                s.push_str(match summary.orca_start {
+                    super::OrcaStart::SameNoise => {
+                        "\nCFM+ORCA starts each sample from the CFM run's own X_T (`same_noise`, \
+                         method-spec §7.3).\n"
+                    }
+                    super::OrcaStart::FreshNoise => {
+                        "\nCFM+ORCA starts each sample from a fresh X_T (`fresh_noise`, \
+                         method-spec §7.3).\n"
+                    }
+                });
+            }
         }
         Table::Steps => {
             s.push_str(&format!(
@@ -242,6 +254,17 @@ pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
             }
         }
     }
+    let o = &summary.orca;
+    s.push_str(&format!(
+        "\nORCA (model units, flow time): radius {} per drone (centres kept {} apart; κ = 0.06), \
+         neighbour distance {}, {} neighbours, time horizon {}, speed limit {}.\n",
+        o.radius,
+        2.0 * o.radius,
+        o.neighbor_dist,
+        o.max_neighbors,
+        o.time_horizon,
+        o.max_speed
+    ));
     s.push_str(
         "\nUnits: collisions in % of drones whose nearest neighbour is closer than κ = 2 m (TRAJ \
          over all K + 1 frames, X_T included; FIN at the last frame); ACC m/frame², JERK \
@@ -368,27 +391,31 @@ fn timing(summary: &EvalSummary) -> String {
     let flown: f64 = summary.runs.iter().map(|r| r.wall_s).sum();
     s.push_str(&format!(
         "\nShows: {flown:.0} s in all (process start-up included); report (metrics of every \
-         frame, COV/MMD, figures): {:.0} s.\n",
-        summary.report_s
+         frame, COV/MMD, figures): {:.0} s. Command: `{}`.\n",
+        summary.report_s, summary.command
     ));
     s
 }
 
-/// Marker lines around a generated block in a document.
-fn markers(table: Table) -> (String, String) {
-    let name = match table {
+/// The default name of a table's generated block.
+pub fn block_name(table: Table) -> &'static str {
+    match table {
         Table::Methods => "table1",
         Table::Steps => "table2",
-    };
+    }
+}
+
+/// Marker lines around the generated block `name` in a document.
+fn markers(name: &str) -> (String, String) {
     (
         format!("<!-- BEGIN generated {name}: generator eval --doc; do not edit by hand -->"),
         format!("<!-- END generated {name} -->"),
     )
 }
 
-/// `doc` with the block of `summary.table` replaced by `block` (appended when absent).
-pub fn with_block(doc: &str, table: Table, block: &str) -> String {
-    let (begin, end) = markers(table);
+/// `doc` with the block `name` replaced by `block` (appended when absent).
+pub fn with_block(doc: &str, name: &str, block: &str) -> String {
+    let (begin, end) = markers(name);
     let fresh = format!("{begin}\n{block}{end}");
     match (doc.find(&begin), doc.find(&end)) {
         (Some(b), Some(e)) if e > b => format!("{}{fresh}{}", &doc[..b], &doc[e + end.len()..]),
@@ -396,22 +423,39 @@ pub fn with_block(doc: &str, table: Table, block: &str) -> String {
     }
 }
 
-/// The block of `table` in `doc`, if present.
-pub fn block_of(doc: &str, table: Table) -> Option<&str> {
-    let (begin, end) = markers(table);
+/// The block `name` in `doc`, if present.
+pub fn block_of<'d>(doc: &'d str, name: &str) -> Option<&'d str> {
+    let (begin, end) = markers(name);
     let b = doc.find(&begin)? + begin.len() + 1;
     let e = doc.find(&end)?;
     (e >= b).then(|| &doc[b..e])
 }
 
-/// Rewrites the generated block of `summary.table` in the document at `path`.
-pub fn update_doc(path: &Path, summary: &EvalSummary, rows: &[RunReport]) -> crate::Result<()> {
-    let doc = std::fs::read_to_string(path).unwrap_or_default();
-    let text = with_block(&doc, summary.table, &render(summary, rows));
-    std::fs::write(path, text).map_err(|e| crate::Error::Output {
-        path: path.to_path_buf(),
+/// Rewrites the generated block `name` in the document at `path` with this evaluation, and
+/// keeps the JSON it was rendered from next to it (`<doc stem>/<name>/summary.json` and
+/// `report.json`), so the block can always be checked against its data.
+pub fn update_doc(
+    path: &Path,
+    name: &str,
+    summary: &EvalSummary,
+    rows: &[RunReport],
+) -> crate::Result<()> {
+    let out = |p: &Path, e: &dyn std::fmt::Display| crate::Error::Output {
+        path: p.to_path_buf(),
         message: e.to_string(),
-    })
+    };
+    let data = path.with_extension("").join(name);
+    std::fs::create_dir_all(&data).map_err(|e| out(&data, &e))?;
+    for (file, json) in [
+        ("summary.json", serde_json::to_string_pretty(summary)),
+        ("report.json", serde_json::to_string_pretty(rows)),
+    ] {
+        let p = data.join(file);
+        std::fs::write(&p, json.expect("evaluation data serialises")).map_err(|e| out(&p, &e))?;
+    }
+    let doc = std::fs::read_to_string(path).unwrap_or_default();
+    let text = with_block(&doc, name, &render(summary, rows));
+    std::fs::write(path, text).map_err(|e| out(path, &e))
 }
 
 #[cfg(test)]
@@ -429,12 +473,37 @@ mod tests {
     #[test]
     fn a_block_is_replaced_in_place_and_appended_when_missing() {
         let doc = "intro\n";
-        let once = with_block(doc, Table::Methods, "A\n");
-        assert_eq!(block_of(&once, Table::Methods), Some("A\n"));
-        let twice = with_block(&once, Table::Methods, "B\n");
-        assert_eq!(block_of(&twice, Table::Methods), Some("B\n"));
+        let once = with_block(doc, "table1", "A\n");
+        assert_eq!(block_of(&once, "table1"), Some("A\n"));
+        let twice = with_block(&once, "table1", "B\n");
+        assert_eq!(block_of(&twice, "table1"), Some("B\n"));
         assert!(twice.starts_with("intro\n") && !twice.contains("A\n<!--"));
-        assert_eq!(block_of(&twice, Table::Steps), None);
+        assert_eq!(block_of(&twice, "table2"), None);
+    }
+
+    /// docs/results.md's generated blocks are exactly what [`render`] makes of the JSON
+    /// committed next to it (docs/results/<block>/summary.json and report.json).
+    #[test]
+    fn the_results_document_is_regenerated_from_its_json() {
+        let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs");
+        let doc = std::fs::read_to_string(docs.join("results.md")).expect("docs/results.md");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(docs.join("results")).expect("docs/results/") {
+            let dir = entry.unwrap().path();
+            let (Ok(summary), Ok(report)) = (
+                std::fs::read_to_string(dir.join("summary.json")),
+                std::fs::read_to_string(dir.join("report.json")),
+            ) else {
+                continue;
+            };
+            let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+            let summary: EvalSummary = serde_json::from_str(&summary).unwrap();
+            let rows: Vec<RunReport> = serde_json::from_str(&report).unwrap();
+            let block = block_of(&doc, &name).unwrap_or_else(|| panic!("no {name} block"));
+            assert_eq!(block, render(&summary, &rows), "block {name} is stale");
+            checked += 1;
+        }
+        assert!(checked > 0, "docs/results/ holds no evaluation");
     }
 
     #[test]
