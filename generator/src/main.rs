@@ -69,6 +69,13 @@ enum Cmd {
     /// Gen-Swarms run). This is the pipeline's comparison; `generator evaluate` measures the
     /// model alone.
     Eval(EvalArgs),
+    /// Re-render every generated table block of a results document (e.g. docs/results.md)
+    /// from the JSON `generator eval --doc` stored next to it, without running anything.
+    Results {
+        /// The document
+        #[arg(long, value_name = "FILE", default_value = "docs/results.md")]
+        doc: PathBuf,
+    },
     /// Draw a run's curves.png (validation loss and MMD per category against the step) from
     /// its val.csv; training redraws it after every validation.
     Curves {
@@ -681,6 +688,11 @@ fn run(args: Args) -> anyhow::Result<u8> {
         Cmd::Train(a) => run_train(a),
         Cmd::Evaluate(a) => run_evaluate(a),
         Cmd::Eval(a) => run_eval(a),
+        Cmd::Results { doc } => {
+            let names = genswarms_generator::tables::results::rerender_doc(&doc)?;
+            println!("re-rendered {} in {}", names.join(", "), doc.display());
+            Ok(EXIT_OK)
+        }
         Cmd::Curves { run } => {
             let csv = run.join("val.csv");
             let text =

@@ -203,15 +203,15 @@ pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
                 header("model")
             ));
             for method in Method::ALL {
-                let paper = PAPER_TABLE1.iter().find(|p| p.label == method.label());
-                if let Some(r) = row(rows, method.name()) {
-                    s.push_str(&format!(
-                        "| **{}** (ours) | {} |\n",
-                        method.label(),
-                        our_cells(r)
-                    ));
-                }
-                if let Some(p) = paper {
+                let Some(r) = row(rows, method.name()) else {
+                    continue;
+                };
+                s.push_str(&format!(
+                    "| **{}** (ours) | {} |\n",
+                    method.label(),
+                    our_cells(r)
+                ));
+                if let Some(p) = PAPER_TABLE1.iter().find(|p| p.label == method.label()) {
                     s.push_str(&format!("| {} (paper) | {} |\n", p.label, paper_cells(p)));
                 }
             }
@@ -456,6 +456,41 @@ pub fn update_doc(
     let doc = std::fs::read_to_string(path).unwrap_or_default();
     let text = with_block(&doc, name, &render(summary, rows));
     std::fs::write(path, text).map_err(|e| out(path, &e))
+}
+
+/// Re-renders every generated block of the document at `path` from the JSON stored next to
+/// it (after a change to the rendering; no evaluation runs). Returns the blocks rewritten.
+pub fn rerender_doc(path: &Path) -> crate::Result<Vec<String>> {
+    let out = |p: &Path, e: &dyn std::fmt::Display| crate::Error::Output {
+        path: p.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut doc = std::fs::read_to_string(path).map_err(|e| out(path, &e))?;
+    let data = path.with_extension("");
+    let entries = std::fs::read_dir(&data).map_err(|e| out(&data, &e))?;
+    let mut dirs: Vec<_> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    dirs.sort();
+    let mut names = Vec::new();
+    for dir in dirs
+        .into_iter()
+        .filter(|d| d.join("summary.json").is_file())
+    {
+        let read = |file: &str| -> crate::Result<String> {
+            let p = dir.join(file);
+            std::fs::read_to_string(&p).map_err(|e| out(&p, &e))
+        };
+        let summary: EvalSummary = serde_json::from_str(&read("summary.json")?)
+            .map_err(|e| out(&dir.join("summary.json"), &e))?;
+        let rows: Vec<RunReport> = serde_json::from_str(&read("report.json")?)
+            .map_err(|e| out(&dir.join("report.json"), &e))?;
+        let name = dir
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        doc = with_block(&doc, &name, &render(&summary, &rows));
+        names.push(name);
+    }
+    std::fs::write(path, doc).map_err(|e| out(path, &e))?;
+    Ok(names)
 }
 
 #[cfg(test)]
