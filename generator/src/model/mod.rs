@@ -42,6 +42,31 @@ pub fn cpu() -> Device {
     Device::flex()
 }
 
+/// Serialises every draw from burn's per-process initialisation generator.
+static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs `init` (which initialises burn modules) right after seeding burn's generator with
+/// `seed`, with no other initialisation in between: the same seed gives the same weights.
+/// burn initialises parameters lazily, on first access, so the module's parameters are read
+/// here, under the lock.
+pub fn seeded_init<T: Module>(device: &Device, seed: u64, init: impl FnOnce() -> T) -> T {
+    let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+    device.seed(seed);
+    materialise(init())
+}
+
+/// Forces burn's lazy parameter initialisation of `module` now.
+fn materialise<T: Module>(module: T) -> T {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, p: &burn::module::Param<Tensor<D>>) {
+            let _ = p.val();
+        }
+    }
+    module.visit(&mut Touch);
+    module
+}
+
 /// The three networks of the model.
 #[derive(Module, Debug)]
 pub struct GenSwarms {
@@ -89,15 +114,18 @@ impl GenSwarms {
     /// seed gives the same weights. burn's generator is per process, so seeding and drawing
     /// happen under one lock.
     pub fn seeded(config: &ModelConfig, device: &Device, seed: u64) -> Self {
-        static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
-        device.seed(seed);
-        Self::new(config, device)
+        seeded_init(device, seed, || Self::build(config, device))
     }
 
     /// A freshly initialised model from burn's generator as it stands (use [`Self::seeded`]
-    /// for a reproducible one; loading weights overwrites these anyway).
+    /// for a reproducible one; loading weights overwrites these anyway). It draws under the
+    /// same lock, so it never takes numbers from a seeded initialisation in another thread.
     pub fn new(config: &ModelConfig, device: &Device) -> Self {
+        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        materialise(Self::build(config, device))
+    }
+
+    fn build(config: &ModelConfig, device: &Device) -> Self {
         Self {
             encoder: PointNetEncoder::new(config, device),
             flow: LatentFlow::new(config, device),

@@ -104,8 +104,7 @@ fn time_embedding_is_sines_then_cosines() {
 fn flow_inverts_exactly() {
     let device = cpu();
     let config = tiny(vec![Category::Airplane, Category::Car]);
-    device.seed(3);
-    let flow = LatentFlow::new(&config, &device);
+    let flow = seeded_init(&device, 3, || LatentFlow::new(&config, &device));
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let z = normal_tensor(&mut rng, [6, 8], &device);
     let cats = one_hot(
@@ -137,8 +136,7 @@ fn flow_log_det_matches_a_finite_difference_jacobian() {
         latent_dim: 4,
         ..tiny(vec![Category::Airplane])
     };
-    device.seed(5);
-    let flow = LatentFlow::new(&config, &device);
+    let flow = seeded_init(&device, 5, || LatentFlow::new(&config, &device));
     let z0 = [0.3f32, -0.7, 1.1, 0.2];
     let f = |z: [f32; 4]| -> Vec<f32> {
         let t = Tensor::<2>::from_data(TensorData::new(z.to_vec(), [1, 4]), &device);
@@ -295,22 +293,33 @@ fn checkpoints_round_trip_bit_exactly_and_bad_files_are_named() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `count` samples of `points` points in one batch, drawn from `seed`.
+fn draw(
+    model: &GenSwarms,
+    config: &ModelConfig,
+    seed: u64,
+    category: Category,
+    count: usize,
+    points: usize,
+    steps: usize,
+) -> Vec<Vec<[f32; 3]>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let spec = SampleSpec {
+        category,
+        count,
+        points,
+        steps,
+        batch: count,
+    };
+    sample_clouds(model, config, spec, &mut rng, &|_| {})
+}
+
 #[test]
 fn sampling_is_deterministic_per_seed() {
     let device = cpu();
     let config = tiny(vec![Category::Airplane, Category::Car]);
     let model = GenSwarms::seeded(&config, &device, 4);
-    let run = |seed| {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let spec = SampleSpec {
-            category: Category::Car,
-            count: 2,
-            points: 50,
-            steps: 10,
-            batch: 2,
-        };
-        sample_clouds(&model, &config, spec, &mut rng, &|_| {})
-    };
+    let run = |seed| draw(&model, &config, seed, Category::Car, 2, 50, 10);
     assert_eq!(run(7), run(7));
     assert_ne!(run(7), run(8));
 }
@@ -378,17 +387,7 @@ fn a_tiny_diffusion_model_learns_and_samples_deterministically() {
     // ε-prediction of unit noise by an untrained net: an MSE of order 1, finite.
     assert!(terms.cfm.is_finite() && terms.cfm > 0.1, "{terms:?}");
     assert!(scalar(&loss).is_finite());
-    let run = |seed| {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let spec = SampleSpec {
-            category: Category::Airplane,
-            count: 1,
-            points: 20,
-            steps: 100,
-            batch: 1,
-        };
-        sample_clouds(&model, &config, spec, &mut rng, &|_| {})
-    };
+    let run = |seed| draw(&model, &config, seed, Category::Airplane, 1, 20, 100);
     let a = run(5);
     assert_eq!(a, run(5));
     assert_ne!(a, run(6), "the sampler's noise ξ comes from the seed");

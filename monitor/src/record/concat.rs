@@ -2,13 +2,11 @@
 //! resumable parts) into one MCAP file, message for message.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use mcap::records::Metadata;
 
-use super::mcap_sink::RecordError;
+use super::mcap_sink::{RecordError, create_writer};
 
 /// Writes every message of `parts` (complete recordings of one run, in order) into `out`, with
 /// `metadata` as its one `genswarms` metadata record (the parts' own records describe only
@@ -24,16 +22,7 @@ pub fn concat(
         let path = path.to_path_buf();
         move |source| RecordError::Mcap { path, source }
     };
-    let file = File::create(&tmp).map_err(|source| RecordError::Create {
-        path: tmp.clone(),
-        source,
-    })?;
-    let mut writer = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .profile("")
-        .library(concat!("genswarms-monitor ", env!("CARGO_PKG_VERSION")))
-        .create(BufWriter::new(file))
-        .map_err(mcap_err(&tmp))?;
+    let mut writer = create_writer(&tmp)?;
     writer
         .write_metadata(&Metadata {
             name: "genswarms".into(),

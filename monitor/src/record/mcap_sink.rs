@@ -232,6 +232,24 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
+/// An MCAP writer on a new file at `path` (truncating it), with the options every genswarms
+/// recording uses: zstd chunks, no profile, the library named.
+pub fn create_writer(path: &Path) -> Result<mcap::Writer<BufWriter<File>>, RecordError> {
+    let file = File::create(path).map_err(|source| RecordError::Create {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .profile("")
+        .library(concat!("genswarms-monitor ", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::new(file))
+        .map_err(|source| RecordError::Mcap {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
 impl Recorder {
     /// Creates `path` (truncating it) with every schema and channel registered.
     /// `frame_period_ns` is the show time between ticks on the recording's timeline.
@@ -240,16 +258,7 @@ impl Recorder {
             path: path.to_path_buf(),
             source,
         };
-        let file = File::create(path).map_err(|source| RecordError::Create {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("")
-            .library(concat!("genswarms-monitor ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
-            .map_err(mcap_err)?;
+        let mut writer = create_writer(path)?;
         let cloud = writer
             .add_schema(
                 "foxglove.PointCloud",
