@@ -616,3 +616,85 @@ fn navigator_step_us(dir: &Path) -> f64 {
         .and_then(|v| v["median_step_us"].as_f64())
         .unwrap_or(0.0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use genswarms_common::config::BuiltinShape;
+
+    fn options() -> EvalOptions {
+        EvalOptions {
+            category: Category::Airplane,
+            samples: 3,
+            methods: Method::ALL.to_vec(),
+            steps: 100,
+            orca_start: OrcaStart::SameNoise,
+            table: Table::Methods,
+            drones: 64,
+            seed: 998,
+            part_size: 2,
+            model: None,
+            diffusion_model: None,
+            base: ShowConfig::default(),
+            nna: false,
+            figures: false,
+            out: PathBuf::from("out"),
+            ipc_root: None,
+            progress: false,
+            command: String::new(),
+        }
+    }
+
+    #[test]
+    fn each_method_is_the_show_config_method_spec_7_describes() {
+        let mut o = options();
+        o.base.orca.radius = 0.03;
+        o.base.field.shape = BuiltinShape::Torus;
+        let goals = Path::new("out/runs/cfm/finals.npy");
+        let plans = plan(&o).unwrap();
+        let names: Vec<&str> = plans.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["diffusion", "cfm", "cfm-orca", "gen-swarms"]);
+        let c: Vec<ShowConfig> = plans.iter().map(|p| run_config(&o, p, goals)).collect();
+        // The base config's ORCA values reach every run; its field does not.
+        assert!(c.iter().all(|c| c.orca.radius == 0.03 && c.episodes == 3));
+        assert!(c.iter().all(|c| c.field.shape == BuiltinShape::Sphere));
+        assert_eq!(c[0].field.objective, Objective::Diffusion);
+        assert_eq!(c[0].navigator.avoidance, Avoidance::None);
+        assert_eq!(c[1].navigator.avoidance, Avoidance::None);
+        assert_eq!(c[1].field.category.as_deref(), Some("airplane"));
+        assert_eq!(c[2].field.target.as_deref(), Some(goals));
+        assert_eq!(c[2].field.approach, Approach::Goal);
+        assert_eq!(c[2].field.assignment, Assignment::Index);
+        assert_eq!(c[3].navigator.avoidance, Avoidance::Orca);
+        // Same seed everywhere: sample e starts from one X_T for all methods …
+        assert!(c.iter().all(|c| c.seed == 998));
+        // … except CFM+ORCA from a fresh cloud, which keeps the goals.
+        o.orca_start = OrcaStart::FreshNoise;
+        let fresh = run_config(&o, &plans[2], goals);
+        assert_ne!(fresh.seed, 998);
+        assert_eq!(fresh.field.target.as_deref(), Some(goals));
+    }
+
+    #[test]
+    fn cfm_orca_brings_cfm_and_table_2_reuses_the_100_step_run() {
+        let mut o = options();
+        o.methods = vec![Method::CfmOrca];
+        let names: Vec<String> = plan(&o).unwrap().into_iter().map(|p| p.name).collect();
+        assert_eq!(names, ["cfm", "cfm-orca"]);
+        o.steps = 50;
+        o.methods = vec![Method::Diffusion];
+        assert!(plan(&o).unwrap_err().to_string().contains("--steps = 50"));
+        o.table = Table::Steps;
+        let steps: Vec<String> = plan(&o).unwrap().into_iter().map(|p| p.name).collect();
+        assert_eq!(
+            steps,
+            [
+                "gen-swarms-k5",
+                "gen-swarms-k10",
+                "gen-swarms-k25",
+                "gen-swarms-k50",
+                "gen-swarms"
+            ]
+        );
+    }
+}
