@@ -187,6 +187,18 @@ pub fn write_npy_f32(path: &Path, shape: &[u64], data: &[f32]) -> Result<()> {
     Ok(())
 }
 
+/// Writes a set of clouds of equal size as a float32 `.npy` [K, N, 3] (what [`read_clouds`]
+/// reads back).
+pub fn write_clouds(path: &Path, clouds: &[Vec<[f32; 3]>]) -> Result<()> {
+    let n = clouds.first().map_or(0, Vec::len);
+    assert!(
+        clouds.iter().all(|c| c.len() == n),
+        "the clouds of a set have equal sizes"
+    );
+    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
+    write_npy_f32(path, &[clouds.len() as u64, n as u64, 3], &flat)
+}
+
 /// Writes N×3 points as a float32 `.npy` or a CSV file (by extension).
 pub fn write_points(path: &Path, pts: &[[f32; 3]]) -> Result<()> {
     let is_csv = path

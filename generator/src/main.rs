@@ -537,12 +537,7 @@ fn run_import(a: ImportArgs) -> anyhow::Result<u8> {
     } else {
         unreachable!("clap requires one source")
     };
-    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
-    genswarms_common::points::write_npy_f32(
-        &a.out,
-        &[clouds.len() as u64, data::POINTS as u64, 3],
-        &flat,
-    )?;
+    genswarms_common::points::write_clouds(&a.out, &clouds)?;
     println!("wrote {} shapes to {}", clouds.len(), a.out.display());
     if let Some(png) = &a.png {
         let panels: Vec<data::gallery::Panel<'_>> = clouds
@@ -637,12 +632,7 @@ fn run_dataset(a: DatasetArgs) -> anyhow::Result<u8> {
     bar.set_message(format!("{} {}", a.category.name(), a.split.name()));
     let clouds = data::shapes(&sel, threads, &|done| bar.set_position(done as u64));
     bar.finish_and_clear();
-    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
-    genswarms_common::points::write_npy_f32(
-        &a.out,
-        &[count as u64, data::POINTS as u64, 3],
-        &flat,
-    )?;
+    genswarms_common::points::write_clouds(&a.out, &clouds)?;
     println!(
         "wrote {count} {} shapes ({} split, first {}, seed {}, {:?}) to {}",
         a.category.name(),

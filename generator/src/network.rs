@@ -24,7 +24,7 @@ use genswarms_common::planes::{Planes, PlanesMut};
 
 use crate::data::Category;
 use crate::field::FieldSource;
-use crate::model::diffusion::Schedule;
+use crate::model::diffusion::{self, Schedule};
 use crate::model::{self, GenSwarms, ModelConfig, weights};
 
 /// A model compiled into the binary: its folder name, config and weights.
@@ -192,10 +192,14 @@ impl NetworkField {
             Some(d) => {
                 let steps = d.schedule.steps();
                 let step = ((t * steps as f32).round() as usize).clamp(1, steps);
-                let beta = Tensor::<2>::full([1, 1], d.schedule.beta[step], &device);
-                let eps = self.model.velocity.forward(x.clone(), beta, z.clone());
-                let xi = (step > 1).then(|| model::normal_tensor(&mut d.noise, [1, m, 3], &device));
-                let next = d.schedule.reverse(step, x.clone(), eps, xi);
+                let next = diffusion::step(
+                    &self.model.velocity,
+                    &d.schedule,
+                    step,
+                    x.clone(),
+                    z.clone(),
+                    &mut d.noise,
+                );
                 (next - x).div_scalar(d.dt)
             }
         };

@@ -73,6 +73,8 @@ pub struct ShowSummary {
     pub wall_s: f64,
     /// Median generator + IPC time per tick (µs).
     pub median_field_wait_us: f64,
+    /// Median navigator step (avoidance + integration) per tick (µs).
+    pub median_step_us: f64,
     /// Mean collision share over all frames of the last episode (%).
     pub traj_pct: Option<f64>,
     /// Collision share of the last frame (%).
@@ -279,6 +281,9 @@ fn summarise(
     let u = |v: &Option<serde_json::Value>, k: &str| {
         v.as_ref().and_then(|v| v[k].as_u64()).unwrap_or(0)
     };
+    let f = |v: &Option<serde_json::Value>, k: &str| {
+        v.as_ref().and_then(|v| v[k].as_f64()).unwrap_or(0.0)
+    };
     let episodes = u(&nav, "episodes");
     let ticks = u(&nav, "ticks");
     let expected = config.episodes as u64 * (config.steps as u64 + 1);
@@ -325,10 +330,8 @@ fn summarise(
         ticks_recorded: recorded,
         dropped_frames: dropped,
         wall_s,
-        median_field_wait_us: nav
-            .as_ref()
-            .and_then(|v| v["median_field_wait_us"].as_f64())
-            .unwrap_or(0.0),
+        median_field_wait_us: f(&nav, "median_field_wait_us"),
+        median_step_us: f(&nav, "median_step_us"),
         traj_pct: last.and_then(|e| e["traj_pct"].as_f64()),
         fin_pct: fin,
         min_distance_m,

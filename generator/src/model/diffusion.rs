@@ -127,6 +127,24 @@ pub fn regression(
     (eps - noise).square().mean()
 }
 
+/// One reverse step x_t → x_{t−1} (B×M×3) of the ε-network under latents `z`, drawing ξ
+/// from `rng` (none at t = 1): the sampler's loop body, and a show's tick.
+pub fn step(
+    velocity: &VelocityNet,
+    schedule: &Schedule,
+    t: usize,
+    x: Tensor<3>,
+    z: Tensor<2>,
+    rng: &mut ChaCha8Rng,
+) -> Tensor<3> {
+    let dims = x.dims();
+    let device: Device = x.device();
+    let beta = Tensor::<2>::full([dims[0], 1], schedule.beta[t], &device);
+    let eps = velocity.forward(x.clone(), beta, z);
+    let xi = (t > 1).then(|| super::normal_tensor(rng, dims, &device));
+    schedule.reverse(t, x, eps, xi)
+}
+
 /// DPM's stochastic sampler from `x` = x_T (B×M×3) to x_0, drawing ξ from `rng`.
 pub fn sample(
     velocity: &VelocityNet,
@@ -135,13 +153,8 @@ pub fn sample(
     mut x: Tensor<3>,
     rng: &mut ChaCha8Rng,
 ) -> Tensor<3> {
-    let dims = x.dims();
-    let device: Device = x.device();
     for t in (1..=schedule.steps()).rev() {
-        let beta = Tensor::<2>::full([dims[0], 1], schedule.beta[t], &device);
-        let eps = velocity.forward(x.clone(), beta, z.clone());
-        let xi = (t > 1).then(|| super::normal_tensor(rng, dims, &device));
-        x = schedule.reverse(t, x, eps, xi);
+        x = step(velocity, schedule, t, x, z.clone(), rng);
     }
     x
 }

@@ -5,11 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
-use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::show_to_model;
 use genswarms_monitor::report::read_recording;
 
-use super::{EvalOptions, EvalSummary, io};
+use super::{EvalOptions, EvalSummary, Method, RunPlan, io, run_config};
 use crate::data::{Category, gallery};
 use crate::show::run_show;
 
@@ -58,16 +57,17 @@ pub fn evolution(options: &EvalOptions, categories: &[Category]) -> crate::Resul
     let steps = 100u32;
     let ticks = [0, steps / 4, steps / 2, 3 * steps / 4, steps];
     for &category in categories {
-        let mut config = ShowConfig {
-            drones: options.drones,
-            steps,
-            episodes: 1,
-            first_episode: 0,
-            seed: options.seed,
-            ..options.base.clone()
+        let one = EvalOptions {
+            category,
+            samples: 1,
+            ..options.clone()
         };
-        config.field.category = Some(category.name().into());
-        config.field.model = options.model.clone();
+        let plan = RunPlan {
+            name: Method::GenSwarms.name().into(),
+            method: Method::GenSwarms,
+            steps,
+        };
+        let config = run_config(&one, &plan, Path::new(""));
         let show_dir = dir.join(category.name());
         let summary = run_show(&config, &show_dir, options.ipc_root.as_deref(), true)
             .map_err(|e| io(&show_dir, format!("{e:#}")))?;

@@ -28,8 +28,9 @@ use genswarms_common::config::{
     Approach, Assignment, Avoidance, Frame, Objective, OrcaConfig, ShowConfig,
 };
 use genswarms_common::episode::show_to_model;
+use genswarms_common::points;
 use genswarms_monitor::record::concat::concat;
-use genswarms_monitor::report::{self, ReportOptions, RunReport, read_recording};
+use genswarms_monitor::report::{self, ReportOptions, RunReport, Stat, read_recording};
 
 use crate::data::{self, Category, ScaleMode, Selection, Split};
 use crate::show::{ShowSummary, run_show};
@@ -420,11 +421,10 @@ fn write_reference(options: &EvalOptions) -> crate::Result<PathBuf> {
     Ok(path)
 }
 
+/// [`points::write_clouds`] through a temporary file, so `path` is complete or absent.
 fn write_clouds(path: &Path, clouds: &[Vec<[f32; 3]>]) -> crate::Result<()> {
-    let n = clouds.first().map_or(0, Vec::len);
-    let flat: Vec<f32> = clouds.iter().flatten().flatten().copied().collect();
     let tmp = path.with_extension("npy.partial");
-    genswarms_common::points::write_npy_f32(&tmp, &[clouds.len() as u64, n as u64, 3], &flat)?;
+    points::write_clouds(&tmp, clouds)?;
     std::fs::rename(&tmp, path).map_err(|e| io(path, e))
 }
 
@@ -439,12 +439,8 @@ struct PartRecord {
     navigator_step_us: f64,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+fn median(v: impl Iterator<Item = f64>) -> f64 {
+    Stat::of(&v.collect::<Vec<_>>()).median
 }
 
 /// Flies every unfinished part of a run, joins the recordings and writes the run's finals.
@@ -529,7 +525,7 @@ fn fly_run(
                     config_hash: format!("{:016x}", part_config.hash()),
                     wall_s: summary.wall_s,
                     field_wait_us: summary.median_field_wait_us,
-                    navigator_step_us: navigator_step_us(&part_dir),
+                    navigator_step_us: summary.median_step_us,
                 };
                 let json = serde_json::to_string_pretty(&r).expect("a part record serialises");
                 std::fs::write(&part_json, json).map_err(|e| io(&part_json, e))?;
@@ -566,8 +562,8 @@ fn fly_run(
         episodes: finals.len() as u64,
         parts,
         wall_s: records.iter().map(|r| r.wall_s).sum(),
-        field_wait_us: median(records.iter().map(|r| r.field_wait_us).collect()),
-        navigator_step_us: median(records.iter().map(|r| r.navigator_step_us).collect()),
+        field_wait_us: median(records.iter().map(|r| r.field_wait_us)),
+        navigator_step_us: median(records.iter().map(|r| r.navigator_step_us)),
         mcap,
         config_hash: hash,
     };
@@ -607,14 +603,6 @@ fn check_complete(summary: &ShowSummary, config: &ShowConfig, dir: &Path) -> cra
         ));
     }
     Ok(())
-}
-
-fn navigator_step_us(dir: &Path) -> f64 {
-    std::fs::read_to_string(dir.join("navigator.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["median_step_us"].as_f64())
-        .unwrap_or(0.0)
 }
 
 #[cfg(test)]

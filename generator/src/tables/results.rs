@@ -9,7 +9,7 @@ use std::path::Path;
 
 use genswarms_monitor::report::RunReport;
 
-use super::{EvalSummary, Method, Table, steps_run_name};
+use super::{EvalSummary, Method, Table, io, steps_run_name};
 
 /// One row of a published table, collisions in % (Table 2's counts converted).
 #[derive(Debug, Clone, Copy)]
@@ -440,34 +440,26 @@ pub fn update_doc(
     summary: &EvalSummary,
     rows: &[RunReport],
 ) -> crate::Result<()> {
-    let out = |p: &Path, e: &dyn std::fmt::Display| crate::Error::Output {
-        path: p.to_path_buf(),
-        message: e.to_string(),
-    };
     let data = path.with_extension("").join(name);
-    std::fs::create_dir_all(&data).map_err(|e| out(&data, &e))?;
+    std::fs::create_dir_all(&data).map_err(|e| io(&data, e))?;
     for (file, json) in [
         ("summary.json", serde_json::to_string_pretty(summary)),
         ("report.json", serde_json::to_string_pretty(rows)),
     ] {
         let p = data.join(file);
-        std::fs::write(&p, json.expect("evaluation data serialises")).map_err(|e| out(&p, &e))?;
+        std::fs::write(&p, json.expect("evaluation data serialises")).map_err(|e| io(&p, e))?;
     }
     let doc = std::fs::read_to_string(path).unwrap_or_default();
     let text = with_block(&doc, name, &render(summary, rows));
-    std::fs::write(path, text).map_err(|e| out(path, &e))
+    std::fs::write(path, text).map_err(|e| io(path, e))
 }
 
 /// Re-renders every generated block of the document at `path` from the JSON stored next to
 /// it (after a change to the rendering; no evaluation runs). Returns the blocks rewritten.
 pub fn rerender_doc(path: &Path) -> crate::Result<Vec<String>> {
-    let out = |p: &Path, e: &dyn std::fmt::Display| crate::Error::Output {
-        path: p.to_path_buf(),
-        message: e.to_string(),
-    };
-    let mut doc = std::fs::read_to_string(path).map_err(|e| out(path, &e))?;
+    let mut doc = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
     let data = path.with_extension("");
-    let entries = std::fs::read_dir(&data).map_err(|e| out(&data, &e))?;
+    let entries = std::fs::read_dir(&data).map_err(|e| io(&data, e))?;
     let mut dirs: Vec<_> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
     dirs.sort();
     let mut names = Vec::new();
@@ -477,19 +469,19 @@ pub fn rerender_doc(path: &Path) -> crate::Result<Vec<String>> {
     {
         let read = |file: &str| -> crate::Result<String> {
             let p = dir.join(file);
-            std::fs::read_to_string(&p).map_err(|e| out(&p, &e))
+            std::fs::read_to_string(&p).map_err(|e| io(&p, e))
         };
         let summary: EvalSummary = serde_json::from_str(&read("summary.json")?)
-            .map_err(|e| out(&dir.join("summary.json"), &e))?;
+            .map_err(|e| io(&dir.join("summary.json"), e))?;
         let rows: Vec<RunReport> = serde_json::from_str(&read("report.json")?)
-            .map_err(|e| out(&dir.join("report.json"), &e))?;
+            .map_err(|e| io(&dir.join("report.json"), e))?;
         let name = dir
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
         doc = with_block(&doc, &name, &render(&summary, &rows));
         names.push(name);
     }
-    std::fs::write(path, doc).map_err(|e| out(path, &e))?;
+    std::fs::write(path, doc).map_err(|e| io(path, e))?;
     Ok(names)
 }
 
