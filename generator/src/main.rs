@@ -342,7 +342,7 @@ struct TrainArgs {
     /// Run directory
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Continue the run in --out (its train.toml wins, except --steps)
+    /// Continue the run in --out (its train.toml wins; --steps, when given, changes its length)
     #[arg(long)]
     resume: bool,
     /// Categories the model serves (comma-separated)
@@ -360,9 +360,10 @@ struct TrainArgs {
     /// baseline of method-spec §7.1)
     #[arg(long, value_enum, default_value = "cfm")]
     objective: model::Objective,
-    /// Total steps of the run (the LR schedule is rescaled to it)
-    #[arg(long, default_value_t = 6000)]
-    steps: u64,
+    /// Total steps of the run (the LR schedule is rescaled to it) [default: 6000, or the
+    /// resumed run's own length]
+    #[arg(long, value_name = "N")]
+    steps: Option<u64>,
     /// Shapes per step
     #[arg(long, default_value_t = 32)]
     batch: usize,
@@ -440,9 +441,10 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         ..model::ModelConfig::preset(&a.preset, a.categories.clone())
             .expect("clap checked the preset")
     };
+    let fresh = train::TrainConfig::new(model_config);
     let config = train::TrainConfig {
         seed: a.seed,
-        steps: a.steps,
+        steps: a.steps.unwrap_or(fresh.steps),
         batch: a.batch,
         points: a.points,
         encoder_points: a.encoder_points,
@@ -450,11 +452,12 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         checkpoint_every: a.checkpoint_every,
         validate_every: a.validate_every,
         val_shapes: a.val_shapes,
-        ..train::TrainConfig::new(model_config)
+        ..fresh
     };
     let options = train::TrainOptions {
         dir: a.out.clone(),
         resume: a.resume,
+        new_length: a.steps,
         stop_after: a.stop_after,
         progress: !a.json,
     };

@@ -66,6 +66,9 @@ pub struct TrainOptions {
     pub dir: PathBuf,
     /// Continue the run in `dir` (its `train.toml` is authoritative).
     pub resume: bool,
+    /// On resume, change the run's total steps to this (the LR schedule is rescaled); `None`
+    /// keeps the length in `train.toml`.
+    pub new_length: Option<u64>,
     /// Stop after this many steps of this invocation (the run stays resumable).
     pub stop_after: Option<u64>,
     /// Show a progress bar.
@@ -270,11 +273,11 @@ fn truncate_log(path: &Path, header: &str, step: u64) -> Result<(), TrainError> 
     write_atomic(path, out.as_bytes())
 }
 
-/// Runs (or resumes) training as `options` says; `config` is the new run's settings (ignored,
-/// except `steps`, when resuming).
+/// Runs (or resumes) training as `options` says; `config` is the new run's settings (ignored
+/// when resuming: the run's `train.toml` and `options.new_length` decide).
 pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     let run = RunDir(options.dir.clone());
-    let config = prepare_dir(&run, config, options.resume)?;
+    let config = prepare_dir(&run, config, options)?;
     let device = model::cpu().autodiff();
     let mut model = GenSwarms::seeded(&config.model, &device, data::init_seed(&config));
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
@@ -403,10 +406,14 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
 }
 
 /// Creates or checks the run directory; returns the run's config.
-fn prepare_dir(run: &RunDir, config: TrainConfig, resume: bool) -> Result<TrainConfig, TrainError> {
+fn prepare_dir(
+    run: &RunDir,
+    config: TrainConfig,
+    options: &TrainOptions,
+) -> Result<TrainConfig, TrainError> {
     config.validate().map_err(TrainError::BadInput)?;
     let path = run.config();
-    if resume {
+    if options.resume {
         if !path.exists() {
             return Err(TrainError::BadInput(format!(
                 "{}: nothing to resume (no train.toml)",
@@ -414,13 +421,19 @@ fn prepare_dir(run: &RunDir, config: TrainConfig, resume: bool) -> Result<TrainC
             )));
         }
         let mut saved = read_config(&run.0)?;
-        if saved.steps != config.steps {
+        if let Some(steps) = options.new_length.filter(|&n| n != saved.steps) {
+            let done = read_state(run)?.map_or(0, |s| s.step);
+            if steps < done {
+                return Err(TrainError::BadInput(format!(
+                    "{}: --steps {steps} is below the run's current step {done}",
+                    run.0.display()
+                )));
+            }
             log::warn!(
-                "the run length changes from {} to {} steps; the LR schedule is rescaled",
-                saved.steps,
-                config.steps
+                "the run length changes from {} to {steps} steps; the LR schedule is rescaled",
+                saved.steps
             );
-            saved.steps = config.steps;
+            saved.steps = steps;
             let text = toml::to_string(&saved).expect("config serialises");
             write_atomic(&path, text.as_bytes())?;
         }

@@ -32,6 +32,7 @@ fn options(dir: &Path, resume: bool, stop_after: Option<u64>) -> TrainOptions {
     TrainOptions {
         dir: dir.to_path_buf(),
         resume,
+        new_length: None,
         stop_after,
         progress: false,
     }
@@ -124,6 +125,35 @@ fn bad_runs_are_refused_clearly() {
     std::fs::write(dir.join("checkpoint/model.bpk"), b"junk").expect("write");
     let err = train(tiny_run(), &options(&dir, true, None)).expect_err("corrupt");
     assert!(err.to_string().contains("model.bpk"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_resume_keeps_the_run_length_unless_told() {
+    let dir = temp("length");
+    train(tiny_run(), &options(&dir, false, Some(3))).expect("first half");
+    // The command line's default length must not shorten the run being resumed.
+    let longer_default = TrainConfig {
+        steps: 100,
+        ..tiny_run()
+    };
+    let shorter = TrainOptions {
+        new_length: Some(2),
+        ..options(&dir, true, None)
+    };
+    let err = train(longer_default.clone(), &shorter).expect_err("below the current step");
+    assert!(
+        err.to_string().contains("below the run's current step 3"),
+        "{err}"
+    );
+    let kept = train(longer_default, &options(&dir, true, None)).expect("resume");
+    assert_eq!((kept.step, kept.steps), (6, 6));
+    let longer = TrainOptions {
+        new_length: Some(8),
+        ..options(&dir, true, None)
+    };
+    let grown = train(tiny_run(), &longer).expect("longer run");
+    assert_eq!((grown.step, grown.steps, grown.ran), (8, 8, 2));
     let _ = std::fs::remove_dir_all(dir);
 }
 
