@@ -9,10 +9,15 @@
 //! `dodgy_3d` has no neighbour search of its own worth timing (its simulator compares every
 //! pair through a hash map), so it gets the neighbour lists of this port's k-d tree, and its
 //! time includes building that tree and querying it: the comparison is of full steps on the
-//! same states. It runs single-threaded on every 10th state of the 1-thread run.
+//! same states. It runs single-threaded on every 10th state.
+//!
+//! Every step, all four configurations of this port (grid and k-d tree, 1 and 2 threads)
+//! and, every 10th step, dodgy_3d compute the same state back to back, so a noisy machine
+//! slows them alike and the ratios stay meaningful. 1 and 2 threads must agree bit for bit
+//! (the bench fails otherwise); grid and k-d tree may only order exact ties differently.
 //!
 //! Run: `cargo bench -p genswarms-navigator --bench orca_step` (add `-- --quick` to skip
-//! 100 000 drones).
+//! 100 000 drones, `-- --sizes 10000` for one size).
 
 use std::borrow::Cow;
 use std::time::Instant;
@@ -66,31 +71,70 @@ fn median(v: &mut [f64]) -> f64 {
 /// One recorded state: positions, velocities, preferred velocities.
 type State = (Vec<V3>, Vec<V3>, Vec<V3>);
 
-/// Runs 100 steps with `threads`; returns per-step ms and every 10th state.
-fn run_ours(n: usize, threads: usize, index: NeighborIndex) -> (Vec<f64>, Vec<State>) {
+/// The configurations timed, each its own `Orca` (indexes and thread counts).
+const VARIANTS: [(NeighborIndex, usize); 4] = [
+    (NeighborIndex::Grid, 1),
+    (NeighborIndex::Grid, 2),
+    (NeighborIndex::KdTree, 1),
+    (NeighborIndex::KdTree, 2),
+];
+
+/// What one swarm size measured.
+struct Run {
+    /// Per-step ms of each variant.
+    times: Vec<Vec<f64>>,
+    /// Per-step ms of dodgy_3d (every 10th step).
+    dodgy: Vec<f64>,
+    /// Steps where 2 threads differed from 1 (must be none).
+    thread_mismatches: usize,
+    /// Steps where the k-d tree's result differed from the grid's (exact ties only).
+    index_mismatches: usize,
+    /// The state half-way through.
+    middle: State,
+}
+
+/// Flies 100 steps. Every step, each variant computes the new velocities of the same state
+/// one after the other (and dodgy_3d on every 10th), so a noisy machine slows them alike;
+/// the first variant's result advances the swarm.
+fn run(n: usize) -> Run {
     let (mut pos, goals) = scenario(n);
     let mut vel = vec![[0.0f32; 3]; n];
     let mut pref = vec![[0.0f32; 3]; n];
-    let mut next = vec![[0.0f32; 3]; n];
-    let mut orca = Orca::new(OrcaParams { index, ..PARAMS }, threads);
-    let mut times = Vec::with_capacity(STEPS);
-    let mut states = Vec::new();
+    let mut next = vec![vec![[0.0f32; 3]; n]; VARIANTS.len()];
+    let mut orcas: Vec<Orca> = VARIANTS
+        .iter()
+        .map(|&(index, threads)| Orca::new(OrcaParams { index, ..PARAMS }, threads))
+        .collect();
+    let mut r = Run {
+        times: vec![Vec::with_capacity(STEPS); VARIANTS.len()],
+        dodgy: Vec::new(),
+        thread_mismatches: 0,
+        index_mismatches: 0,
+        middle: Default::default(),
+    };
     for step in 0..STEPS {
         prefs(&pos, &goals, &mut pref);
-        if step % 10 == 5 {
-            states.push((pos.clone(), vel.clone(), pref.clone()));
+        for ((orca, out), t) in orcas.iter_mut().zip(&mut next).zip(&mut r.times) {
+            let t0 = Instant::now();
+            orca.new_velocities(&pos, &vel, &pref, out);
+            t.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        let t0 = Instant::now();
-        orca.new_velocities(&pos, &vel, &pref, &mut next);
-        for ((p, v), nv) in pos.iter_mut().zip(&mut vel).zip(&next) {
+        if step % 10 == 5 {
+            r.dodgy.push(dodgy_step(&pos, &vel, &pref));
+        }
+        if step == STEPS / 2 {
+            r.middle = (pos.clone(), vel.clone(), pref.clone());
+        }
+        r.thread_mismatches += usize::from(next[1] != next[0] || next[3] != next[2]);
+        r.index_mismatches += usize::from(next[2] != next[0]);
+        for ((p, v), nv) in pos.iter_mut().zip(&mut vel).zip(&next[0]) {
             *v = *nv;
             p[0] += v[0] * PARAMS.time_step;
             p[1] += v[1] * PARAMS.time_step;
             p[2] += v[2] * PARAMS.time_step;
         }
-        times.push(t0.elapsed().as_secs_f64() * 1e3);
     }
-    (times, states)
+    r
 }
 
 /// Time of one full step with dodgy_3d computing the velocities (same tree for neighbours).
@@ -153,11 +197,16 @@ fn neighbour_share(state: &State, step_ms: f64) -> f64 {
 }
 
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
-    let sizes: &[usize] = if quick {
-        &[2048, 10_000, 50_000]
-    } else {
-        &[2048, 10_000, 50_000, 100_000]
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    // `--sizes 10000,50000` times only those swarm sizes (for profiling one of them).
+    let sizes: Vec<usize> = match args.iter().position(|a| a == "--sizes") {
+        Some(i) => args
+            .get(i + 1)
+            .map(|v| v.split(',').filter_map(|n| n.parse().ok()).collect())
+            .unwrap_or_default(),
+        None if quick => vec![2048, 10_000, 50_000],
+        None => vec![2048, 10_000, 50_000, 100_000],
     };
     println!(
         "orca_step: median ms per ORCA step over {STEPS} steps (Gaussian σ 33 m → sphere 60 m)"
@@ -177,25 +226,34 @@ fn main() {
         "dodgy/grid2",
         "kd nbr %"
     );
-    for &n in sizes {
-        let (mut g1, _) = run_ours(n, 1, NeighborIndex::Grid);
-        let (mut g2, _) = run_ours(n, 2, NeighborIndex::Grid);
-        let (mut k1, states) = run_ours(n, 1, NeighborIndex::KdTree);
-        let (mut k2, _) = run_ours(n, 2, NeighborIndex::KdTree);
-        let (mg1, mg2) = (median(&mut g1), median(&mut g2));
-        let (mk1, mk2) = (median(&mut k1), median(&mut k2));
-        let mut td: Vec<f64> = states
-            .iter()
-            .map(|(p, v, pr)| dodgy_step(p, v, pr))
-            .collect();
-        let md = median(&mut td);
-        let share = neighbour_share(&states[states.len() / 2], mk1);
+    let mut failed = false;
+    for &n in &sizes {
+        let mut r = run(n);
+        let [mg1, mg2, mk1, mk2] = std::array::from_fn(|v| median(&mut r.times[v]));
+        let md = median(&mut r.dodgy);
+        let share = neighbour_share(&r.middle, mk1);
         println!(
             "{n:>7} {mg1:>10.3} {mg2:>10.3} {:>7.2} {mk1:>9.3} {mk2:>9.3} {md:>9.3} {:>12.2} {:>9.0}%",
             mg1 / mg2,
             md / mg2,
-            share
+            share,
         );
+        if r.index_mismatches > 0 {
+            println!(
+                "        (k-d tree and grid ordered exact ties differently in {} of {STEPS} steps)",
+                r.index_mismatches
+            );
+        }
+        if r.thread_mismatches > 0 {
+            println!(
+                "        ERROR: 2 threads differed from 1 in {} steps",
+                r.thread_mismatches
+            );
+            failed = true;
+        }
     }
     println!("command: cargo bench -p genswarms-navigator --bench orca_step");
+    if failed {
+        std::process::exit(1);
+    }
 }

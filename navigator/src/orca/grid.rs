@@ -26,6 +26,8 @@ pub struct Grid {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     pos: Vec<V3>,
+    /// Fill cursors of the build, kept for their capacity.
+    fill: Vec<u32>,
 }
 
 impl Grid {
@@ -95,13 +97,14 @@ impl Grid {
         self.order.resize(n, 0);
         self.pos.resize(n, [0.0; 3]);
         // Fill by counting: agents keep their id order within a cell.
-        let mut fill: Vec<u32> = self.cell_start[..cells].to_vec();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start[..cells]);
         for (i, p) in positions.iter().enumerate() {
             let c = self.cell_of[i] as usize;
-            let slot = fill[c] as usize;
+            let slot = self.fill[c] as usize;
             self.order[slot] = i as u32;
             self.pos[slot] = *p;
-            fill[c] += 1;
+            self.fill[c] += 1;
         }
     }
 
