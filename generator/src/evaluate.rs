@@ -6,6 +6,10 @@
 //! test shapes: COV and MMD on squared Chamfer distances at the quality scale (shape_bbox,
 //! ×100). The oracle is n training-split shapes against the same references: what a perfect
 //! generator of the training distribution would score with the same number of samples.
+//!
+//! With [`Latents::Encoded`] the samples use the encoder's z of the oracle's own shapes instead
+//! of prior draws: the decoder's quality under a perfect prior. Against the oracle it tells
+//! whether the prior (few modes drawn) or the decoder (blurred shapes) holds the model back.
 
 use std::path::Path;
 
@@ -19,9 +23,22 @@ use genswarms_monitor::report::quality_cloud;
 use crate::data::{self, Category, ScaleMode, Selection, Split, gallery};
 use crate::model::{self, GenSwarms, ModelConfig};
 
+/// Where the samples' latents come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Latents {
+    /// w ~ N(0, I), z = F_α(w | c): what a show does.
+    #[default]
+    Prior,
+    /// z = the encoder's mean for each oracle shape: the decoder under a perfect prior.
+    Encoded,
+}
+
 /// What to evaluate.
 #[derive(Debug, Clone)]
 pub struct EvalOptions {
+    /// Where the latents come from.
+    pub latents: Latents,
     /// Categories (each must be served by the model).
     pub categories: Vec<Category>,
     /// Samples (and references, and oracle shapes) per category.
@@ -90,19 +107,6 @@ pub fn evaluate(
         let mut rng = ChaCha8Rng::seed_from_u64(
             options.seed ^ (config.category_index(category).unwrap_or(0) as u64) << 32,
         );
-        let t0 = std::time::Instant::now();
-        let spec = model::SampleSpec {
-            category,
-            count: n,
-            points: options.points,
-            steps: options.steps,
-            batch: 8,
-        };
-        let generated = model::sample_clouds(model, config, spec, &mut rng, &|d| {
-            bar.set_position(d as u64)
-        });
-        let sample_s = t0.elapsed().as_secs_f64();
-        bar.set_message("distances");
         let set = |split| Selection {
             category,
             split,
@@ -113,6 +117,21 @@ pub fn evaluate(
         };
         let refs = data::shapes(&set(Split::Test), threads, &|_| {});
         let oracle = data::shapes(&set(Split::Train), threads, &|_| {});
+        let t0 = std::time::Instant::now();
+        let spec = model::SampleSpec {
+            category,
+            count: n,
+            points: options.points,
+            steps: options.steps,
+            batch: 8,
+        };
+        let progress = |d: usize| bar.set_position(d as u64);
+        let generated = match options.latents {
+            Latents::Prior => model::sample_clouds(model, config, spec, &mut rng, &progress),
+            Latents::Encoded => reconstructions(model, &oracle, spec, &mut rng, &progress),
+        };
+        let sample_s = t0.elapsed().as_secs_f64();
+        bar.set_message("distances");
         let q =
             |v: &[Vec<[f32; 3]>]| -> Vec<Cloud> { v.iter().map(|c| quality_cloud(c)).collect() };
         let (g, r, o) = (q(&generated), q(&refs), q(&oracle));
@@ -134,8 +153,12 @@ pub fn evaluate(
         gallery::render(
             &png,
             &format!(
-                "{}: model samples ({} points, {} Euler steps)",
+                "{}: model samples{} ({} points, {} Euler steps)",
                 category.name(),
+                match options.latents {
+                    Latents::Prior => "",
+                    Latents::Encoded => " from the encoder's z of training shapes",
+                },
                 options.points,
                 options.steps
             ),
@@ -171,12 +194,41 @@ pub fn evaluate(
     Ok(results)
 }
 
+/// Samples whose latents are the encoder's means for `shapes` (X_T and the sampler as in
+/// [`model::sample_clouds`]).
+fn reconstructions(
+    model: &GenSwarms,
+    shapes: &[Vec<[f32; 3]>],
+    spec: model::SampleSpec,
+    rng: &mut ChaCha8Rng,
+    progress: &dyn Fn(usize),
+) -> Vec<Vec<[f32; 3]>> {
+    let device = model::cpu();
+    let mut out = Vec::with_capacity(shapes.len());
+    for batch in shapes.chunks(spec.batch.max(1)) {
+        let clouds: Vec<&[[f32; 3]]> = batch.iter().map(Vec::as_slice).collect();
+        let (z, _) = model
+            .encoder
+            .forward(model::clouds_tensor(&clouds, &device));
+        let x = model::normal_tensor(rng, [batch.len(), spec.points, 3], &device);
+        out.extend(model::tensor_clouds(model.sample(z, x, spec.steps, rng)));
+        progress(out.len());
+    }
+    out
+}
+
 /// The results as a Markdown table.
 pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
     let mut s = format!(
-        "Shape quality on the procedural test split ({} points, {} Euler steps, seed {}; \
+        "Shape quality on the procedural test split ({} points, {} Euler steps, seed {}{}; \
          CD at shape_bbox ×100). Goals: COV ≥ 0.9 × oracle, MMD ≤ 1.25 × oracle.\n\n",
-        options.points, options.steps, options.seed
+        options.points,
+        options.steps,
+        options.seed,
+        match options.latents {
+            Latents::Prior => "",
+            Latents::Encoded => "; latents: the encoder's z of the oracle's training shapes",
+        }
     );
     s.push_str(
         "| category | n | COV | oracle COV | COV ratio | MMD | oracle MMD | MMD ratio | goals |\n",

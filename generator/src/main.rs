@@ -329,6 +329,11 @@ struct EvaluateArgs {
     /// Also compute 1-NNA
     #[arg(long)]
     nna: bool,
+    /// Where the latents come from: prior (w ~ N(0, I) through the flow, as a show does) or
+    /// encoded (the encoder's z of the oracle's training shapes: the decoder's quality under a
+    /// perfect prior, to tell whether the prior or the decoder limits the model)
+    #[arg(long, value_enum, default_value = "prior")]
+    latents: genswarms_generator::evaluate::Latents,
     /// Output folder
     #[arg(long, value_name = "DIR", default_value = "out/evaluate")]
     out: PathBuf,
@@ -411,6 +416,7 @@ fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
         a.categories
     };
     let options = evaluate::EvalOptions {
+        latents: a.latents,
         categories,
         samples: a.samples,
         airplane_samples: a.airplane_samples,

@@ -273,6 +273,41 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     assert!(rows[0]["oracle"]["mmd"].as_f64().unwrap() > 0.0);
     assert!(out.join("evaluation.md").exists() && out.join("samples-guitar.png").exists());
 
+    // The prior-free diagnostic: latents from the encoder of the oracle's shapes.
+    let encoded = t.path("eval-encoded");
+    let mut cmd = t.command(
+        "generator",
+        &[
+            "evaluate",
+            "--latents",
+            "encoded",
+            "--categories",
+            "guitar",
+            "--samples",
+            "3",
+            "--points",
+            "128",
+            "--steps",
+            "4",
+            "--json",
+            "--model",
+        ],
+        false,
+    );
+    cmd.arg(&model).arg("--out").arg(&encoded);
+    let done = run(
+        &t,
+        "evaluate --latents encoded",
+        cmd,
+        Duration::from_secs(300),
+    );
+    done.assert_code(1);
+    let rows: serde_json::Value = serde_json::from_str(&done.stdout).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 1);
+    assert_eq!(rows[0]["n"], 3);
+    let table = std::fs::read_to_string(encoded.join("evaluation.md")).unwrap();
+    assert!(table.contains("latents: the encoder's z"), "{table}");
+
     // The exported model flies a show; a category it does not serve is refused.
     let mut cmd = t.command(
         "generator",
