@@ -245,26 +245,22 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     cmd.arg(&run_dir).arg("--out").arg(&model);
     run(&t, "export", cmd, Duration::from_secs(60)).assert_code(0);
 
+    // Three samples of 128 points, four Euler steps, on the exported model.
+    let evaluate = |extra: &[&str], out: &std::path::Path| {
+        let mut args = vec!["evaluate", "--samples", "3", "--airplane-samples", "3"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--points", "128", "--steps", "4", "--json", "--model"]);
+        let mut cmd = t.command("generator", &args, false);
+        cmd.arg(&model).arg("--out").arg(out);
+        cmd
+    };
     let out = t.path("eval");
-    let mut cmd = t.command(
-        "generator",
-        &[
-            "evaluate",
-            "--samples",
-            "3",
-            "--airplane-samples",
-            "3",
-            "--points",
-            "128",
-            "--steps",
-            "4",
-            "--json",
-            "--model",
-        ],
-        false,
+    let done = run(
+        &t,
+        "evaluate",
+        evaluate(&[], &out),
+        Duration::from_secs(300),
     );
-    cmd.arg(&model).arg("--out").arg(&out);
-    let done = run(&t, "evaluate", cmd, Duration::from_secs(300));
     // Four steps of training do not reach the oracle: exit 1, with the table written.
     done.assert_code(1);
     let rows: serde_json::Value = serde_json::from_str(&done.stdout).unwrap();
@@ -275,26 +271,10 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
 
     // The prior-free diagnostic: latents from the encoder of the oracle's shapes.
     let encoded = t.path("eval-encoded");
-    let mut cmd = t.command(
-        "generator",
-        &[
-            "evaluate",
-            "--latents",
-            "encoded",
-            "--categories",
-            "guitar",
-            "--samples",
-            "3",
-            "--points",
-            "128",
-            "--steps",
-            "4",
-            "--json",
-            "--model",
-        ],
-        false,
+    let cmd = evaluate(
+        &["--latents", "encoded", "--categories", "guitar"],
+        &encoded,
     );
-    cmd.arg(&model).arg("--out").arg(&encoded);
     let done = run(
         &t,
         "evaluate --latents encoded",
