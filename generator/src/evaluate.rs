@@ -34,6 +34,16 @@ pub enum Latents {
     Encoded,
 }
 
+impl Latents {
+    /// Where the latents came from, for titles (none for the prior, the normal case).
+    fn source(self) -> Option<&'static str> {
+        match self {
+            Latents::Prior => None,
+            Latents::Encoded => Some("the encoder's z of the oracle's training shapes"),
+        }
+    }
+}
+
 /// What to evaluate.
 #[derive(Debug, Clone)]
 pub struct EvalOptions {
@@ -155,10 +165,10 @@ pub fn evaluate(
             &format!(
                 "{}: model samples{} ({} points, {} Euler steps)",
                 category.name(),
-                match options.latents {
-                    Latents::Prior => "",
-                    Latents::Encoded => " from the encoder's z of training shapes",
-                },
+                options
+                    .latents
+                    .source()
+                    .map_or_else(String::new, |s| format!(" from {s}")),
                 options.points,
                 options.steps
             ),
@@ -204,17 +214,17 @@ fn reconstructions(
     progress: &dyn Fn(usize),
 ) -> Vec<Vec<[f32; 3]>> {
     let device = model::cpu();
-    let mut out = Vec::with_capacity(shapes.len());
-    for batch in shapes.chunks(spec.batch.max(1)) {
-        let clouds: Vec<&[[f32; 3]]> = batch.iter().map(Vec::as_slice).collect();
-        let (z, _) = model
+    let spec = model::SampleSpec {
+        count: shapes.len(),
+        ..spec
+    };
+    model::sample_batches(model, spec, rng, progress, |range, _| {
+        let clouds: Vec<&[[f32; 3]]> = shapes[range].iter().map(Vec::as_slice).collect();
+        model
             .encoder
-            .forward(model::clouds_tensor(&clouds, &device));
-        let x = model::normal_tensor(rng, [batch.len(), spec.points, 3], &device);
-        out.extend(model::tensor_clouds(model.sample(z, x, spec.steps, rng)));
-        progress(out.len());
-    }
-    out
+            .forward(model::clouds_tensor(&clouds, &device))
+            .0
+    })
 }
 
 /// The results as a Markdown table.
@@ -225,10 +235,10 @@ pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
         options.points,
         options.steps,
         options.seed,
-        match options.latents {
-            Latents::Prior => "",
-            Latents::Encoded => "; latents: the encoder's z of the oracle's training shapes",
-        }
+        options
+            .latents
+            .source()
+            .map_or_else(String::new, |s| format!("; latents: {s}"))
     );
     s.push_str(
         "| category | n | COV | oracle COV | COV ratio | MMD | oracle MMD | MMD ratio | goals |\n",

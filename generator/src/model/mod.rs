@@ -291,11 +291,27 @@ pub fn sample_clouds(
     progress: &dyn Fn(usize),
 ) -> Vec<Vec<[f32; 3]>> {
     let device = cpu();
+    sample_batches(model, spec, rng, progress, |range, rng| {
+        let b = range.len();
+        let w = normal_tensor(rng, [b, config.latent_dim], &device);
+        model.latent(w, one_hot(config, &vec![spec.category; b], &device))
+    })
+}
+
+/// Open-loop samples `spec.batch` at a time: `latents` gives the z (B×D) of samples `range`
+/// (it may draw from `rng` first), then X_T ~ N(0, I) and any sampler noise come from `rng`.
+pub fn sample_batches(
+    model: &GenSwarms,
+    spec: SampleSpec,
+    rng: &mut rand::rngs::ChaCha8Rng,
+    progress: &dyn Fn(usize),
+    mut latents: impl FnMut(std::ops::Range<usize>, &mut rand::rngs::ChaCha8Rng) -> Tensor<2>,
+) -> Vec<Vec<[f32; 3]>> {
+    let device = cpu();
     let mut out = Vec::with_capacity(spec.count);
     while out.len() < spec.count {
         let b = spec.batch.max(1).min(spec.count - out.len());
-        let w = normal_tensor(rng, [b, config.latent_dim], &device);
-        let z = model.latent(w, one_hot(config, &vec![spec.category; b], &device));
+        let z = latents(out.len()..out.len() + b, rng);
         let x = normal_tensor(rng, [b, spec.points, 3], &device);
         out.extend(tensor_clouds(model.sample(z, x, spec.steps, rng)));
         progress(out.len());
