@@ -1,14 +1,16 @@
 //! A uniform-grid neighbour index: the same neighbour sets as RVO2-3D's k-d tree (the
-//! `max_neighbors` nearest within the neighbour distance, nearest first; only ties may order
-//! differently), found faster on this project's swarms.
+//! `max_neighbors` nearest within the neighbour distance, nearest first; only exact ties may
+//! differ), found faster on this project's swarms.
 //!
 //! The cell side is the neighbour distance divided by 1–4, chosen from how crowded the
 //! neighbour-distance cells are, so sparse swarms scan few cells and dense ones few agents.
-//! A query scans rings of cells at growing Chebyshev distance r around the agent's cell and stops
-//! as soon as its k-th nearest is within r cell sides (nothing farther can beat it) or the rings
-//! cover the neighbour distance. Agents are stored in cell order, positions copied alongside.
+//! A query first gathers the 3×3×3 block around the agent's cell; its k-th nearest bounds the
+//! range, and only the cells overlapping the box p ± that distance that the block missed are
+//! gathered next. Candidates are collected without branches and the k nearest selected at the
+//! end, instead of RVO2-3D's insertion sort deciding per candidate (most are not kept). Agents
+//! are stored in cell order, positions copied alongside.
 
-use super::kdtree::{Neighbor, offer};
+use super::kdtree::Neighbor;
 use super::vec3::V3;
 
 /// Largest grid, in cells per agent (the cell side grows if the swarm is spread out).
@@ -21,7 +23,6 @@ pub struct Grid {
     inv_h: f32,
     lo: V3,
     dims: [usize; 3],
-    reach: usize,
     cell_start: Vec<u32>,
     cell_of: Vec<u32>,
     order: Vec<u32>,
@@ -81,7 +82,6 @@ impl Grid {
         self.inv_h = 1.0 / h;
         self.lo = lo;
         self.dims = dims;
-        self.reach = (neighbor_dist / h).ceil() as usize;
         let cells = dims[0] * dims[1] * dims[2];
         self.cell_start.clear();
         self.cell_start.resize(cells + 1, 0);
@@ -110,9 +110,7 @@ impl Grid {
 
     #[inline]
     fn coords(&self, p: V3) -> [usize; 3] {
-        std::array::from_fn(|k| {
-            (((p[k] - self.lo[k]) * self.inv_h).max(0.0) as usize).min(self.dims[k] - 1)
-        })
+        std::array::from_fn(|k| self.coord(p[k], k))
     }
 
     #[inline]
@@ -120,24 +118,43 @@ impl Grid {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
 
-    /// Offers the agents of cells `first..=last` (consecutive in slot order) to `out`.
+    /// The cell coordinate of `x` along axis `k`, clamped to the grid.
+    #[inline]
+    fn coord(&self, x: f32, k: usize) -> usize {
+        (((x - self.lo[k]) * self.inv_h).max(0.0) as usize).min(self.dims[k] - 1)
+    }
+
+    /// Appends the agents of cells `first..=last` (consecutive in slot order) that are within
+    /// `range_sq` of `p`, other than `me`, to `found[..*n]`. Branch-free: every agent is
+    /// written, and `n` only advances past the ones that qualify.
     #[allow(clippy::too_many_arguments)] // the query's state, passed down one level
     #[inline]
-    fn scan(
+    fn gather(
         &self,
         first: usize,
         last: usize,
         me: u32,
         p: V3,
-        max_neighbors: usize,
-        range_sq: &mut f32,
-        out: &mut Vec<Neighbor>,
+        range_sq: f32,
+        found: &mut Vec<Neighbor>,
+        n: &mut usize,
     ) {
         let (s, e) = (
             self.cell_start[first] as usize,
             self.cell_start[last + 1] as usize,
         );
-        offer(&self.pos[s..e], s, me, p, max_neighbors, range_sq, out);
+        if found.len() < *n + (e - s) {
+            found.resize(*n + (e - s), (0.0, 0));
+        }
+        let mut c = *n;
+        for (k, q) in self.pos[s..e].iter().enumerate() {
+            let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+            let dist_sq = dx * dx + dy * dy + dz * dz;
+            let slot = (s + k) as u32;
+            found[c] = (dist_sq, slot);
+            c += usize::from((dist_sq < range_sq) & (slot != me));
+        }
+        *n = c;
     }
 
     /// Agent ids in grid order: slot k holds agent `ids()[k]`.
@@ -151,7 +168,12 @@ impl Grid {
     }
 
     /// The up to `max_neighbors` nearest agents to the agent in slot `me` (skipped) within
-    /// `range_sq`, nearest first, as (squared distance, slot).
+    /// `range_sq`, nearest first (exact ties by slot), as (squared distance, slot). `out` is
+    /// also the candidate buffer, so its capacity grows to the largest candidate count seen.
+    ///
+    /// Two passes: the block of cells around the agent's own, whose k-th nearest (if it has
+    /// k) bounds the range; then the cells overlapping the box p ± √range that the block
+    /// missed — every agent within the range lies in them.
     pub fn neighbors_of_slot(
         &self,
         me: u32,
@@ -164,46 +186,66 @@ impl Grid {
         if self.pos.is_empty() || max_neighbors == 0 {
             return;
         }
-        let mut range_sq = range_sq;
+        let mut n = 0;
         let home = self.coords(p);
-        for r in 0..=self.reach {
-            let lo: [usize; 3] = std::array::from_fn(|k| home[k].saturating_sub(r));
-            let hi: [usize; 3] = std::array::from_fn(|k| (home[k] + r).min(self.dims[k] - 1));
-            for cz in lo[2]..=hi[2] {
-                let on_z = cz.abs_diff(home[2]) == r;
-                for cy in lo[1]..=hi[1] {
-                    let row = (cz * self.dims[1] + cy) * self.dims[0];
-                    if on_z || cy.abs_diff(home[1]) == r {
-                        // The whole row is on the ring: its cells' agents are one slot range.
-                        self.scan(
-                            row + lo[0],
-                            row + hi[0],
-                            me,
-                            p,
-                            max_neighbors,
-                            &mut range_sq,
-                            out,
-                        );
-                    } else {
-                        // Only the row's two end cells are on the ring.
-                        if home[0] >= r {
-                            let c = row + home[0] - r;
-                            self.scan(c, c, me, p, max_neighbors, &mut range_sq, out);
-                        }
-                        if r > 0 && home[0] + r < self.dims[0] {
-                            let c = row + home[0] + r;
-                            self.scan(c, c, me, p, max_neighbors, &mut range_sq, out);
-                        }
-                    }
-                }
-            }
-            // Everything beyond ring r is at least r cell sides away.
-            let reach = r as f32 * self.h;
-            if out.len() == max_neighbors && range_sq <= reach * reach {
-                break;
+        let blo: [usize; 3] = std::array::from_fn(|k| home[k].saturating_sub(1));
+        let bhi: [usize; 3] = std::array::from_fn(|k| (home[k] + 1).min(self.dims[k] - 1));
+        for cz in blo[2]..=bhi[2] {
+            for cy in blo[1]..=bhi[1] {
+                let row = self.cell_index([0, cy, cz]);
+                self.gather(row + blo[0], row + bhi[0], me, p, range_sq, out, &mut n);
             }
         }
+        let mut range_sq = range_sq;
+        if n >= max_neighbors {
+            n = keep_nearest(&mut out[..n], max_neighbors);
+            range_sq = out[..n].iter().fold(0.0f32, |m, x| m.max(x.0));
+        }
+        // The box, widened by a margin for the rounding of p ± r and of the cell coordinates.
+        let r = range_sq.sqrt();
+        let margin = |k: usize| r * 1e-4 + 1e-6 * (p[k].abs() + self.lo[k].abs() + self.h);
+        let xlo: [usize; 3] = std::array::from_fn(|k| self.coord(p[k] - r - margin(k), k));
+        let xhi: [usize; 3] = std::array::from_fn(|k| self.coord(p[k] + r + margin(k), k));
+        for cz in xlo[2]..=xhi[2] {
+            let z_in_block = (blo[2]..=bhi[2]).contains(&cz);
+            for cy in xlo[1]..=xhi[1] {
+                let row = self.cell_index([0, cy, cz]);
+                if z_in_block && (blo[1]..=bhi[1]).contains(&cy) {
+                    // The row crosses the block: only its parts either side.
+                    if xlo[0] < blo[0] {
+                        let last = row + blo[0] - 1;
+                        self.gather(row + xlo[0], last, me, p, range_sq, out, &mut n);
+                    }
+                    if xhi[0] > bhi[0] {
+                        let first = row + bhi[0] + 1;
+                        self.gather(first, row + xhi[0], me, p, range_sq, out, &mut n);
+                    }
+                } else {
+                    self.gather(row + xlo[0], row + xhi[0], me, p, range_sq, out, &mut n);
+                }
+            }
+        }
+        let kept = keep_nearest(&mut out[..n], max_neighbors);
+        out.truncate(kept);
+        out.sort_unstable_by_key(nearest_first);
     }
+}
+
+/// Nearest first, exact ties by slot, as one integer: gathered distances are finite and
+/// non-negative, so their bits order as the floats do (3–7% of a whole step faster than
+/// comparing the pair).
+#[inline]
+fn nearest_first(a: &Neighbor) -> u64 {
+    (u64::from(a.0.to_bits()) << 32) | u64::from(a.1)
+}
+
+/// Moves the `k` nearest of `found` to its front (unordered) and returns how many that is.
+#[inline]
+fn keep_nearest(found: &mut [Neighbor], k: usize) -> usize {
+    if found.len() > k {
+        found.select_nth_unstable_by_key(k - 1, nearest_first);
+    }
+    found.len().min(k)
 }
 
 #[cfg(test)]
@@ -215,12 +257,18 @@ mod tests {
     #[test]
     fn grid_finds_the_same_neighbours_as_the_k_d_tree() {
         let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(21);
-        for (n, spread) in [(300usize, 30.0f32), (2000, 15.0), (1500, 300.0)] {
+        // Dense, sparse, and far from the origin (where the box bounds round the most).
+        for (n, spread, offset) in [
+            (300usize, 30.0f32, 0.0f32),
+            (2000, 15.0, 0.0),
+            (1500, 300.0, 0.0),
+            (1000, 20.0, 5000.0),
+        ] {
             let pts: Vec<V3> = (0..n)
                 .map(|_| {
                     [
-                        rng.random::<f32>() * spread,
-                        rng.random::<f32>() * spread,
+                        offset + rng.random::<f32>() * spread,
+                        -offset + rng.random::<f32>() * spread,
                         rng.random::<f32>() * spread * 0.3,
                     ]
                 })

@@ -1,10 +1,15 @@
 //! ORCA-3D: a faithful, parallel port of RVO2-3D (method-spec §6).
 //!
-//! [`Orca`] owns the k-d tree and every scratch buffer, sized once and reused from step to step.
-//! A step builds the tree over the current positions, then computes each agent's new velocity
-//! from the previous step's positions and velocities only, so agents are independent: they are
-//! split into fixed chunks of [`CHUNK`] agents that worker threads take in turn, and the result
-//! is bit-identical for any thread count.
+//! [`Orca`] owns the spatial index, its worker threads and every scratch buffer, sized once and
+//! reused from step to step. A step builds the index over the current positions, then computes
+//! each agent's new velocity from the previous step's positions and velocities only, so agents
+//! are independent: they are split into fixed chunks of [`CHUNK`] agents that the calling
+//! thread and the workers take in turn, and the result is bit-identical for any thread count.
+//!
+//! The workers are a rayon pool kept for the stage's life: starting a thread every step cost
+//! 0.09–0.11 ms on this machine (an empty scope with one spawn), while waking a parked worker
+//! costs the caller a signal (the worker still starts 0.06–0.14 ms late); the pool measured
+//! 0.85–0.93× the step time at 2048 drones.
 //!
 //! Units are whatever the caller uses consistently; the navigator works in model units and flow
 //! time, as the method does (parameters of `[orca]` in the config).
@@ -98,11 +103,12 @@ struct Scratch {
     guards: Guards,
 }
 
-/// The ORCA-3D stage: the tree, scratch per worker, and guard counters.
+/// The ORCA-3D stage: the index, the workers, scratch per thread, and guard counters.
 #[derive(Debug)]
 pub struct Orca {
     params: OrcaParams,
-    threads: usize,
+    /// The `threads - 1` workers beside the calling thread (none for one thread).
+    workers: Option<rayon::ThreadPool>,
     tree: KdTree,
     grid: Grid,
     scratch: Vec<Scratch>,
@@ -114,9 +120,21 @@ pub struct Orca {
 }
 
 impl Orca {
-    /// A stage with `threads` workers (at least 1).
+    /// A stage computing on `threads` threads (at least 1): the caller's and `threads - 1`
+    /// workers. If the system refuses the workers, the stage warns and computes on the
+    /// caller's thread alone, with the same results.
     pub fn new(params: OrcaParams, threads: usize) -> Self {
-        let threads = threads.max(1);
+        let workers = (threads > 1)
+            .then(|| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads - 1)
+                    .thread_name(|i| format!("orca-{i}"))
+                    .build()
+                    .map_err(|e| log::warn!("ORCA runs on one thread: no worker threads ({e})"))
+                    .ok()
+            })
+            .flatten();
+        let threads = workers.as_ref().map_or(1, |w| w.current_num_threads() + 1);
         let scratch = (0..threads)
             .map(|_| Scratch {
                 neighbors: Vec::with_capacity(params.max_neighbors),
@@ -127,7 +145,7 @@ impl Orca {
             .collect();
         Self {
             params,
-            threads,
+            workers,
             tree: KdTree::default(),
             grid: Grid::default(),
             scratch,
@@ -223,33 +241,36 @@ impl Orca {
             }
         };
         let out_t = &mut self.out_t;
-        if self.threads == 1 || n <= CHUNK {
-            let s = &mut self.scratch[0];
-            for (c, chunk) in out_t.chunks_mut(CHUNK).enumerate() {
-                work(c * CHUNK, chunk, s);
+        match &self.workers {
+            Some(workers) if n > CHUNK => {
+                let queue = Mutex::new(out_t.chunks_mut(CHUNK).enumerate());
+                let next = || {
+                    queue
+                        .lock()
+                        .expect("no worker panics while holding the queue")
+                        .next()
+                };
+                let (mine, theirs) = self.scratch.split_at_mut(1);
+                // In place: the calling thread works too instead of waiting for the pool.
+                workers.in_place_scope(|scope| {
+                    for s in theirs.iter_mut() {
+                        scope.spawn(|_| {
+                            while let Some((c, chunk)) = next() {
+                                work(c * CHUNK, chunk, s);
+                            }
+                        });
+                    }
+                    while let Some((c, chunk)) = next() {
+                        work(c * CHUNK, chunk, &mut mine[0]);
+                    }
+                });
             }
-        } else {
-            let queue = Mutex::new(out_t.chunks_mut(CHUNK).enumerate());
-            let next = || {
-                queue
-                    .lock()
-                    .expect("no worker panics while holding the queue")
-                    .next()
-            };
-            let (first, rest) = self.scratch.split_at_mut(1);
-            crossbeam::scope(|scope| {
-                for s in rest.iter_mut() {
-                    scope.spawn(|_| {
-                        while let Some((c, chunk)) = next() {
-                            work(c * CHUNK, chunk, s);
-                        }
-                    });
+            _ => {
+                let s = &mut self.scratch[0];
+                for (c, chunk) in out_t.chunks_mut(CHUNK).enumerate() {
+                    work(c * CHUNK, chunk, s);
                 }
-                while let Some((c, chunk)) = next() {
-                    work(c * CHUNK, chunk, &mut first[0]);
-                }
-            })
-            .expect("ORCA workers do not panic");
+            }
         }
         for (&id, v) in ids.iter().zip(self.out_t.iter()) {
             out[id as usize] = *v;
