@@ -4,8 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::store::{BurnpackStore, HalfPrecisionAdapter, ModuleSnapshot, SafetensorsStore};
-use burn::tensor::Device;
+use burn::store::{
+    BurnpackStore, FloatCastAdapter, HalfPrecisionAdapter, ModuleSnapshot, SafetensorsStore,
+};
+use burn::tensor::{DType, Device};
 
 use super::{GenSwarms, ModelConfig};
 
@@ -108,8 +110,10 @@ pub fn from_safetensors(
         return Err(invalid(path, "the file is empty"));
     }
     let mut model = GenSwarms::new(config, device);
-    let mut store =
-        SafetensorsStore::from_bytes(Some(bytes)).with_from_adapter(HalfPrecisionAdapter::new());
+    // Every float to f32, whatever the file holds: HalfPrecisionAdapter flips the precision
+    // (f32 → f16 as well as back), so it loaded a full-precision export as f16 weights.
+    let mut store = SafetensorsStore::from_bytes(Some(bytes))
+        .with_from_adapter(FloatCastAdapter::to(DType::F32));
     guarded(path, || model.load_from(&mut store).map(|_| ()))?;
     Ok(model)
 }
