@@ -378,6 +378,10 @@ struct TrainArgs {
     /// Points per shape the encoder sees
     #[arg(long, default_value_t = 512)]
     encoder_points: usize,
+    /// Weight λ of the prior terms (−entropy − log p(z)) in the loss; the paper's code uses
+    /// 0.001. Smaller lets the latent carry more of each shape
+    #[arg(long, default_value_t = model::PRIOR_WEIGHT)]
+    prior_weight: f32,
     /// Training shapes per category
     #[arg(long, default_value_t = 2000)]
     train_shapes: usize,
@@ -454,6 +458,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         batch: a.batch,
         points: a.points,
         encoder_points: a.encoder_points,
+        prior_weight: a.prior_weight,
         train_shapes: a.train_shapes,
         checkpoint_every: a.checkpoint_every,
         validate_every: a.validate_every,

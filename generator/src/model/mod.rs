@@ -34,7 +34,8 @@ use crate::data::Category;
 /// CFM minimum noise σ_min (method-spec §1).
 pub const SIGMA_MIN: f32 = 1e-4;
 
-/// Weight λ of the prior terms in the training loss (method-spec §4.1).
+/// Weight λ of the prior terms in the training loss (method-spec §4.1); the default of
+/// `TrainConfig::prior_weight`.
 pub const PRIOR_WEIGHT: f32 = 1e-3;
 
 /// The inference device: burn-flex on this machine's CPU.
@@ -133,9 +134,9 @@ impl GenSwarms {
         }
     }
 
-    /// The training loss of method-spec §4.1 on `batch`: returns the loss tensor (for
-    /// `backward`) and its terms.
-    pub fn loss(&self, batch: &Batch) -> (Tensor<1>, LossTerms) {
+    /// The training loss of method-spec §4.1 on `batch`, the prior terms weighted by
+    /// `prior_weight` (λ): returns the loss tensor (for `backward`) and its terms.
+    pub fn loss(&self, batch: &Batch, prior_weight: f32) -> (Tensor<1>, LossTerms) {
         let (mean, log_var) = self.encoder.forward(batch.encoder_points.clone());
         let [_, d] = mean.dims();
         let z = mean + log_var.clone().mul_scalar(0.5).exp() * batch.latent_noise.clone();
@@ -174,7 +175,7 @@ impl GenSwarms {
         let entropy_mean = entropy.mean();
         let prior_mean = log_prior.mean();
         let total = cfm.clone()
-            + (entropy_mean.clone().neg() - prior_mean.clone()).mul_scalar(PRIOR_WEIGHT);
+            + (entropy_mean.clone().neg() - prior_mean.clone()).mul_scalar(prior_weight);
         let terms = LossTerms {
             total: scalar(&total),
             cfm: scalar(&cfm),

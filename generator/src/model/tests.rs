@@ -242,7 +242,7 @@ fn a_tiny_model_overfits_one_shape() {
     let mut first = None;
     let mut cfm = f32::NAN;
     for _ in 0..400 {
-        let (loss, terms) = model.loss(&batch);
+        let (loss, terms) = model.loss(&batch, PRIOR_WEIGHT);
         first.get_or_insert(terms.cfm);
         cfm = terms.cfm;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
@@ -280,14 +280,25 @@ fn checkpoints_round_trip_bit_exactly_and_bad_files_are_named() {
         );
     }
 
-    // The exported folder (half precision) loads back close to the original.
-    let export = dir.join("export");
-    weights::save_dir(&export, &config, &model, true).expect("exported");
-    let (cfg2, loaded) = weights::load_dir(&export, &device).expect("loaded");
-    assert_eq!(cfg2, config);
-    for (a, b) in params(&model).iter().zip(params(&loaded)) {
-        for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).abs() <= 1e-3 * x.abs().max(1.0), "{x} vs {y}");
+    // The exported folder loads back: bit-exactly at full precision, close at half, and
+    // either one samples (a full-precision export once loaded as f16 weights and panicked).
+    let reference = draw(&model, &config, 3, Category::Airplane, 2, 16, 4);
+    for half in [false, true] {
+        let export = dir.join(format!("export-{half}"));
+        weights::save_dir(&export, &config, &model, half).expect("exported");
+        let (cfg2, loaded) = weights::load_dir(&export, &device).expect("loaded");
+        assert_eq!(cfg2, config);
+        if !half {
+            assert_eq!(params(&model), params(&loaded), "full precision is exact");
+        }
+        for (a, b) in params(&model).iter().zip(params(&loaded)) {
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-3 * x.abs().max(1.0), "{x} vs {y}");
+            }
+        }
+        let sampled = draw(&loaded, &config, 3, Category::Airplane, 2, 16, 4);
+        if !half {
+            assert_eq!(sampled, reference, "the same samples");
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -383,7 +394,7 @@ fn a_tiny_diffusion_model_learns_and_samples_deterministically() {
     };
     let model = GenSwarms::seeded(&config, &device, 3);
     let batch = fixed_batch(&config, &device);
-    let (loss, terms) = model.loss(&batch);
+    let (loss, terms) = model.loss(&batch, PRIOR_WEIGHT);
     // ε-prediction of unit noise by an untrained net: an MSE of order 1, finite.
     assert!(terms.cfm.is_finite() && terms.cfm > 0.1, "{terms:?}");
     assert!(scalar(&loss).is_finite());

@@ -3,7 +3,11 @@
 use serde::{Deserialize, Serialize};
 
 use crate::data::{DATA_SEED, ScaleMode};
-use crate::model::ModelConfig;
+use crate::model::{ModelConfig, PRIOR_WEIGHT};
+
+fn spec_prior_weight() -> f32 {
+    PRIOR_WEIGHT
+}
 
 /// Everything that determines a training run (with the seed, the run is reproducible step by
 /// step, across resumes).
@@ -30,6 +34,10 @@ pub struct TrainConfig {
     pub decay_start: f64,
     /// Global gradient L2-norm clip (reference 10).
     pub clip_norm: f32,
+    /// Weight λ of the prior terms −H − log q(z) in the loss (method-spec §4.1: 0.001). Runs
+    /// written before the field existed used the spec's value.
+    #[serde(default = "spec_prior_weight")]
+    pub prior_weight: f32,
     /// Normalisation of the training shapes (paper: shape_unit).
     pub scale_mode: ScaleMode,
     /// Procedural training shapes per category (the pool reshuffled every epoch).
@@ -63,6 +71,7 @@ impl TrainConfig {
             lr_final: 1e-4,
             decay_start: 0.5,
             clip_norm: 10.0,
+            prior_weight: PRIOR_WEIGHT,
             scale_mode: ScaleMode::ShapeUnit,
             train_shapes: 2000,
             data_seed: DATA_SEED,
@@ -122,6 +131,13 @@ impl TrainConfig {
         }
         if !(self.lr > 0.0 && self.lr_final > 0.0 && self.clip_norm > 0.0) {
             return Err("train.lr, train.lr_final and train.clip_norm must be positive".into());
+        }
+        // Zero would leave the flow prior without a gradient (it learns only through λ log q).
+        if !(self.prior_weight > 0.0 && self.prior_weight.is_finite()) {
+            return Err(format!(
+                "train.prior_weight is {}; it must be positive and finite (spec: {PRIOR_WEIGHT})",
+                self.prior_weight
+            ));
         }
         Ok(())
     }

@@ -337,7 +337,7 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
         let t0 = Instant::now();
         let step = state.step;
         let batch = batcher.batch(&config, &pool, step, &device);
-        let (loss, terms) = model.loss(&batch);
+        let (loss, terms) = model.loss(&batch, config.prior_weight);
         if !terms.total.is_finite() {
             return Err(TrainError::BadInput(format!(
                 "the loss became {} at step {step}; the last checkpoint is kept",

@@ -111,6 +111,14 @@ fn bad_runs_are_refused_clearly() {
     };
     let err = train(bad, &options(&dir, false, None)).expect_err("batch 1");
     assert!(err.to_string().contains("train.batch"), "{err}");
+    for w in [0.0, -1e-3, f32::NAN] {
+        let bad = TrainConfig {
+            prior_weight: w,
+            ..tiny_run()
+        };
+        let err = train(bad, &options(&dir, false, None)).expect_err("prior weight");
+        assert!(err.to_string().contains("train.prior_weight"), "{err}");
+    }
     train(
         TrainConfig {
             steps: 1,
@@ -167,4 +175,17 @@ fn the_lr_schedule_is_constant_then_linear() {
     assert_eq!(c.lr_at(500), 2e-3);
     assert!((c.lr_at(750) - 1.05e-3).abs() < 1e-12);
     assert!((c.lr_at(1000) - 1e-4).abs() < 1e-12);
+}
+
+#[test]
+fn a_run_written_before_prior_weight_existed_loads_with_the_spec_value() {
+    let written = toml::to_string(&tiny_run()).expect("serialise");
+    let old: String = written
+        .lines()
+        .filter(|l| !l.starts_with("prior_weight"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(old, written, "the field was written");
+    let loaded: TrainConfig = toml::from_str(&old).expect("an old train.toml");
+    assert_eq!(loaded.prior_weight, crate::model::PRIOR_WEIGHT);
 }

@@ -117,7 +117,7 @@ impl Validator {
             ..config.clone()
         };
         let batch = Batcher::new().batch(&val_config, &self.pool, 0, &device);
-        let (_, loss) = model.loss(&batch);
+        let (_, loss) = model.loss(&batch, config.prior_weight);
 
         let mut rng = validation_rng(config);
         let mut row = ValRow {
