@@ -6,9 +6,10 @@
 //! neighbour-distance cells are, so sparse swarms scan few cells and dense ones few agents.
 //! A query first gathers the 3×3×3 block around the agent's cell; its k-th nearest bounds the
 //! range, and only the cells overlapping the box p ± that distance that the block missed are
-//! gathered next. Candidates are collected without branches and the k nearest selected at the
-//! end, instead of RVO2-3D's insertion sort deciding per candidate (most are not kept). Agents
-//! are stored in cell order, positions copied alongside.
+//! gathered next. Candidates are collected without branches (16 at a time with AVX-512 where
+//! the CPU has it, 0.86–0.96× the scalar step here, the same bits) and the k nearest selected
+//! at the end, instead of RVO2-3D's insertion sort deciding per candidate (most are not kept).
+//! Agents are stored in cell order, positions copied alongside.
 
 use super::kdtree::Neighbor;
 use super::vec3::V3;
@@ -27,6 +28,10 @@ pub struct Grid {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     pos: Vec<V3>,
+    /// The positions again as coordinate arrays, for the AVX-512 gather.
+    xyz: [Vec<f32>; 3],
+    /// Whether queries gather with AVX-512 (detected at build; same results as scalar).
+    avx512: bool,
     /// Fill cursors of the build, kept for their capacity.
     fill: Vec<u32>,
 }
@@ -37,6 +42,7 @@ impl Grid {
         let n = positions.len();
         self.order.clear();
         self.pos.clear();
+        self.avx512 = avx512_available();
         if n == 0 {
             self.cell_start.clear();
             return;
@@ -106,6 +112,10 @@ impl Grid {
             self.pos[slot] = *p;
             self.fill[c] += 1;
         }
+        for (k, xs) in self.xyz.iter_mut().enumerate() {
+            xs.clear();
+            xs.extend(self.pos.iter().map(|p| p[k]));
+        }
     }
 
     #[inline]
@@ -125,8 +135,8 @@ impl Grid {
     }
 
     /// Appends the agents of cells `first..=last` (consecutive in slot order) that are within
-    /// `range_sq` of `p`, other than `me`, to `found[..*n]`. Branch-free: every agent is
-    /// written, and `n` only advances past the ones that qualify.
+    /// `range_sq` of `p`, other than `me`, to `found[..*n]` as [`key`]s.
+    /// Branch-free: every agent is written, and `n` only advances past the ones that qualify.
     #[allow(clippy::too_many_arguments)] // the query's state, passed down one level
     #[inline]
     fn gather(
@@ -136,7 +146,7 @@ impl Grid {
         me: u32,
         p: V3,
         range_sq: f32,
-        found: &mut Vec<Neighbor>,
+        found: &mut Vec<u64>,
         n: &mut usize,
     ) {
         let (s, e) = (
@@ -144,14 +154,21 @@ impl Grid {
             self.cell_start[last + 1] as usize,
         );
         if found.len() < *n + (e - s) {
-            found.resize(*n + (e - s), (0.0, 0));
+            found.resize(*n + (e - s), 0);
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: AVX-512F was detected at build; `found` holds n + (e − s) keys and
+            // `xyz` every slot below e.
+            *n = unsafe { gather_avx512(&self.xyz, s, e, me, p, range_sq, found, *n) };
+            return;
         }
         let mut c = *n;
         for (k, q) in self.pos[s..e].iter().enumerate() {
             let (dx, dy, dz) = (p[0] - q[0], p[1] - q[1], p[2] - q[2]);
             let dist_sq = dx * dx + dy * dy + dz * dz;
             let slot = (s + k) as u32;
-            found[c] = (dist_sq, slot);
+            found[c] = key(dist_sq, slot);
             c += usize::from((dist_sq < range_sq) & (slot != me));
         }
         *n = c;
@@ -168,8 +185,8 @@ impl Grid {
     }
 
     /// The up to `max_neighbors` nearest agents to the agent in slot `me` (skipped) within
-    /// `range_sq`, nearest first (exact ties by slot), as (squared distance, slot). `out` is
-    /// also the candidate buffer, so its capacity grows to the largest candidate count seen.
+    /// `range_sq`, nearest first (exact ties by slot), as (squared distance, slot).
+    /// `found` is the candidate scratch; its capacity grows to the largest candidate count seen.
     ///
     /// Two passes: the block of cells around the agent's own, whose k-th nearest (if it has
     /// k) bounds the range; then the cells overlapping the box p ± √range that the block
@@ -181,6 +198,7 @@ impl Grid {
         range_sq: f32,
         max_neighbors: usize,
         out: &mut Vec<Neighbor>,
+        found: &mut Vec<u64>,
     ) {
         out.clear();
         if self.pos.is_empty() || max_neighbors == 0 {
@@ -193,13 +211,14 @@ impl Grid {
         for cz in blo[2]..=bhi[2] {
             for cy in blo[1]..=bhi[1] {
                 let row = self.cell_index([0, cy, cz]);
-                self.gather(row + blo[0], row + bhi[0], me, p, range_sq, out, &mut n);
+                self.gather(row + blo[0], row + bhi[0], me, p, range_sq, found, &mut n);
             }
         }
         let mut range_sq = range_sq;
         if n >= max_neighbors {
-            n = keep_nearest(&mut out[..n], max_neighbors);
-            range_sq = out[..n].iter().fold(0.0f32, |m, x| m.max(x.0));
+            n = keep_nearest(&mut found[..n], max_neighbors);
+            let farthest = found[..n].iter().fold(0, |m, &x| m.max(x));
+            range_sq = f32::from_bits((farthest >> 32) as u32);
         }
         // The box, widened by a margin for the rounding of p ± r and of the cell coordinates.
         let r = range_sq.sqrt();
@@ -214,38 +233,131 @@ impl Grid {
                     // The row crosses the block: only its parts either side.
                     if xlo[0] < blo[0] {
                         let last = row + blo[0] - 1;
-                        self.gather(row + xlo[0], last, me, p, range_sq, out, &mut n);
+                        self.gather(row + xlo[0], last, me, p, range_sq, found, &mut n);
                     }
                     if xhi[0] > bhi[0] {
                         let first = row + bhi[0] + 1;
-                        self.gather(first, row + xhi[0], me, p, range_sq, out, &mut n);
+                        self.gather(first, row + xhi[0], me, p, range_sq, found, &mut n);
                     }
                 } else {
-                    self.gather(row + xlo[0], row + xhi[0], me, p, range_sq, out, &mut n);
+                    self.gather(row + xlo[0], row + xhi[0], me, p, range_sq, found, &mut n);
                 }
             }
         }
-        let kept = keep_nearest(&mut out[..n], max_neighbors);
-        out.truncate(kept);
-        out.sort_unstable_by_key(nearest_first);
+        let kept = keep_nearest(&mut found[..n], max_neighbors);
+        found[..kept].sort_unstable();
+        out.extend(
+            found[..kept]
+                .iter()
+                .map(|&k| (f32::from_bits((k >> 32) as u32), k as u32)),
+        );
     }
 }
 
-/// Nearest first, exact ties by slot, as one integer: gathered distances are finite and
-/// non-negative, so their bits order as the floats do (3–7% of a whole step faster than
-/// comparing the pair).
+/// A candidate as one integer that orders nearest first, exact ties by slot: kept distances
+/// are finite and non-negative, so their bits order as the floats do (3–7% of a whole step
+/// faster than comparing the pair).
 #[inline]
-fn nearest_first(a: &Neighbor) -> u64 {
-    (u64::from(a.0.to_bits()) << 32) | u64::from(a.1)
+fn key(dist_sq: f32, slot: u32) -> u64 {
+    (u64::from(dist_sq.to_bits()) << 32) | u64::from(slot)
 }
 
 /// Moves the `k` nearest of `found` to its front (unordered) and returns how many that is.
 #[inline]
-fn keep_nearest(found: &mut [Neighbor], k: usize) -> usize {
+fn keep_nearest(found: &mut [u64], k: usize) -> usize {
     if found.len() > k {
-        found.select_nth_unstable_by_key(k - 1, nearest_first);
+        found.select_nth_unstable(k - 1);
     }
     found.len().min(k)
+}
+
+fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`Grid::gather`] on slots `s..e`, 16 at a time: the same squared distances (the same
+/// operations in the same order, no fused multiply-add), the qualifying keys compress-stored
+/// to `found[n..]`. Returns the new count.
+///
+/// # Safety
+/// AVX-512F must be available, `xyz[k].len() ≥ e`, and `found.len() ≥ n + (e − s)`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)] // Grid::gather's state
+unsafe fn gather_avx512(
+    xyz: &[Vec<f32>; 3],
+    s: usize,
+    e: usize,
+    me: u32,
+    p: V3,
+    range_sq: f32,
+    found: &mut [u64],
+    mut n: usize,
+) -> usize {
+    use std::arch::x86_64::*;
+    debug_assert!(xyz.iter().all(|c| c.len() >= e) && found.len() >= n + (e - s));
+    let (px, py, pz) = (
+        _mm512_set1_ps(p[0]),
+        _mm512_set1_ps(p[1]),
+        _mm512_set1_ps(p[2]),
+    );
+    let r2 = _mm512_set1_ps(range_sq);
+    let me = _mm512_set1_epi32(me as i32);
+    let lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    let mut j = s;
+    while j < e {
+        let left = e - j;
+        let valid: __mmask16 = if left >= 16 { 0xFFFF } else { (1 << left) - 1 };
+        // SAFETY: only the valid lanes, slots j.. below e, are read.
+        let (x, y, z) = unsafe {
+            (
+                _mm512_maskz_loadu_ps(valid, xyz[0].as_ptr().add(j)),
+                _mm512_maskz_loadu_ps(valid, xyz[1].as_ptr().add(j)),
+                _mm512_maskz_loadu_ps(valid, xyz[2].as_ptr().add(j)),
+            )
+        };
+        let (dx, dy, dz) = (
+            _mm512_sub_ps(px, x),
+            _mm512_sub_ps(py, y),
+            _mm512_sub_ps(pz, z),
+        );
+        let dist_sq = _mm512_add_ps(
+            _mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)),
+            _mm512_mul_ps(dz, dz),
+        );
+        let slots = _mm512_add_epi32(_mm512_set1_epi32(j as i32), lane);
+        let keep = valid
+            & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(dist_sq, r2)
+            & _mm512_cmpneq_epi32_mask(slots, me);
+        let bits = _mm512_castps_si512(dist_sq);
+        for half in 0..2 {
+            let (d, sl) = if half == 0 {
+                (_mm512_castsi512_si256(bits), _mm512_castsi512_si256(slots))
+            } else {
+                (
+                    _mm512_extracti64x4_epi64::<1>(bits),
+                    _mm512_extracti64x4_epi64::<1>(slots),
+                )
+            };
+            let keys = _mm512_or_si512(
+                _mm512_slli_epi64::<32>(_mm512_cvtepu32_epi64(d)),
+                _mm512_cvtepu32_epi64(sl),
+            );
+            let m = (keep >> (8 * half)) as u8;
+            // SAFETY: at most (e − s) keys are stored in all, within found[n..n + (e − s)].
+            unsafe { _mm512_mask_compressstoreu_epi64(found.as_mut_ptr().add(n).cast(), m, keys) };
+            n += m.count_ones() as usize;
+        }
+        j += 16;
+    }
+    n
 }
 
 #[cfg(test)]
@@ -277,17 +389,24 @@ mod tests {
             tree.build(&pts);
             let mut grid = Grid::default();
             grid.build(&pts, 5.0);
-            let (mut a, mut b) = (Vec::new(), Vec::new());
+            let simd = grid.avx512;
+            let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+            let mut candidates = Vec::new();
             for slot in 0..n {
                 let id = grid.ids()[slot];
                 let p = grid.positions()[slot];
-                grid.neighbors_of_slot(slot as u32, p, 25.0, 10, &mut a);
+                grid.neighbors_of_slot(slot as u32, p, 25.0, 10, &mut a, &mut candidates);
                 tree.neighbors(id, p, 25.0, 10, &mut b);
                 let ga: Vec<(f32, u32)> = a
                     .iter()
                     .map(|&(d, s)| (d, grid.ids()[s as usize]))
                     .collect();
                 assert_eq!(ga, b, "n {n}, agent {id}");
+                // The scalar gather gives the same bits as the AVX-512 one (where it ran).
+                grid.avx512 = false;
+                grid.neighbors_of_slot(slot as u32, p, 25.0, 10, &mut c, &mut candidates);
+                grid.avx512 = simd;
+                assert_eq!(a, c, "n {n}, agent {id}: scalar and AVX-512 gathers");
             }
         }
     }

@@ -98,6 +98,8 @@ impl OrcaParams {
 #[derive(Debug, Default, Clone)]
 struct Scratch {
     neighbors: Vec<Neighbor>,
+    /// The grid query's candidate keys.
+    candidates: Vec<u64>,
     planes: Vec<Plane>,
     projected: Vec<Plane>,
     guards: Guards,
@@ -138,6 +140,7 @@ impl Orca {
         let scratch = (0..threads)
             .map(|_| Scratch {
                 neighbors: Vec::with_capacity(params.max_neighbors),
+                candidates: Vec::new(),
                 planes: Vec::with_capacity(params.max_neighbors),
                 projected: Vec::with_capacity(params.max_neighbors),
                 guards: Guards::default(),
@@ -169,7 +172,7 @@ impl Orca {
     /// Computes every agent's new velocity into `out` from positions, (previous) velocities and
     /// preferred velocities, all of one length.
     ///
-    /// Agents are processed in k-d tree order, with their inputs gathered into that order, so
+    /// Agents are processed in the index's order, with their inputs gathered into that order, so
     /// consecutive queries touch neighbouring memory; each result is scattered back to its
     /// agent. The order of processing does not change any result.
     pub fn new_velocities(
@@ -196,20 +199,21 @@ impl Orca {
             NeighborIndex::Grid => (grid.ids(), grid.positions()),
             NeighborIndex::KdTree => (tree.ids(), tree.positions()),
         };
-        let query = |slot: usize, out: &mut Vec<Neighbor>| match params.index {
+        let query = |slot: usize, s: &mut Scratch| match params.index {
             NeighborIndex::Grid => grid.neighbors_of_slot(
                 slot as u32,
                 pos_t[slot],
                 range_sq,
                 params.max_neighbors,
-                out,
+                &mut s.neighbors,
+                &mut s.candidates,
             ),
             NeighborIndex::KdTree => tree.neighbors_of_slot(
                 slot as u32,
                 pos_t[slot],
                 range_sq,
                 params.max_neighbors,
-                out,
+                &mut s.neighbors,
             ),
         };
         self.vel_t.clear();
@@ -223,7 +227,7 @@ impl Orca {
         let work = |first: usize, chunk: &mut [V3], s: &mut Scratch| {
             for (k, o) in chunk.iter_mut().enumerate() {
                 let slot = first + k;
-                query(slot, &mut s.neighbors);
+                query(slot, s);
                 *o = agent::new_velocity(
                     ids[slot],
                     pos_t[slot],
