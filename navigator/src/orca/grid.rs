@@ -4,9 +4,9 @@
 //!
 //! The cell side is the neighbour distance divided by 1–4, chosen from how crowded the
 //! neighbour-distance cells are, so sparse swarms scan few cells and dense ones few agents.
-//! A query first gathers the 3×3×3 block around the agent's cell; its k-th nearest bounds the
-//! range, and only the cells overlapping the box p ± that distance that the block missed are
-//! gathered next. Candidates are collected without branches (16 at a time with AVX-512 where
+//! A query first gathers the 3×3×3 block around the agent's cell. Where cells are as large as
+//! the range, that is all; otherwise its k-th nearest bounds the range, and only the cells
+//! overlapping the box p ± that distance that the block missed are gathered next. Candidates are collected without branches (16 at a time with AVX-512 where
 //! the CPU has it, 0.86–0.96× the scalar step here, the same bits) and the k nearest selected
 //! at the end, instead of RVO2-3D's insertion sort deciding per candidate (most are not kept).
 //! Agents are stored in cell order, positions copied alongside.
@@ -16,6 +16,10 @@ use super::vec3::V3;
 
 /// Largest grid, in cells per agent (the cell side grows if the swarm is spread out).
 const MAX_CELLS_PER_AGENT: usize = 32;
+
+/// The crowding (agent-weighted mean count of a neighbour-distance cell) from which cells are
+/// made finer than the neighbour distance.
+const CROWD_FOR_FINER_CELLS: f64 = 20.0;
 
 /// The grid and its buffers; capacity survives from step to step.
 #[derive(Debug, Default, Clone)]
@@ -74,7 +78,14 @@ impl Grid {
                 .sum::<f64>()
                 / n as f64
         };
-        let split = (crowd / 3.0).cbrt().round().clamp(1.0, 4.0) as usize;
+        // Cells of the full neighbour distance need no second pass (the block holds the whole
+        // range), which keeps them the fastest up to a crowding of about 20 (measured at
+        // 10 000 drones: 0.88–0.95× the step of the cube-root rule alone, which split there).
+        let split = if crowd < CROWD_FOR_FINER_CELLS {
+            1
+        } else {
+            (crowd / 3.0).cbrt().round().clamp(1.0, 4.0) as usize
+        };
         let mut h = neighbor_dist / split as f32;
         let mut dims: [usize; 3];
         loop {
@@ -214,33 +225,43 @@ impl Grid {
                 self.gather(row + blo[0], row + bhi[0], me, p, range_sq, found, &mut n);
             }
         }
-        let mut range_sq = range_sq;
-        if n >= max_neighbors {
-            n = keep_nearest(&mut found[..n], max_neighbors);
-            let farthest = found[..n].iter().fold(0, |m, &x| m.max(x));
-            range_sq = f32::from_bits((farthest >> 32) as u32);
-        }
-        // The box, widened by a margin for the rounding of p ± r and of the cell coordinates.
-        let r = range_sq.sqrt();
-        let margin = |k: usize| r * 1e-4 + 1e-6 * (p[k].abs() + self.lo[k].abs() + self.h);
-        let xlo: [usize; 3] = std::array::from_fn(|k| self.coord(p[k] - r - margin(k), k));
-        let xhi: [usize; 3] = std::array::from_fn(|k| self.coord(p[k] + r + margin(k), k));
-        for cz in xlo[2]..=xhi[2] {
-            let z_in_block = (blo[2]..=bhi[2]).contains(&cz);
-            for cy in xlo[1]..=xhi[1] {
-                let row = self.cell_index([0, cy, cz]);
-                if z_in_block && (blo[1]..=bhi[1]).contains(&cy) {
-                    // The row crosses the block: only its parts either side.
-                    if xlo[0] < blo[0] {
-                        let last = row + blo[0] - 1;
-                        self.gather(row + xlo[0], last, me, p, range_sq, found, &mut n);
+        // The box p ± r, widened by a margin for the rounding of p ± r and of the cell
+        // coordinates.
+        let cells_of_box = |r: f32| -> ([usize; 3], [usize; 3]) {
+            let margin = |k: usize| r * 1e-4 + 1e-6 * (p[k].abs() + self.lo[k].abs() + self.h);
+            (
+                std::array::from_fn(|k| self.coord(p[k] - r - margin(k), k)),
+                std::array::from_fn(|k| self.coord(p[k] + r + margin(k), k)),
+            )
+        };
+        let (mut xlo, mut xhi) = cells_of_box(range_sq.sqrt());
+        let in_block = (0..3).all(|k| xlo[k] >= blo[k] && xhi[k] <= bhi[k]);
+        // Unless the block already holds every agent within range (cells as large as it).
+        if !in_block {
+            let mut range_sq = range_sq;
+            if n >= max_neighbors {
+                n = keep_nearest(&mut found[..n], max_neighbors);
+                let farthest = found[..n].iter().fold(0, |m, &x| m.max(x));
+                range_sq = f32::from_bits((farthest >> 32) as u32);
+                (xlo, xhi) = cells_of_box(range_sq.sqrt());
+            }
+            for cz in xlo[2]..=xhi[2] {
+                let z_in_block = (blo[2]..=bhi[2]).contains(&cz);
+                for cy in xlo[1]..=xhi[1] {
+                    let row = self.cell_index([0, cy, cz]);
+                    if z_in_block && (blo[1]..=bhi[1]).contains(&cy) {
+                        // The row crosses the block: only its parts either side.
+                        if xlo[0] < blo[0] {
+                            let last = row + blo[0] - 1;
+                            self.gather(row + xlo[0], last, me, p, range_sq, found, &mut n);
+                        }
+                        if xhi[0] > bhi[0] {
+                            let first = row + bhi[0] + 1;
+                            self.gather(first, row + xhi[0], me, p, range_sq, found, &mut n);
+                        }
+                    } else {
+                        self.gather(row + xlo[0], row + xhi[0], me, p, range_sq, found, &mut n);
                     }
-                    if xhi[0] > bhi[0] {
-                        let first = row + bhi[0] + 1;
-                        self.gather(first, row + xhi[0], me, p, range_sq, found, &mut n);
-                    }
-                } else {
-                    self.gather(row + xlo[0], row + xhi[0], me, p, range_sq, found, &mut n);
                 }
             }
         }
