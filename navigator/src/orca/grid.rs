@@ -201,7 +201,8 @@ impl Grid {
     ///
     /// Two passes: the block of cells around the agent's own, whose k-th nearest (if it has
     /// k) bounds the range; then the cells overlapping the box p ± √range that the block
-    /// missed — every agent within the range lies in them.
+    /// missed — every agent within the range lies in them. The second is skipped when the
+    /// box for the whole range lies inside the block.
     pub fn neighbors_of_slot(
         &self,
         me: u32,
