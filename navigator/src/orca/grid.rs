@@ -123,7 +123,8 @@ impl Grid {
             self.pos[slot] = *p;
             self.fill[c] += 1;
         }
-        for (k, xs) in self.xyz.iter_mut().enumerate() {
+        // Only the AVX-512 gather reads the coordinate arrays.
+        for (k, xs) in self.xyz.iter_mut().enumerate().filter(|_| self.avx512) {
             xs.clear();
             xs.extend(self.pos.iter().map(|p| p[k]));
         }
@@ -243,7 +244,7 @@ impl Grid {
             if n >= max_neighbors {
                 n = keep_nearest(&mut found[..n], max_neighbors);
                 let farthest = found[..n].iter().fold(0, |m, &x| m.max(x));
-                range_sq = f32::from_bits((farthest >> 32) as u32);
+                range_sq = dist_sq_of(farthest);
                 (xlo, xhi) = cells_of_box(range_sq.sqrt());
             }
             for cz in xlo[2]..=xhi[2] {
@@ -268,11 +269,7 @@ impl Grid {
         }
         let kept = keep_nearest(&mut found[..n], max_neighbors);
         found[..kept].sort_unstable();
-        out.extend(
-            found[..kept]
-                .iter()
-                .map(|&k| (f32::from_bits((k >> 32) as u32), k as u32)),
-        );
+        out.extend(found[..kept].iter().map(|&k| (dist_sq_of(k), k as u32)));
     }
 }
 
@@ -282,6 +279,12 @@ impl Grid {
 #[inline]
 fn key(dist_sq: f32, slot: u32) -> u64 {
     (u64::from(dist_sq.to_bits()) << 32) | u64::from(slot)
+}
+
+/// The squared distance a [`key`] holds.
+#[inline]
+fn dist_sq_of(key: u64) -> f32 {
+    f32::from_bits((key >> 32) as u32)
 }
 
 /// Moves the `k` nearest of `found` to its front (unordered) and returns how many that is.
