@@ -378,6 +378,10 @@ struct TrainArgs {
     /// Points per shape the encoder sees
     #[arg(long, default_value_t = 512)]
     encoder_points: usize,
+    /// Adam learning rate until the decay (reference 2e-3; the run ends at 1e-4). A lower one
+    /// suits a warm start (--init): a fresh Adam moves every weight by about the LR at first
+    #[arg(long, default_value_t = 2e-3)]
+    lr: f64,
     /// Weight λ of the prior terms (−entropy − log p(z)) in the loss; the paper's code uses
     /// 0.001. Smaller lets the latent carry more of each shape
     #[arg(long, default_value_t = model::PRIOR_WEIGHT)]
@@ -397,6 +401,11 @@ struct TrainArgs {
     /// Validation shapes per category
     #[arg(long, default_value_t = 16)]
     val_shapes: usize,
+    /// Start from the weights of this model folder (an export, or models/default) instead of
+    /// a fresh initialisation: a warm start that continues a model in a new run. The folder's
+    /// model.toml sets the architecture and categories; Adam and the LR schedule start afresh
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "categories", "preset", "objective"])]
+    init: Option<PathBuf>,
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
     stop_after: Option<u64>,
@@ -446,10 +455,20 @@ fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
 
 fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
     use genswarms_generator::train;
-    let model_config = model::ModelConfig {
-        objective: a.objective,
-        ..model::ModelConfig::preset(&a.preset, a.categories.clone())
-            .expect("clap checked the preset")
+    let (model_config, init) = match &a.init {
+        Some(dir) => {
+            let (config, init) =
+                train::warm_start(dir).map_err(genswarms_generator::Error::from)?;
+            (config, Some(init))
+        }
+        None => {
+            let config = model::ModelConfig {
+                objective: a.objective,
+                ..model::ModelConfig::preset(&a.preset, a.categories.clone())
+                    .expect("clap checked the preset")
+            };
+            (config, None)
+        }
     };
     let fresh = train::TrainConfig::new(model_config);
     let config = train::TrainConfig {
@@ -458,11 +477,13 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         batch: a.batch,
         points: a.points,
         encoder_points: a.encoder_points,
+        lr: a.lr,
         prior_weight: a.prior_weight,
         train_shapes: a.train_shapes,
         checkpoint_every: a.checkpoint_every,
         validate_every: a.validate_every,
         val_shapes: a.val_shapes,
+        init,
         ..fresh
     };
     let options = train::TrainOptions {

@@ -54,6 +54,21 @@ pub struct TrainConfig {
     pub val_points: usize,
     /// Euler steps of validation sampling.
     pub val_steps: usize,
+    /// The model folder the weights started from instead of the seeded initialisation
+    /// (`generator train --init`); absent for a run trained from scratch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<WarmStart>,
+}
+
+/// The model folder a warm-started run began from, recorded so the run says exactly which
+/// weights it continued.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WarmStart {
+    /// The folder (`model.toml` + `model.safetensors`) as given.
+    pub dir: String,
+    /// SHA-256 of its `model.safetensors`.
+    pub sha256: String,
 }
 
 impl TrainConfig {
@@ -80,6 +95,7 @@ impl TrainConfig {
             val_shapes: 16,
             val_points: 1024,
             val_steps: 100,
+            init: None,
         }
     }
 

@@ -29,9 +29,9 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-pub use config::TrainConfig;
+pub use config::{TrainConfig, WarmStart};
 
-use crate::model::{self, GenSwarms, LossTerms, weights};
+use crate::model::{self, GenSwarms, LossTerms, ModelConfig, weights};
 
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
@@ -146,6 +146,60 @@ pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
         .validate()
         .map_err(|e| TrainError::BadInput(format!("{}: {e}", path.display())))?;
     Ok(config)
+}
+
+/// Reads the model folder `dir` for `generator train --init`: its architecture (which the run
+/// takes over) and the record of where the weights come from.
+pub fn warm_start(dir: &Path) -> Result<(ModelConfig, WarmStart), TrainError> {
+    read_warm_start(dir).map(|(model, init, _)| (model, init))
+}
+
+/// [`warm_start`] and the bytes of the weights it hashed.
+fn read_warm_start(dir: &Path) -> Result<(ModelConfig, WarmStart, Vec<u8>), TrainError> {
+    use sha2::Digest;
+    // A folder that cannot be read is the caller's input, not a failure of the run.
+    let unreadable =
+        |path: &Path, e: std::io::Error| TrainError::BadInput(format!("{}: {e}", path.display()));
+    let cfg_path = dir.join("model.toml");
+    let text = std::fs::read_to_string(&cfg_path).map_err(|e| unreadable(&cfg_path, e))?;
+    let model = weights::parse_config(&text, &cfg_path)?;
+    let weights_path = dir.join("model.safetensors");
+    let bytes = std::fs::read(&weights_path).map_err(|e| unreadable(&weights_path, e))?;
+    let sha256 = sha2::Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    // Absolute, so a resume from another directory finds it again.
+    let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+    let init = WarmStart {
+        dir: dir.display().to_string(),
+        sha256,
+    };
+    Ok((model, init, bytes))
+}
+
+/// The weights a warm-started run begins with, refused if the folder changed since the run
+/// recorded it (a resume before the first checkpoint reads it again).
+fn warm_start_weights(
+    config: &TrainConfig,
+    init: &WarmStart,
+    device: &Device,
+) -> Result<GenSwarms, TrainError> {
+    let dir = Path::new(&init.dir);
+    let (model_config, now, bytes) = read_warm_start(dir)?;
+    if now.sha256 != init.sha256 || model_config != config.model {
+        return Err(TrainError::BadInput(format!(
+            "{}: the model folder changed since this run recorded it as its --init",
+            dir.display()
+        )));
+    }
+    let path = dir.join("model.safetensors");
+    Ok(weights::from_safetensors(
+        &config.model,
+        bytes,
+        &path,
+        device,
+    )?)
 }
 
 /// Loads the latest checkpoint of the run in `dir` on `device` (weights only).
@@ -299,6 +353,9 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
         })?;
         state = saved;
         log::info!("resuming {} at step {}", run.0.display(), state.step);
+    } else if let Some(init) = &config.init {
+        model = warm_start_weights(&config, init, &device)?;
+        log::info!("starting from the weights of {}", init.dir);
     }
     truncate_log(&run.log(), LOG_HEADER, state.step)?;
     truncate_log(&run.val(), &validate::header(&config), state.step + 1)?;

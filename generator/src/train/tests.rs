@@ -189,3 +189,66 @@ fn a_run_written_before_prior_weight_existed_loads_with_the_spec_value() {
     let loaded: TrainConfig = toml::from_str(&old).expect("an old train.toml");
     assert_eq!(loaded.prior_weight, crate::model::PRIOR_WEIGHT);
 }
+
+#[test]
+fn a_warm_start_trains_on_from_the_model_folder() {
+    // The base run has another seed, so the warm run's own seeded initialisation lies far
+    // from the folder's weights.
+    let base = temp("warm-base");
+    let base_config = TrainConfig {
+        seed: 11,
+        ..tiny_run()
+    };
+    train(base_config, &options(&base, false, Some(2))).expect("base run");
+    let device = crate::model::cpu();
+    let (config, trained, _) = load_model(&base, &device).expect("base model");
+    let export = base.join("export");
+    weights::save_dir(&export, &config.model, &trained, false).expect("export");
+
+    let (model_config, init) = warm_start(&export).expect("warm start");
+    assert_eq!(model_config, config.model);
+    let warm_config = TrainConfig {
+        init: Some(init.clone()),
+        ..tiny_run()
+    };
+    let start = warm_start_weights(&warm_config, &init, &device).expect("weights");
+    let init_params = crate::model::tests::params(&trained);
+    assert_eq!(crate::model::tests::params(&start), init_params);
+
+    // One Adam step moves no parameter by more than the LR: the run trained on from the
+    // folder, not from its seeded initialisation. (The velocity network and the flow: the
+    // encoder's BatchNorm statistics move with each batch, not by Adam.)
+    let warm = temp("warm");
+    train(warm_config.clone(), &options(&warm, false, Some(1))).expect("warm run");
+    assert_eq!(read_config(&warm).expect("config").init, Some(init.clone()));
+    let (_, stepped, _) = load_model(&warm, &device).expect("warm model");
+    let seeded = GenSwarms::seeded(&config.model, &device, data::init_seed(&warm_config));
+    let adam_params = |m: &GenSwarms| {
+        let mut p = crate::model::tests::params(&m.velocity);
+        p.extend(crate::model::tests::params(&m.flow));
+        p
+    };
+    let init_adam = adam_params(&trained);
+    let max_moved = |m: &GenSwarms| {
+        adam_params(m)
+            .iter()
+            .flatten()
+            .zip(init_adam.iter().flatten())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max)
+    };
+    let lr = warm_config.lr as f32;
+    assert!(max_moved(&stepped) <= lr * 1.01, "{}", max_moved(&stepped));
+    assert!(max_moved(&seeded) > 10.0 * lr, "{}", max_moved(&seeded));
+
+    // A folder that changed after the run recorded it is refused, naming it.
+    let other = GenSwarms::seeded(&config.model, &device, 7);
+    weights::save_dir(&export, &config.model, &other, false).expect("overwrite");
+    let err = warm_start_weights(&warm_config, &init, &device).expect_err("changed folder");
+    assert!(err.to_string().contains("changed"), "{err}");
+    let err = warm_start(&base.join("missing")).expect_err("no folder");
+    assert!(err.to_string().contains("model.toml"), "{err}");
+    for d in [base, warm] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
