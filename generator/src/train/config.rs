@@ -65,7 +65,7 @@ pub struct TrainConfig {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WarmStart {
-    /// The folder (`model.toml` + `model.safetensors`) as given.
+    /// The folder (`model.toml` + `model.safetensors`), made absolute.
     pub dir: String,
     /// SHA-256 of its `model.safetensors`.
     pub sha256: String,

@@ -79,8 +79,13 @@ impl Pool {
                 }
             }
         }
-        h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+        hex(&h.finalize())
     }
+}
+
+/// Lower-case hexadecimal of `bytes` (how run files write a SHA-256).
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Pool indices of epoch `epoch`: a seeded permutation.

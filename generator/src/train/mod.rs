@@ -165,10 +165,7 @@ fn read_warm_start(dir: &Path) -> Result<(ModelConfig, WarmStart, Vec<u8>), Trai
     let model = weights::parse_config(&text, &cfg_path)?;
     let weights_path = dir.join("model.safetensors");
     let bytes = std::fs::read(&weights_path).map_err(|e| unreadable(&weights_path, e))?;
-    let sha256 = sha2::Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let sha256 = data::hex(&sha2::Sha256::digest(&bytes));
     // Absolute, so a resume from another directory finds it again.
     let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
     let init = WarmStart {
