@@ -242,6 +242,31 @@ pub struct OrcaConfig {
     /// Spatial index of the neighbour search (same neighbours either way; ties may order
     /// differently).
     pub index: NeighborIndexKind,
+    /// Search at least as far as the one-step reach (see [`OrcaConfig::search_dist`]) when
+    /// `neighbor_dist` is shorter. `false` searches exactly `neighbor_dist`, as RVO2-3D does.
+    pub safe_reach: bool,
+}
+
+impl OrcaConfig {
+    /// The distance from which two drones at the speed limit can come closer than the
+    /// combined radius within one step of `dt`: 2·radius + 2·max_speed·dt.
+    pub fn one_step_reach(&self, dt: f32) -> f32 {
+        2.0 * self.radius + 2.0 * self.max_speed * dt
+    }
+
+    /// The radius the neighbour search uses at step `dt`. RVO2-3D leaves `neighbor_dist` to the
+    /// user ("if the number is too low, the simulation will not be safe"): a drone beyond it is
+    /// unseen, yet one within the one-step reach can close to a collision before the next
+    /// step sees it. The paper profile's 0.1 lies below even its combined radius 0.12 (reach
+    /// 0.24 at K = 100), and its shows end with drones closer than κ (docs/results.md), so by
+    /// default the search extends to the reach.
+    pub fn search_dist(&self, dt: f32) -> f32 {
+        if self.safe_reach {
+            self.neighbor_dist.max(self.one_step_reach(dt))
+        } else {
+            self.neighbor_dist
+        }
+    }
 }
 
 impl Default for OrcaConfig {
@@ -253,6 +278,7 @@ impl Default for OrcaConfig {
             radius: 0.06,
             max_speed: 6.0,
             index: NeighborIndexKind::Grid,
+            safe_reach: true,
         }
     }
 }

@@ -67,8 +67,17 @@ impl OrcaAvoidance {
             t => t as usize,
         };
         let m = config.drones as usize;
+        let params = OrcaParams::from_config(&config.orca, config.dt());
+        if params.neighbor_dist > config.orca.neighbor_dist {
+            log::info!(
+                "ORCA searches neighbours within {:.3}, the one-step reach, beyond \
+                 orca.neighbor_dist = {} (orca.safe_reach = false keeps RVO2-3D's search)",
+                params.neighbor_dist,
+                config.orca.neighbor_dist
+            );
+        }
         Self {
-            orca: Orca::new(OrcaParams::from_config(&config.orca, config.dt()), threads),
+            orca: Orca::new(params, threads),
             scale_m: config.metrics.scale_m,
             pos: Vec::with_capacity(m),
             vel: Vec::with_capacity(m),

@@ -7,10 +7,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
-use genswarms_common::config::NeighborIndexKind;
+use genswarms_common::config::{NeighborIndexKind, OrcaConfig};
 use genswarms_common::points;
 use genswarms_navigator::fly::{FlyOptions, fly, write_trajectory};
-use genswarms_navigator::orca::{NeighborIndex, OrcaParams};
+use genswarms_navigator::orca::OrcaParams;
 
 /// Runs the navigator of a genswarms show: it owns the drones, publishes their state, applies
 /// the avoidance stage (ORCA-3D by default) to the generator's field and integrates, in
@@ -59,9 +59,14 @@ struct FlyArgs {
     /// Speed limit (m/s)
     #[arg(long, default_value_t = 10.0)]
     max_speed: f32,
-    /// Neighbour search radius (m)
+    /// Neighbour search radius (m); widened to the one-step reach 2·radius + 2·max-speed·dt
+    /// when shorter (see --exact-search)
     #[arg(long, default_value_t = 10.0)]
     neighbor_dist: f32,
+    /// Search exactly --neighbor-dist, as RVO2-3D does, even below the one-step reach (a
+    /// drone beyond the search can then collide before the next step sees it)
+    #[arg(long)]
+    exact_search: bool,
     /// Neighbours considered per drone
     #[arg(long, default_value_t = 10)]
     max_neighbors: usize,
@@ -129,18 +134,16 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
     };
-    let params = OrcaParams {
-        time_step: a.dt,
+    let orca = OrcaConfig {
         neighbor_dist: a.neighbor_dist,
-        max_neighbors: a.max_neighbors,
+        max_neighbors: u32::try_from(a.max_neighbors).unwrap_or(u32::MAX),
         time_horizon: a.time_horizon,
         radius: a.radius,
         max_speed: a.max_speed,
-        index: match a.index {
-            NeighborIndexKind::Grid => NeighborIndex::Grid,
-            NeighborIndexKind::KdTree => NeighborIndex::KdTree,
-        },
+        index: a.index,
+        safe_reach: !a.exact_search,
     };
+    let params = OrcaParams::from_config(&orca, a.dt);
     let n = from.len();
     let (traj, mut summary) = fly(&FlyOptions {
         from,

@@ -257,10 +257,15 @@ pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
     let o = &summary.orca;
     s.push_str(&format!(
         "\nORCA (model units, flow time): radius {} per drone (centres kept {} apart; κ = 0.06), \
-         neighbour distance {}, {} neighbours, time horizon {}, speed limit {}.\n",
+         neighbour distance {}{}, {} neighbours, time horizon {}, speed limit {}.\n",
         o.radius,
         2.0 * o.radius,
         o.neighbor_dist,
+        if o.safe_reach {
+            " (searched to at least the one-step reach 2·radius + 2·speed limit/K)"
+        } else {
+            " (searched exactly, as RVO2-3D does)"
+        },
         o.max_neighbors,
         o.time_horizon,
         o.max_speed

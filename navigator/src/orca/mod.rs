@@ -69,11 +69,12 @@ pub struct OrcaParams {
 }
 
 impl OrcaParams {
-    /// The `[orca]` section of a config, with time step `dt` (1/K in the pipeline).
+    /// The `[orca]` section of a config, with time step `dt` (1/K in the pipeline); the
+    /// search radius is [`OrcaConfig::search_dist`].
     pub fn from_config(orca: &OrcaConfig, dt: f32) -> Self {
         Self {
             time_step: dt,
-            neighbor_dist: orca.neighbor_dist,
+            neighbor_dist: orca.search_dist(dt),
             max_neighbors: orca.max_neighbors as usize,
             time_horizon: orca.time_horizon,
             radius: orca.radius,

@@ -241,3 +241,36 @@ fn a_nan_preferred_velocity_never_reaches_a_position() {
     }
     assert_eq!(sim.guards().nonfinite_pref, 10);
 }
+
+#[test]
+fn the_search_reaches_every_drone_that_could_collide_within_one_step() {
+    // The paper profile (radius 0.06, speed limit 6, neighbour distance 0.1) at K = 100: two
+    // drones 0.15 apart fly at each other at full speed. RVO2-3D's search (0.1) does not see
+    // the other one, and one step closes 0.12; the one-step reach (0.24) does.
+    let config = genswarms_common::config::OrcaConfig::default();
+    let dt = 0.01;
+    assert!((config.one_step_reach(dt) - 0.24).abs() < 1e-6);
+    let closest = |safe_reach: bool| {
+        let config = genswarms_common::config::OrcaConfig {
+            safe_reach,
+            ..config.clone()
+        };
+        let start = [[0.0, 0.0, 0.0], [0.15, 0.0, 0.0]];
+        let goals = [[100.0, 0.0, 0.0], [-100.0, 0.0, 0.0]];
+        let mut sim = Simulator::new(OrcaParams::from_config(&config, dt), 1, &start, [0.0; 3]);
+        let mut closest = f32::INFINITY;
+        for _ in 0..30 {
+            steer(&mut sim, &goals, config.max_speed);
+            sim.step();
+            closest = closest.min(dist(sim.positions()[0], sim.positions()[1]));
+        }
+        closest
+    };
+    let raw = closest(false);
+    assert!(
+        raw < 0.06,
+        "RVO2-3D's search should miss the pair: closest {raw}"
+    );
+    let safe = closest(true);
+    assert!(safe >= 0.12 * (1.0 - 1e-3), "closest approach {safe}");
+}
