@@ -1,6 +1,7 @@
 //! ORCA-3D behaviour tests (method-spec §12 and issue 3's list).
 
 use super::*;
+use genswarms_common::config::OrcaConfig;
 use rand::{RngExt, SeedableRng};
 
 /// The benchmark's agent parameters: radius 1 m, 10 m/s, neighbours within 10 m, τ 2 s, Δt 0.1 s.
@@ -247,11 +248,11 @@ fn the_search_reaches_every_drone_that_could_collide_within_one_step() {
     // The paper profile (radius 0.06, speed limit 6, neighbour distance 0.1) at K = 100: two
     // drones 0.15 apart fly at each other at full speed. RVO2-3D's search (0.1) does not see
     // the other one, and one step closes 0.12; the one-step reach (0.24) does.
-    let config = genswarms_common::config::OrcaConfig::default();
+    let config = OrcaConfig::default();
     let dt = 0.01;
     assert!((config.one_step_reach(dt) - 0.24).abs() < 1e-6);
     let closest = |safe_reach: bool| {
-        let config = genswarms_common::config::OrcaConfig {
+        let config = OrcaConfig {
             safe_reach,
             ..config.clone()
         };
