@@ -5,6 +5,7 @@
 //! `docs/results.md` can be regenerated from the JSON files at any time ([`update_doc`]); a
 //! test checks that the committed document matches its committed JSON.
 
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
 use genswarms_monitor::report::RunReport;
@@ -438,7 +439,9 @@ pub fn block_of<'d>(doc: &'d str, name: &str) -> Option<&'d str> {
 
 /// Rewrites the generated block `name` in the document at `path` with this evaluation, and
 /// keeps the JSON it was rendered from next to it (`<doc stem>/<name>/summary.json` and
-/// `report.json`), so the block can always be checked against its data.
+/// `report.json`), so the block can always be checked against its data. The document is
+/// locked while it is read and rewritten, so evaluations that finish together (two lanes of
+/// `scripts/regenerate-results.sh`) both keep their blocks.
 pub fn update_doc(
     path: &Path,
     name: &str,
@@ -454,9 +457,21 @@ pub fn update_doc(
         let p = data.join(file);
         std::fs::write(&p, json.expect("evaluation data serialises")).map_err(|e| io(&p, e))?;
     }
-    let doc = std::fs::read_to_string(path).unwrap_or_default();
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| io(path, e))?;
+    file.lock().map_err(|e| io(path, e))?;
+    let mut doc = String::new();
+    file.read_to_string(&mut doc).map_err(|e| io(path, e))?;
     let text = with_block(&doc, name, &render(summary, rows));
-    std::fs::write(path, text).map_err(|e| io(path, e))
+    file.seek(SeekFrom::Start(0))
+        .and_then(|_| file.set_len(0))
+        .and_then(|()| file.write_all(text.as_bytes()))
+        .map_err(|e| io(path, e))
 }
 
 /// Re-renders every generated block of the document at `path` from the JSON stored next to
@@ -536,6 +551,51 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 0, "docs/results/ holds no evaluation");
+    }
+
+    /// Evaluations that finish at the same moment (the two lanes of
+    /// scripts/regenerate-results.sh) must not overwrite each other's blocks.
+    #[test]
+    fn blocks_written_at_once_are_all_kept() {
+        let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/results/table1-radius");
+        let read = |f: &str| std::fs::read_to_string(data.join(f)).expect("committed JSON");
+        let summary: EvalSummary = serde_json::from_str(&read("summary.json")).unwrap();
+        let rows: Vec<RunReport> = serde_json::from_str(&read("report.json")).unwrap();
+        let dir = std::env::temp_dir().join(format!("gs-doc-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let doc = dir.join("page.md");
+        std::fs::write(&doc, "intro\n").unwrap();
+        let names: Vec<String> = (0..8).map(|i| format!("block{i}")).collect();
+        std::thread::scope(|s| {
+            for name in &names {
+                s.spawn(|| update_doc(&doc, name, &summary, &rows).unwrap());
+            }
+        });
+        let text = std::fs::read_to_string(&doc).unwrap();
+        assert!(text.starts_with("intro\n"));
+        for name in &names {
+            assert_eq!(
+                block_of(&text, name),
+                Some(render(&summary, &rows).as_str()),
+                "{name}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The settings files the ablation blocks' commands name are valid show configs.
+    #[test]
+    fn the_ablation_configs_load() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/results/configs");
+        let mut loaded = 0;
+        for entry in std::fs::read_dir(&dir).expect("docs/results/configs/") {
+            let path = entry.unwrap().path();
+            genswarms_common::config::ShowConfig::load(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            loaded += 1;
+        }
+        assert_eq!(loaded, 2);
     }
 
     #[test]
