@@ -1,5 +1,6 @@
 //! Table 1 and Table 2 in the paper's layout, our numbers next to the paper's (method-spec
-//! §9), the paper's qualitative claims checked on our numbers, and where the time went.
+//! §9), the paper's qualitative claims checked on our numbers and on its own, and where the
+//! time went.
 //!
 //! Everything here is computed from the evaluation summary and the monitor's report rows, so
 //! `docs/results.md` can be regenerated from the JSON files at any time ([`update_doc`]); a
