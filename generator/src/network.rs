@@ -76,6 +76,49 @@ pub fn load_model_for(
     Ok((config, model))
 }
 
+/// Where the weights `load_model_for(dir, objective)` loads come from: the folder (or the
+/// bundled folder's name) and the SHA-256 of its `model.safetensors`, so a result can say which
+/// weights made it.
+pub fn weights_provenance(
+    dir: Option<&Path>,
+    objective: Objective,
+) -> crate::Result<WeightsProvenance> {
+    use sha2::Digest;
+    let (folder, bytes) = match dir {
+        Some(d) => {
+            let path = d.join("model.safetensors");
+            let bytes = std::fs::read(&path).map_err(|e| crate::Error::Output {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            (d.display().to_string(), bytes)
+        }
+        None => {
+            let bundled = match objective {
+                Objective::Cfm => &BUNDLED_CFM,
+                Objective::Diffusion => &BUNDLED_DIFFUSION,
+            };
+            (
+                format!("{} (bundled)", bundled.folder),
+                bundled.weights.to_vec(),
+            )
+        }
+    };
+    Ok(WeightsProvenance {
+        folder,
+        sha256: crate::train::data::hex(&sha2::Sha256::digest(&bytes)),
+    })
+}
+
+/// A model's folder and the SHA-256 of its weights file.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct WeightsProvenance {
+    /// The folder given, or the bundled folder's name with "(bundled)".
+    pub folder: String,
+    /// SHA-256 of `model.safetensors`, hex.
+    pub sha256: String,
+}
+
 /// Parses a category name, listing the valid ones on failure.
 pub fn parse_category(name: &str, served: &[Category]) -> crate::Result<Category> {
     let found = Category::ALL.iter().find(|c| c.name() == name).copied();
@@ -256,5 +299,37 @@ pub fn field_source(config: &ShowConfig) -> crate::Result<Box<dyn FieldSource>> 
         Ok(Box::new(NetworkField::from_config(config)?))
     } else {
         Ok(Box::new(crate::target::TargetField::from_config(config)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bundled model's provenance is the hash of the committed file it was compiled from,
+    /// and naming that folder gives the same hash.
+    #[test]
+    fn the_bundled_weights_are_named_by_the_hash_of_their_file() {
+        use sha2::Digest;
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
+        let file = std::fs::read(dir.join("model.safetensors")).expect("committed weights");
+        let expected = crate::train::data::hex(&sha2::Sha256::digest(&file));
+        let bundled = weights_provenance(None, Objective::Cfm).unwrap();
+        assert_eq!(bundled.sha256, expected);
+        assert_eq!(bundled.folder, "models/default (bundled)");
+        assert_eq!(
+            weights_provenance(Some(&dir), Objective::Cfm)
+                .unwrap()
+                .sha256,
+            expected
+        );
+        let diffusion = weights_provenance(None, Objective::Diffusion).unwrap();
+        assert_ne!(diffusion.sha256, expected);
+        let missing = weights_provenance(Some(Path::new("/nonexistent-model")), Objective::Cfm);
+        let message = missing.unwrap_err().to_string();
+        assert!(
+            message.contains("/nonexistent-model/model.safetensors"),
+            "{message}"
+        );
     }
 }

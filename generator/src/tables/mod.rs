@@ -33,6 +33,7 @@ use genswarms_monitor::record::concat::concat;
 use genswarms_monitor::report::{self, ReportOptions, RunReport, Stat, read_recording};
 
 use crate::data::{self, Category, ScaleMode, Selection, Split};
+use crate::network::WeightsProvenance;
 use crate::show::{ShowSummary, run_show};
 
 /// A method of Table 1 (method-spec §7).
@@ -210,6 +211,11 @@ pub struct EvalSummary {
     pub reference: PathBuf,
     /// The command that produced the evaluation (its last invocation when resumed).
     pub command: String,
+    /// The weights the methods flew: the Gen-Swarms model (CFM, Gen-Swarms) and the Diffusion
+    /// model, each with its folder and SHA-256 (empty in summaries written before it was
+    /// recorded).
+    #[serde(default)]
+    pub models: Vec<(String, WeightsProvenance)>,
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> crate::Error {
@@ -377,6 +383,7 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
         wall_s: started.elapsed().as_secs_f64(),
         reference,
         command: options.command.clone(),
+        models: provenance(options, &plans)?,
     };
     let p = out.join(format!("{name}.json"));
     let json = serde_json::to_string_pretty(&summary).expect("the summary serialises");
@@ -391,6 +398,27 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
         }
     }
     Ok((summary, rows))
+}
+
+/// The weights behind each planned method: CFM and Gen-Swarms fly the Gen-Swarms model,
+/// Diffusion its own; CFM+ORCA flies to CFM's shapes and has none of its own.
+fn provenance(
+    options: &EvalOptions,
+    plans: &[RunPlan],
+) -> crate::Result<Vec<(String, WeightsProvenance)>> {
+    let mut models: Vec<(String, WeightsProvenance)> = Vec::new();
+    for p in plans {
+        let (name, dir, objective) = match p.method {
+            Method::Cfm | Method::GenSwarms => ("Gen-Swarms", &options.model, Objective::Cfm),
+            Method::Diffusion => ("Diffusion", &options.diffusion_model, Objective::Diffusion),
+            Method::CfmOrca => continue,
+        };
+        if !models.iter().any(|(n, _)| n == name) {
+            let weights = crate::network::weights_provenance(dir.as_deref(), objective)?;
+            models.push((name.to_string(), weights));
+        }
+    }
+    Ok(models)
 }
 
 /// The first `samples` test-split shapes of the category (model units), as the report's

@@ -279,6 +279,14 @@ pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
          squared Chamfer distance at the quality scale (shape_bbox ×100, §8.1). Means over \
          samples; report.json has median, std, min and max.\n",
     );
+    if !summary.models.is_empty() {
+        let models: Vec<String> = summary
+            .models
+            .iter()
+            .map(|(name, w)| format!("{name} `{}` (weights SHA-256 `{}`)", w.folder, w.sha256))
+            .collect();
+        s.push_str(&format!("\nModels: {}.\n", models.join("; ")));
+    }
     s.push_str(&timing(summary));
     s
 }
