@@ -65,10 +65,7 @@ pub fn load_model_for(
     if let Some(d) = dir {
         return Ok(weights::load_dir(d, &device)?);
     }
-    let bundled = match objective {
-        Objective::Cfm => &BUNDLED_CFM,
-        Objective::Diffusion => &BUNDLED_DIFFUSION,
-    };
+    let bundled = bundled(objective);
     let folder = format!("<bundled>/{}", bundled.folder);
     let config = weights::parse_config(bundled.config, &PathBuf::from(&folder).join("model.toml"))?;
     let path = PathBuf::from(&folder).join("model.safetensors");
@@ -83,31 +80,35 @@ pub fn weights_provenance(
     dir: Option<&Path>,
     objective: Objective,
 ) -> crate::Result<WeightsProvenance> {
-    use sha2::Digest;
-    let (folder, bytes) = match dir {
+    use crate::train::data::sha256_hex;
+    Ok(match dir {
         Some(d) => {
             let path = d.join("model.safetensors");
             let bytes = std::fs::read(&path).map_err(|e| crate::Error::Output {
                 path: path.clone(),
                 message: e.to_string(),
             })?;
-            (d.display().to_string(), bytes)
+            WeightsProvenance {
+                folder: d.display().to_string(),
+                sha256: sha256_hex(&bytes),
+            }
         }
         None => {
-            let bundled = match objective {
-                Objective::Cfm => &BUNDLED_CFM,
-                Objective::Diffusion => &BUNDLED_DIFFUSION,
-            };
-            (
-                format!("{} (bundled)", bundled.folder),
-                bundled.weights.to_vec(),
-            )
+            let bundled = bundled(objective);
+            WeightsProvenance {
+                folder: format!("{} (bundled)", bundled.folder),
+                sha256: sha256_hex(bundled.weights),
+            }
         }
-    };
-    Ok(WeightsProvenance {
-        folder,
-        sha256: crate::train::data::hex(&sha2::Sha256::digest(&bytes)),
     })
+}
+
+/// The model compiled in for `objective`.
+fn bundled(objective: Objective) -> &'static Bundled {
+    match objective {
+        Objective::Cfm => &BUNDLED_CFM,
+        Objective::Diffusion => &BUNDLED_DIFFUSION,
+    }
 }
 
 /// A model's folder and the SHA-256 of its weights file.
@@ -310,10 +311,9 @@ mod tests {
     /// and naming that folder gives the same hash.
     #[test]
     fn the_bundled_weights_are_named_by_the_hash_of_their_file() {
-        use sha2::Digest;
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
         let file = std::fs::read(dir.join("model.safetensors")).expect("committed weights");
-        let expected = crate::train::data::hex(&sha2::Sha256::digest(&file));
+        let expected = crate::train::data::sha256_hex(&file);
         let bundled = weights_provenance(None, Objective::Cfm).unwrap();
         assert_eq!(bundled.sha256, expected);
         assert_eq!(bundled.folder, "models/default (bundled)");

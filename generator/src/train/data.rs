@@ -88,6 +88,12 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The SHA-256 of `bytes`, in hex (how a warm start and an evaluation name a weights file).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    hex(&sha2::Sha256::digest(bytes))
+}
+
 /// Pool indices of epoch `epoch`: a seeded permutation.
 pub fn epoch_order(config: &TrainConfig, len: usize, epoch: u64) -> Vec<usize> {
     let mut order: Vec<usize> = (0..len).collect();
