@@ -13,6 +13,8 @@
 #   DOC=docs/results.md  the document to update (its JSON goes to <DOC without .md>/<block>/)
 #   FIGURES=<DOC's folder>/figures/results   where Table 1's figures are copied (the names
 #                        already there; none when the folder does not exist)
+#   BIN=target/release   where generator, navigator and monitor are (a copy lets you rebuild
+#                        while the script runs)
 #   KEEP_RECORDINGS=1    keep the MCAP recordings (by default deleted once an evaluation's
 #                        report is written; everything the page uses is kept)
 #
@@ -26,7 +28,7 @@ JOBS=${JOBS:-2}
 RUNS=${RUNS:-runs/results}
 DOC=${DOC:-docs/results.md}
 FIGURES=${FIGURES:-$(dirname "$DOC")/figures/results}
-BIN=target/release
+BIN=${BIN:-target/release}
 
 if [[ ! -x $BIN/generator || ! -x $BIN/navigator || ! -x $BIN/monitor ]]; then
     echo "error: $BIN/{generator,navigator,monitor} missing; run: cargo build --release --bins" >&2
