@@ -90,13 +90,15 @@ pub fn weights_provenance(
             })?;
             WeightsProvenance {
                 folder: d.display().to_string(),
+                bundled: false,
                 sha256: sha256_hex(&bytes),
             }
         }
         None => {
             let bundled = bundled(objective);
             WeightsProvenance {
-                folder: format!("{} (bundled)", bundled.folder),
+                folder: bundled.folder.to_string(),
+                bundled: true,
                 sha256: sha256_hex(bundled.weights),
             }
         }
@@ -114,8 +116,11 @@ fn bundled(objective: Objective) -> &'static Bundled {
 /// A model's folder and the SHA-256 of its weights file.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct WeightsProvenance {
-    /// The folder given, or the bundled folder's name with "(bundled)".
+    /// The folder given, or the folder the bundled weights were compiled from.
     pub folder: String,
+    /// Whether the weights are the ones compiled into the binary (no folder was given).
+    #[serde(default)]
+    pub bundled: bool,
     /// SHA-256 of `model.safetensors`, hex.
     pub sha256: String,
 }
@@ -316,7 +321,8 @@ mod tests {
         let expected = crate::train::data::sha256_hex(&file);
         let bundled = weights_provenance(None, Objective::Cfm).unwrap();
         assert_eq!(bundled.sha256, expected);
-        assert_eq!(bundled.folder, "models/default (bundled)");
+        assert_eq!(bundled.folder, "models/default");
+        assert!(bundled.bundled);
         assert_eq!(
             weights_provenance(Some(&dir), Objective::Cfm)
                 .unwrap()

@@ -283,7 +283,13 @@ pub fn render(summary: &EvalSummary, rows: &[RunReport]) -> String {
         let models: Vec<String> = summary
             .models
             .iter()
-            .map(|(name, w)| format!("{name} `{}` (weights SHA-256 `{}`)", w.folder, w.sha256))
+            .map(|(name, w)| {
+                let origin = if w.bundled { "bundled; " } else { "" };
+                format!(
+                    "{name} `{}` ({origin}weights SHA-256 `{}`)",
+                    w.folder, w.sha256
+                )
+            })
             .collect();
         s.push_str(&format!("\nModels: {}.\n", models.join("; ")));
     }
