@@ -83,11 +83,7 @@ pub fn weights_provenance(
     use crate::train::data::sha256_hex;
     Ok(match dir {
         Some(d) => {
-            let path = d.join("model.safetensors");
-            let bytes = std::fs::read(&path).map_err(|e| crate::Error::Output {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
+            let (_, bytes) = weights::read_weights(d)?;
             WeightsProvenance {
                 folder: d.display().to_string(),
                 bundled: false,

@@ -120,13 +120,26 @@ pub fn from_safetensors(
 
 /// A model directory: `model.toml` (the [`ModelConfig`]) and `model.safetensors`.
 pub fn load_dir(dir: &Path, device: &Device) -> Result<(ModelConfig, GenSwarms), WeightsError> {
+    let (config, weights, bytes) = read_dir(dir)?;
+    let model = from_safetensors(&config, bytes, &weights, device)?;
+    Ok((config, model))
+}
+
+/// A model directory's validated config, the path of its weights file and that file's bytes,
+/// without building the network (what a warm start needs).
+pub fn read_dir(dir: &Path) -> Result<(ModelConfig, PathBuf, Vec<u8>), WeightsError> {
     let cfg_path = dir.join("model.toml");
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| io(&cfg_path, e))?;
     let config = parse_config(&text, &cfg_path)?;
+    let (weights, bytes) = read_weights(dir)?;
+    Ok((config, weights, bytes))
+}
+
+/// A model directory's `model.safetensors`: its path and bytes.
+pub fn read_weights(dir: &Path) -> Result<(PathBuf, Vec<u8>), WeightsError> {
     let weights = dir.join("model.safetensors");
     let bytes = std::fs::read(&weights).map_err(|e| io(&weights, e))?;
-    let model = from_safetensors(&config, bytes, &weights, device)?;
-    Ok((config, model))
+    Ok((weights, bytes))
 }
 
 /// Parses and validates a `model.toml`.

@@ -156,14 +156,9 @@ pub fn warm_start(dir: &Path) -> Result<(ModelConfig, WarmStart), TrainError> {
 
 /// [`warm_start`] and the bytes of the weights it hashed.
 fn read_warm_start(dir: &Path) -> Result<(ModelConfig, WarmStart, Vec<u8>), TrainError> {
-    // A folder that cannot be read is the caller's input, not a failure of the run.
-    let unreadable =
-        |path: &Path, e: std::io::Error| TrainError::BadInput(format!("{}: {e}", path.display()));
-    let cfg_path = dir.join("model.toml");
-    let text = std::fs::read_to_string(&cfg_path).map_err(|e| unreadable(&cfg_path, e))?;
-    let model = weights::parse_config(&text, &cfg_path)?;
-    let weights_path = dir.join("model.safetensors");
-    let bytes = std::fs::read(&weights_path).map_err(|e| unreadable(&weights_path, e))?;
+    // A folder that cannot be read is the caller's input (a weights error), not a failure of
+    // the run.
+    let (model, _, bytes) = weights::read_dir(dir)?;
     let sha256 = data::sha256_hex(&bytes);
     // Absolute, so a resume from another directory finds it again.
     let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
