@@ -63,6 +63,10 @@ pub struct EvalOptions {
     pub seed: u64,
     /// Also compute 1-NNA (three more CD matrices).
     pub nna: bool,
+    /// Points of each oracle shape the encoder sees with [`Latents::Encoded`] (`None`: all of
+    /// them). The max-pool's features grow with the points pooled, so the training run's
+    /// `encoder_points` gives the encoder the view it was trained on.
+    pub encoder_points: Option<usize>,
     /// Show progress bars.
     pub progress: bool,
 }
@@ -96,6 +100,14 @@ pub fn evaluate(
     options: &EvalOptions,
     out: &Path,
 ) -> crate::Result<Vec<CategoryResult>> {
+    if let (Latents::Prior, Some(k)) = (options.latents, options.encoder_points) {
+        return Err(genswarms_common::Error::Config {
+            field: "--encoder-points",
+            value: k.to_string(),
+            expected: "only with --latents encoded (prior samples use no encoder)",
+        }
+        .into());
+    }
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut results = Vec::new();
@@ -138,7 +150,10 @@ pub fn evaluate(
         let progress = |d: usize| bar.set_position(d as u64);
         let generated = match options.latents {
             Latents::Prior => model::sample_clouds(model, config, spec, &mut rng, &progress),
-            Latents::Encoded => reconstructions(model, &oracle, spec, &mut rng, &progress),
+            Latents::Encoded => {
+                let views = encoder_views(&oracle, options.encoder_points, options.seed);
+                reconstructions(model, &views, spec, &mut rng, &progress)
+            }
         };
         let sample_s = t0.elapsed().as_secs_f64();
         bar.set_message("distances");
@@ -204,6 +219,19 @@ pub fn evaluate(
     Ok(results)
 }
 
+/// What the encoder sees of each shape: a seeded subset of `points` points, or all of them.
+/// Its own stream, so the samples' X_T draws do not depend on it.
+fn encoder_views(shapes: &[Vec<[f32; 3]>], points: Option<usize>, seed: u64) -> Vec<Vec<[f32; 3]>> {
+    let Some(k) = points else {
+        return shapes.to_vec();
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x454e_434f_4445_5200);
+    shapes
+        .iter()
+        .map(|c| crate::train::data::subsample(c, k, &mut rng))
+        .collect()
+}
+
 /// Samples whose latents are the encoder's means for `shapes` (X_T and the sampler as in
 /// [`model::sample_clouds`]).
 fn reconstructions(
@@ -239,6 +267,10 @@ pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
             .latents
             .source()
             .map_or_else(String::new, |s| format!("; latents: {s}"))
+            + &match (options.latents, options.encoder_points) {
+                (Latents::Encoded, Some(k)) => format!(", {k} points each"),
+                _ => String::new(),
+            }
     );
     s.push_str(
         "| category | n | COV | oracle COV | COV ratio | MMD | oracle MMD | MMD ratio | goals |\n",

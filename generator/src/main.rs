@@ -334,6 +334,11 @@ struct EvaluateArgs {
     /// perfect prior, to tell whether the prior or the decoder limits the model)
     #[arg(long, value_enum, default_value = "prior")]
     latents: genswarms_generator::evaluate::Latents,
+    /// With --latents encoded: the points of each shape the encoder sees (default: all). Its
+    /// max-pool's features grow with the points pooled, so give it the training run's
+    /// encoder_points (train.toml) to see the decoder under the encoder it was trained with
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    encoder_points: Option<u64>,
     /// Output folder
     #[arg(long, value_name = "DIR", default_value = "out/evaluate")]
     out: PathBuf,
@@ -437,6 +442,7 @@ fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
         steps: a.steps,
         seed: a.seed,
         nna: a.nna,
+        encoder_points: a.encoder_points.map(|k| k as usize),
         progress: !a.json,
     };
     let results = evaluate::evaluate(&trained, &config, &options, &a.out)?;

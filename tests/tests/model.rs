@@ -287,6 +287,40 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     assert_eq!(rows[0]["n"], 3);
     let table = std::fs::read_to_string(encoded.join("evaluation.md")).unwrap();
     assert!(table.contains("latents: the encoder's z"), "{table}");
+    // The encoder can be given the view it was trained on; prior samples have no encoder.
+    let cmd = evaluate(
+        &[
+            "--latents",
+            "encoded",
+            "--categories",
+            "guitar",
+            "--encoder-points",
+            "32",
+        ],
+        &encoded,
+    );
+    run(
+        &t,
+        "evaluate --encoder-points",
+        cmd,
+        Duration::from_secs(300),
+    )
+    .assert_code(1);
+    let table = std::fs::read_to_string(encoded.join("evaluation.md")).unwrap();
+    assert!(table.contains("training shapes, 32 points each"), "{table}");
+    let cmd = evaluate(&["--encoder-points", "32"], &t.path("eval-bad"));
+    let done = run(
+        &t,
+        "evaluate prior --encoder-points",
+        cmd,
+        Duration::from_secs(60),
+    );
+    done.assert_code(2);
+    assert!(
+        done.stderr.contains("--encoder-points = 32"),
+        "{}",
+        done.stderr
+    );
 
     // The exported model flies a show; a category it does not serve is refused.
     let mut cmd = t.command(

@@ -121,6 +121,14 @@ pub(crate) fn subset(
     scratch[..k.min(n)].to_vec()
 }
 
+/// A seeded subset of `k` points of `cloud` (all of them, reordered, when `k` ≥ its size).
+pub(crate) fn subsample(cloud: &[[f32; 3]], k: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
+    subset(cloud.len(), k, rng, &mut Vec::new())
+        .into_iter()
+        .map(|i| cloud[i])
+        .collect()
+}
+
 fn normal(r: &mut ChaCha8Rng) -> f32 {
     StandardNormal.sample(r)
 }

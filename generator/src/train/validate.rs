@@ -12,7 +12,7 @@ use crate::data::{self, Category, Selection, Split, gallery};
 use crate::model::{self, GenSwarms, LossTerms};
 
 use super::config::TrainConfig;
-use super::data::{Batcher, Pool, subset, validation_rng};
+use super::data::{Batcher, Pool, subsample, validation_rng};
 use super::{RunDir, TrainError, io_err};
 
 /// Fixed inputs of every validation of a run.
@@ -59,14 +59,6 @@ pub fn header(config: &TrainConfig) -> String {
         h.push_str(&format!(",mmd_{0},cov_{0}", c.name()));
     }
     h
-}
-
-/// A seeded subset of `k` points of `cloud`.
-fn subsample(cloud: &[[f32; 3]], k: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
-    subset(cloud.len(), k, rng, &mut Vec::new())
-        .into_iter()
-        .map(|i| cloud[i])
-        .collect()
 }
 
 impl Validator {
