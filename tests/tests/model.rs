@@ -271,42 +271,29 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
 
     // The prior-free diagnostic: latents from the encoder of the oracle's shapes.
     let encoded = t.path("eval-encoded");
-    let cmd = evaluate(
-        &["--latents", "encoded", "--categories", "guitar"],
-        &encoded,
-    );
-    let done = run(
-        &t,
-        "evaluate --latents encoded",
-        cmd,
-        Duration::from_secs(300),
-    );
-    done.assert_code(1);
+    let evaluate_encoded = |extra: &[&str], what: &str| {
+        let args = [
+            &["--latents", "encoded", "--categories", "guitar"][..],
+            extra,
+        ]
+        .concat();
+        let done = run(
+            &t,
+            what,
+            evaluate(&args, &encoded),
+            Duration::from_secs(300),
+        );
+        done.assert_code(1);
+        let table = std::fs::read_to_string(encoded.join("evaluation.md")).unwrap();
+        (done, table)
+    };
+    let (done, table) = evaluate_encoded(&[], "evaluate --latents encoded");
     let rows: serde_json::Value = serde_json::from_str(&done.stdout).unwrap();
     assert_eq!(rows.as_array().unwrap().len(), 1);
     assert_eq!(rows[0]["n"], 3);
-    let table = std::fs::read_to_string(encoded.join("evaluation.md")).unwrap();
     assert!(table.contains("latents: the encoder's z"), "{table}");
     // The encoder can be given the view it was trained on; prior samples have no encoder.
-    let cmd = evaluate(
-        &[
-            "--latents",
-            "encoded",
-            "--categories",
-            "guitar",
-            "--encoder-points",
-            "32",
-        ],
-        &encoded,
-    );
-    run(
-        &t,
-        "evaluate --encoder-points",
-        cmd,
-        Duration::from_secs(300),
-    )
-    .assert_code(1);
-    let table = std::fs::read_to_string(encoded.join("evaluation.md")).unwrap();
+    let (_, table) = evaluate_encoded(&["--encoder-points", "32"], "evaluate --encoder-points");
     assert!(table.contains("training shapes, 32 points each"), "{table}");
     let cmd = evaluate(&["--encoder-points", "32"], &t.path("eval-bad"));
     let done = run(
