@@ -11,6 +11,7 @@
 //! of prior draws: the decoder's quality under a perfect prior. Against the oracle it tells
 //! whether the prior (few modes drawn) or the decoder (blurred shapes) holds the model back.
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use rand::SeedableRng;
@@ -221,15 +222,21 @@ pub fn evaluate(
 
 /// What the encoder sees of each shape: a seeded subset of `points` points, or all of them.
 /// Its own stream, so the samples' X_T draws do not depend on it.
-fn encoder_views(shapes: &[Vec<[f32; 3]>], points: Option<usize>, seed: u64) -> Vec<Vec<[f32; 3]>> {
+fn encoder_views(
+    shapes: &[Vec<[f32; 3]>],
+    points: Option<usize>,
+    seed: u64,
+) -> Cow<'_, [Vec<[f32; 3]>]> {
     let Some(k) = points else {
-        return shapes.to_vec();
+        return Cow::Borrowed(shapes);
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x454e_434f_4445_5200);
-    shapes
-        .iter()
-        .map(|c| crate::train::data::subsample(c, k, &mut rng))
-        .collect()
+    Cow::Owned(
+        shapes
+            .iter()
+            .map(|c| crate::train::data::subsample(c, k, &mut rng))
+            .collect(),
+    )
 }
 
 /// Samples whose latents are the encoder's means for `shapes` (X_T and the sampler as in
