@@ -193,14 +193,15 @@ fn a_killed_generator_makes_the_navigator_fail_with_a_clear_message() {
         "navigator",
         t.command("navigator", &["--config", cfg], true),
     );
-    let generator = Proc::spawn(
-        &t,
-        "generator",
-        t.command("generator", &["node", "--config", cfg], true),
-    );
-    let stderr = t.path("navigator.stderr");
+    // The generator logs the episode's start (at debug level) only after it has accepted it,
+    // so the kill lands after the handshake: killed during the handshake, the navigator would
+    // wait ipc.startup_timeout_ms for an acceptance and report a missing peer instead.
+    let mut gen_cmd = t.command("generator", &["node", "--config", cfg], true);
+    gen_cmd.env("RUST_LOG", "warn,genswarms=debug");
+    let generator = Proc::spawn(&t, "generator", gen_cmd);
+    let stderr = t.path("generator.stderr");
     wait_until("the show to start", LONG, || {
-        std::fs::read_to_string(&stderr).is_ok_and(|s| s.contains("generator is ready"))
+        std::fs::read_to_string(&stderr).is_ok_and(|s| s.contains("episode 0 starts"))
     });
     assert!(nav.running());
     generator.signal(libc::SIGKILL);
