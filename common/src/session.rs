@@ -71,6 +71,20 @@ pub enum SessionError {
         /// The run id we used.
         run_id: String,
     },
+    /// A peer announced itself but did not accept an episode in time (it stopped or died
+    /// after its announcement).
+    #[error(
+        "the {role} announced itself but did not accept episode {episode} within {waited:?} \
+         (ipc.startup_timeout_ms): it stopped or died"
+    )]
+    NoAcceptance {
+        /// Silent role.
+        role: &'static str,
+        /// The episode it did not accept.
+        episode: u64,
+        /// How long we waited.
+        waited: Duration,
+    },
     /// The episode start message was malformed.
     #[error("malformed episode start: {0}")]
     BadStart(String),
@@ -293,18 +307,13 @@ impl NavigatorSession {
         }
     }
 
-    /// The error for a wait that timed out with only `seen` of the required roles heard from.
-    fn missing(&self, seen: &[Role], waited: Duration) -> SessionError {
-        let role = self
-            .required
+    /// The first required role not in `seen`, after a wait that timed out.
+    fn first_missing(&self, seen: &[Role]) -> &'static str {
+        self.required
             .iter()
             .find(|r| !seen.contains(r))
-            .expect("a timeout means some required role is missing");
-        SessionError::PeerMissing {
-            role: role.name(),
-            waited,
-            run_id: self.run_id.clone(),
-        }
+            .expect("a timeout means some required role is missing")
+            .name()
     }
 
     /// Waits until every required peer has announced itself.
@@ -323,7 +332,11 @@ impl NavigatorSession {
         if ok {
             Ok(())
         } else {
-            Err(self.missing(&ready, timeout))
+            Err(SessionError::PeerMissing {
+                role: self.first_missing(&ready),
+                waited: timeout,
+                run_id: self.run_id.clone(),
+            })
         }
     }
 
@@ -361,7 +374,11 @@ impl NavigatorSession {
         if ok {
             Ok(())
         } else {
-            Err(self.missing(&accepted, timeout))
+            Err(SessionError::NoAcceptance {
+                role: self.first_missing(&accepted),
+                episode,
+                waited: timeout,
+            })
         }
     }
 
@@ -415,5 +432,125 @@ impl NavigatorSession {
             }
         })?;
         Ok(gone)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ipc::IpcSettings;
+
+    /// A run of its own under a private iceoryx2 root, removed on drop.
+    struct Run {
+        ipc: IpcSettings,
+        root: std::path::PathBuf,
+    }
+
+    impl Run {
+        fn new(name: &str) -> Self {
+            let run_id = format!("{name}-{}", std::process::id());
+            let root = std::path::PathBuf::from(format!("/tmp/gs-session-{run_id}"));
+            std::fs::create_dir_all(&root).expect("ipc root");
+            let ipc = IpcSettings::new(&run_id, Some(root.clone())).expect("settings");
+            Self { ipc, root }
+        }
+
+        fn navigator(&self) -> (IpcNode, NavigatorSession) {
+            let node = self.ipc.create_node("navigator").expect("navigator node");
+            let topics = Topics::new(&self.ipc);
+            let session =
+                NavigatorSession::open(&node, &topics, self.ipc.run_id(), vec![Role::Generator])
+                    .expect("navigator session");
+            (node, session)
+        }
+
+        fn generator(&self) -> (IpcNode, PeerSession) {
+            let node = self.ipc.create_node("generator").expect("generator node");
+            let topics = Topics::new(&self.ipc);
+            let session = PeerSession::open(&node, &topics, Role::Generator, ShowConfig::default())
+                .expect("peer session");
+            (node, session)
+        }
+    }
+
+    impl Drop for Run {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.root);
+        }
+    }
+
+    #[test]
+    fn a_peer_that_announced_itself_but_never_accepts_is_named_as_such() {
+        let run = Run::new("no-accept");
+        let (_nav_node, nav) = run.navigator();
+        let (_gen_node, peer) = run.generator();
+        let wait = Duration::from_millis(300);
+        peer.announce_ready().expect("announce");
+        nav.wait_for_peers(wait)
+            .expect("the generator announced itself");
+        // The peer never polls the control topic, as if it died after its announcement.
+        let e = nav
+            .start_episode(&ShowConfig::default(), 7, 1, wait)
+            .expect_err("nobody accepts");
+        assert!(
+            matches!(
+                e,
+                SessionError::NoAcceptance {
+                    role: "generator",
+                    episode: 7,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("did not accept episode 7"), "{e}");
+    }
+
+    #[test]
+    fn a_silent_peer_is_reported_missing_with_the_run_id() {
+        let run = Run::new("missing");
+        let (_nav_node, nav) = run.navigator();
+        let e = nav
+            .wait_for_peers(Duration::from_millis(200))
+            .expect_err("nobody announced itself");
+        assert!(
+            matches!(
+                e,
+                SessionError::PeerMissing {
+                    role: "generator",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("--run-id missing-"), "{e}");
+    }
+
+    #[test]
+    fn an_accepting_peer_completes_the_handshake() {
+        let run = Run::new("accept");
+        let (_nav_node, nav) = run.navigator();
+        let accepted = std::thread::scope(|s| {
+            // The peer lives on its own thread with its own node, as in its own process.
+            let peer = s.spawn(|| {
+                let (_node, peer) = run.generator();
+                let deadline = Instant::now() + Duration::from_secs(10);
+                while Instant::now() < deadline {
+                    peer.announce_ready().expect("announce");
+                    for event in peer.poll().expect("poll") {
+                        if let ControlEvent::Start { episode, .. } = event {
+                            return Some(episode);
+                        }
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                None
+            });
+            nav.wait_for_peers(Duration::from_secs(10)).expect("ready");
+            nav.start_episode(&ShowConfig::default(), 3, 1, Duration::from_secs(10))
+                .expect("accepted");
+            peer.join().expect("peer thread")
+        });
+        assert_eq!(accepted, Some(3));
     }
 }
