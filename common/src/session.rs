@@ -440,19 +440,18 @@ mod tests {
     use super::*;
     use crate::ipc::IpcSettings;
 
-    /// A run of its own under a private iceoryx2 root, removed on drop.
+    /// A run of its own under a private iceoryx2 root (created with the first node), removed
+    /// on drop.
     struct Run {
         ipc: IpcSettings,
-        root: std::path::PathBuf,
     }
 
     impl Run {
         fn new(name: &str) -> Self {
             let run_id = format!("{name}-{}", std::process::id());
-            let root = std::path::PathBuf::from(format!("/tmp/gs-session-{run_id}"));
-            std::fs::create_dir_all(&root).expect("ipc root");
-            let ipc = IpcSettings::new(&run_id, Some(root.clone())).expect("settings");
-            Self { ipc, root }
+            let root = format!("/tmp/gs-session-{run_id}");
+            let ipc = IpcSettings::new(&run_id, Some(root.into())).expect("settings");
+            Self { ipc }
         }
 
         fn navigator(&self) -> (IpcNode, NavigatorSession) {
@@ -475,7 +474,9 @@ mod tests {
 
     impl Drop for Run {
         fn drop(&mut self) {
-            let _ = std::fs::remove_dir_all(&self.root);
+            if let Some(root) = self.ipc.root() {
+                let _ = std::fs::remove_dir_all(root);
+            }
         }
     }
 
