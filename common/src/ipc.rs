@@ -93,12 +93,16 @@ impl IpcSettings {
         Ok(config)
     }
 
+    /// The name of the node that the process of `role` registers for this run.
+    pub fn node_name(&self, role: &str) -> String {
+        format!("{role}-{}", self.run_id)
+    }
+
     /// Creates this process's node, named after its role. The node handles SIGINT and SIGTERM
     /// by making every WaitSet return, so a process can shut down cleanly.
     pub fn create_node(&self, role: &str) -> Result<IpcNode> {
         let config = self.iceoryx_config()?;
-        let name = NodeName::new(&format!("{role}-{}", self.run_id))
-            .map_err(|e| Error::ipc("node name", e))?;
+        let name = NodeName::new(&self.node_name(role)).map_err(|e| Error::ipc("node name", e))?;
         NodeBuilder::new()
             .name(&name)
             .config(&config)

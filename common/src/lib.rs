@@ -1,7 +1,8 @@
 //! Everything the three genswarms processes must agree on: the messages they exchange over
-//! iceoryx2 ([`msg`], [`planes`]), where those messages travel ([`topic`], [`ipc`]), the show
-//! configuration every process validates and hashes ([`config`]), the shared episode
-//! definition ([`episode`]) and the point files users hand in ([`points`]).
+//! iceoryx2 ([`msg`], [`planes`]), where those messages travel ([`topic`], [`ipc`]), how they
+//! start an episode and notice a lost peer ([`session`], [`liveness`]), the show configuration
+//! every process validates and hashes ([`config`]), the shared episode definition
+//! ([`episode`]) and the point files users hand in ([`points`]).
 //!
 //! Only this crate names a service, lays out a payload or defines a default, so a change to the
 //! protocol is a change here and nowhere else.
@@ -22,6 +23,7 @@ pub mod config;
 pub mod episode;
 pub mod error;
 pub mod ipc;
+pub mod liveness;
 pub mod msg;
 pub mod nearest;
 pub mod planes;

@@ -9,8 +9,10 @@
 //!                     ◄─── control: End{episode}   … next Start … Shutdown
 //! ```
 //! Peers announce themselves repeatedly, so the processes may start in any order. Every wait
-//! is on a WaitSet with a deadline and returns on SIGINT/SIGTERM.
+//! is on a WaitSet with a deadline and returns on SIGINT/SIGTERM, and every wait for a known
+//! peer also ends as soon as that peer's process is found gone ([`crate::liveness`]).
 
+use std::cell::Cell;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
@@ -19,7 +21,8 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::config::ShowConfig;
 use crate::error::{Error, Result};
-use crate::ipc::IpcNode;
+use crate::ipc::{IpcNode, IpcSettings};
+use crate::liveness::{LOOK_AFTER, Lost, PeerWatch};
 use crate::msg::{ControlHeader, ControlKind, PeerEvent, Role};
 use crate::topic::{ControlPublisher, ControlSubscriber, PeerNotifier, Topics, drain_peer_events};
 
@@ -84,6 +87,16 @@ pub enum SessionError {
         episode: u64,
         /// How long we waited.
         waited: Duration,
+    },
+    /// A peer's process ended while this one waited for it.
+    #[error("the {role} {lost} {during}")]
+    PeerLost {
+        /// The lost role.
+        role: &'static str,
+        /// How it was lost.
+        lost: Lost,
+        /// What this process was waiting for, for the message.
+        during: String,
     },
     /// The episode start message was malformed.
     #[error("malformed episode start: {0}")]
@@ -155,12 +168,17 @@ pub struct PeerSession {
     hash: u64,
     control: ControlSubscriber,
     peers: PeerNotifier,
+    navigator: PeerWatch,
+    /// The episode under way, once a navigator has started one (until then there is no
+    /// navigator to lose).
+    episode: Cell<Option<u64>>,
 }
 
 impl PeerSession {
-    /// Opens the control subscriber and the peers notifier for `role`, checking episodes
-    /// against `config`.
-    pub fn open(node: &IpcNode, topics: &Topics, role: Role, config: ShowConfig) -> Result<Self> {
+    /// Opens the control subscriber and the peers notifier of `ipc`'s run for `role`, checking
+    /// episodes against `config`.
+    pub fn open(node: &IpcNode, ipc: &IpcSettings, role: Role, config: ShowConfig) -> Result<Self> {
+        let topics = Topics::new(ipc);
         let control = topics.open_control(node)?.subscriber()?;
         let peers = topics.open_peers(node)?.notifier()?;
         let hash = config.hash();
@@ -170,6 +188,27 @@ impl PeerSession {
             hash,
             control,
             peers,
+            navigator: PeerWatch::new(ipc)?,
+            episode: Cell::new(None),
+        })
+    }
+
+    /// The navigator just spoke (a frame arrived): it is alive.
+    pub fn heard_navigator(&self) {
+        self.navigator.heard();
+    }
+
+    /// Fails with [`SessionError::PeerLost`] once the navigator that started an episode has
+    /// been quiet and its process is found gone. Call it whenever the peer's wait wakes up.
+    pub fn check_navigator(&self) -> std::result::Result<(), SessionError> {
+        let Some(episode) = self.episode.get() else {
+            return Ok(());
+        };
+        lost(&self.navigator, &[Role::Navigator], || {
+            format!(
+                "during episode {episode}; this {} stops too",
+                self.role.name()
+            )
         })
     }
 
@@ -200,6 +239,7 @@ impl PeerSession {
         self.control.clear_wakeups();
         let mut events = Vec::new();
         while let Some(sample) = self.control.receive()? {
+            self.navigator.heard();
             let h = *sample.user_header();
             match ControlKind::from_wire(h.kind) {
                 Some(ControlKind::Start) => {
@@ -223,6 +263,7 @@ impl PeerSession {
                         });
                     }
                     self.peers.send(PeerEvent::Accept(self.role))?;
+                    self.episode.set(Some(h.episode));
                     events.push(ControlEvent::Start {
                         episode: h.episode,
                         seed: h.seed,
@@ -246,29 +287,45 @@ pub struct NavigatorSession {
     peers: Listener<ipc::Service>,
     run_id: String,
     required: Vec<Role>,
+    watch: PeerWatch,
 }
 
 impl NavigatorSession {
-    /// Opens the control publisher and the peers listener; `required` are the roles that must
-    /// accept every episode.
-    pub fn open(
-        node: &IpcNode,
-        topics: &Topics,
-        run_id: &str,
-        required: Vec<Role>,
-    ) -> Result<Self> {
+    /// Opens the control publisher and the peers listener of `ipc`'s run; `required` are the
+    /// roles that must accept every episode.
+    pub fn open(node: &IpcNode, ipc: &IpcSettings, required: Vec<Role>) -> Result<Self> {
+        let topics = Topics::new(ipc);
         Ok(Self {
             control: topics.open_control(node)?.publisher()?,
             peers: topics.open_peers(node)?.listener()?,
-            run_id: run_id.to_string(),
+            run_id: ipc.run_id().to_string(),
             required,
+            watch: PeerWatch::new(ipc)?,
         })
     }
 
-    /// Waits on the peers listener until `done` says so or `timeout` passes; `None` on timeout.
+    /// The start of a wait for a peer (or a frame from it): the peer counts as quiet from now.
+    pub fn heard(&self) {
+        self.watch.heard();
+    }
+
+    /// Fails with [`SessionError::PeerLost`] once one of `roles` has been quiet since the last
+    /// [`heard`](Self::heard) and its process is found gone; `during` says what was awaited.
+    pub fn check_peers(
+        &self,
+        roles: &[Role],
+        during: impl FnOnce() -> String,
+    ) -> std::result::Result<(), SessionError> {
+        lost(&self.watch, roles, during)
+    }
+
+    /// Waits on the peers listener until `on_event` says done or `timeout` passes (`false`),
+    /// failing early when one of `watched` is lost.
     fn wait_for(
         &self,
         timeout: Duration,
+        watched: &[Role],
+        during: &str,
         mut on_event: impl FnMut(PeerEvent) -> std::result::Result<bool, SessionError>,
     ) -> std::result::Result<bool, SessionError> {
         let waitset = WaitSetBuilder::new()
@@ -278,6 +335,7 @@ impl NavigatorSession {
             .attach_notification(&self.peers)
             .map_err(|e| Error::ipc("attach peers listener", e))?;
         let start = Instant::now();
+        self.watch.heard();
         loop {
             let mut done = false;
             let mut failure = None;
@@ -292,11 +350,15 @@ impl NavigatorSession {
             if done {
                 return Ok(true);
             }
+            self.check_peers(watched, || during.to_string())?;
             let Some(left) = timeout.checked_sub(start.elapsed()) else {
                 return Ok(false);
             };
             let r = waitset
-                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
+                .wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Continue,
+                    left.min(LOOK_AFTER),
+                )
                 .map_err(|e| Error::ipc("wait for peers", e))?;
             if matches!(
                 r,
@@ -320,7 +382,7 @@ impl NavigatorSession {
     pub fn wait_for_peers(&self, timeout: Duration) -> std::result::Result<(), SessionError> {
         let mut ready: Vec<Role> = Vec::new();
         let required = self.required.clone();
-        let ok = self.wait_for(timeout, |e| {
+        let ok = self.wait_for(timeout, &[], "", |e| {
             if let PeerEvent::Ready(r) = e
                 && !ready.contains(&r)
             {
@@ -361,7 +423,8 @@ impl NavigatorSession {
         self.control.publish(header, text.as_bytes())?;
         let mut accepted: Vec<Role> = Vec::new();
         let required = self.required.clone();
-        let ok = self.wait_for(timeout, |e| match e {
+        let during = format!("before accepting episode {episode}");
+        let ok = self.wait_for(timeout, &required, &during, |e| match e {
             PeerEvent::Accept(r) => {
                 if !accepted.contains(&r) {
                     accepted.push(r);
@@ -394,7 +457,17 @@ impl NavigatorSession {
         if !self.required.contains(&Role::Monitor) {
             return Ok(true);
         }
-        let confirmed = self.wait_for(timeout, |e| Ok(e == PeerEvent::Drained(Role::Monitor)))?;
+        let during = format!("before confirming the end of episode {episode}");
+        let confirmed = match self.wait_for(timeout, &[Role::Monitor], &during, |e| {
+            Ok(e == PeerEvent::Drained(Role::Monitor))
+        }) {
+            // The show goes on without its recording; a next episode's start reports it.
+            Err(e @ SessionError::PeerLost { .. }) => {
+                log::warn!("{e}");
+                return Ok(false);
+            }
+            other => other?,
+        };
         if !confirmed {
             log::warn!(
                 "the monitor did not confirm the end of episode {episode} within {timeout:?}"
@@ -435,6 +508,22 @@ impl NavigatorSession {
     }
 }
 
+/// [`SessionError::PeerLost`] for the first of `roles` that `watch` finds lost.
+fn lost(
+    watch: &PeerWatch,
+    roles: &[Role],
+    during: impl FnOnce() -> String,
+) -> std::result::Result<(), SessionError> {
+    match watch.poll(roles)? {
+        None => Ok(()),
+        Some((role, lost)) => Err(SessionError::PeerLost {
+            role: role.name(),
+            lost,
+            during: during(),
+        }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -456,18 +545,16 @@ mod tests {
 
         fn navigator(&self) -> (IpcNode, NavigatorSession) {
             let node = self.ipc.create_node("navigator").expect("navigator node");
-            let topics = Topics::new(&self.ipc);
-            let session =
-                NavigatorSession::open(&node, &topics, self.ipc.run_id(), vec![Role::Generator])
-                    .expect("navigator session");
+            let session = NavigatorSession::open(&node, &self.ipc, vec![Role::Generator])
+                .expect("navigator session");
             (node, session)
         }
 
         fn generator(&self) -> (IpcNode, PeerSession) {
             let node = self.ipc.create_node("generator").expect("generator node");
-            let topics = Topics::new(&self.ipc);
-            let session = PeerSession::open(&node, &topics, Role::Generator, ShowConfig::default())
-                .expect("peer session");
+            let session =
+                PeerSession::open(&node, &self.ipc, Role::Generator, ShowConfig::default())
+                    .expect("peer session");
             (node, session)
         }
     }
@@ -505,6 +592,39 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("did not accept episode 7"), "{e}");
+    }
+
+    #[test]
+    fn a_peer_that_exits_after_announcing_itself_is_reported_lost_before_the_timeout() {
+        let run = Run::new("lost");
+        let (_nav_node, nav) = run.navigator();
+        let (gen_node, peer) = run.generator();
+        peer.announce_ready().expect("announce");
+        nav.wait_for_peers(Duration::from_secs(10))
+            .expect("the generator announced itself");
+        drop((peer, gen_node));
+        let timeout = Duration::from_secs(20);
+        let started = Instant::now();
+        let e = nav
+            .start_episode(&ShowConfig::default(), 2, 1, timeout)
+            .expect_err("nobody accepts");
+        assert!(
+            matches!(
+                e,
+                SessionError::PeerLost {
+                    role: "generator",
+                    lost: Lost::Exited,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(
+            e.to_string().contains("is gone without saying goodbye")
+                && e.to_string().ends_with("before accepting episode 2"),
+            "{e}"
+        );
+        assert!(started.elapsed() < timeout / 2, "{:?}", started.elapsed());
     }
 
     #[test]

@@ -42,7 +42,7 @@ pub fn run(
 ) -> Result<(NodeReport, Stop)> {
     let node = ipc.create_node(Role::Generator.name())?;
     let topics = Topics::new(ipc);
-    let session = PeerSession::open(&node, &topics, Role::Generator, config.clone())?;
+    let session = PeerSession::open(&node, ipc, Role::Generator, config.clone())?;
     let states = topics
         .open_frames(&node, FrameTopic::State, &config.ipc)?
         .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
@@ -125,8 +125,14 @@ pub fn run(
     };
 
     let result = waitset.wait_and_process(|id| {
-        if id.has_event_from(&ready_guard) && episode.is_none() {
-            let _ = session.announce_ready();
+        if id.has_event_from(&ready_guard) {
+            if episode.is_none() {
+                let _ = session.announce_ready();
+            }
+            if let Err(e) = session.check_navigator() {
+                failure = Some(e.into());
+                return CallbackProgression::Stop;
+            }
         }
         if id.has_event_from(&control_guard) {
             match session.poll() {
@@ -164,6 +170,7 @@ pub fn run(
             }
         }
         if id.has_event_from(&state_guard) {
+            session.heard_navigator();
             states.clear_wakeups();
             loop {
                 match states.receive() {

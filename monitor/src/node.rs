@@ -93,7 +93,7 @@ impl Intake {
 pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Result<RunSummary> {
     let node = ipc.create_node(Role::Monitor.name())?;
     let topics = Topics::new(ipc);
-    let session = PeerSession::open(&node, &topics, Role::Monitor, config.clone())?;
+    let session = PeerSession::open(&node, ipc, Role::Monitor, config.clone())?;
     let buffer = config.ipc.subscriber_buffer as usize;
     let states = topics
         .open_frames(&node, FrameTopic::State, &config.ipc)?
@@ -210,11 +210,19 @@ fn receive_loop(
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
     let result = waitset.wait_and_process(|id| {
-        if id.has_event_from(&ready_guard) && !in_episode {
-            let _ = session.announce_ready();
+        if id.has_event_from(&ready_guard) {
+            if !in_episode {
+                let _ = session.announce_ready();
+            }
+            // A lost navigator ends the run: the recording is finished with what arrived.
+            if let Err(e) = session.check_navigator() {
+                failure = Some(e.into());
+                return CallbackProgression::Stop;
+            }
         }
         // States before fields: field k is always queued after state k.
         if id.has_event_from(&state_guard) || id.has_event_from(&field_guard) {
+            session.heard_navigator();
             if let Err(e) = intake.drain(states, FrameTopic::State) {
                 failure = Some(e);
                 return CallbackProgression::Stop;

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::{episode_seed, initial_positions};
 use genswarms_common::ipc::IpcSettings;
+use genswarms_common::liveness::LOOK_AFTER;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, STAGE_SLOTS, Stage, flags};
 use genswarms_common::planes::Planes;
 use genswarms_common::session::{NavigatorSession, SessionError};
@@ -67,7 +68,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     if config.ipc.require_monitor {
         required.push(Role::Monitor);
     }
-    let session = NavigatorSession::open(&node, &topics, ipc.run_id(), required)?;
+    let session = NavigatorSession::open(&node, ipc, required)?;
     let mut states = topics
         .open_frames(&node, FrameTopic::State, &config.ipc)?
         .publisher(config.drones as usize)?;
@@ -220,6 +221,7 @@ fn wait_for_field(
         Duration::from_millis(config.ipc.peer_timeout_ms.max(deadline.as_millis() as u64));
     let started = Instant::now();
     let mut last_wake = Instant::now();
+    session.heard();
     loop {
         fields.clear_wakeups();
         loop {
@@ -261,6 +263,9 @@ fn wait_for_field(
         if left {
             return Err(Error::GeneratorLeft { episode, tick });
         }
+        session.check_peers(&[Role::Generator], || {
+            format!("while the navigator waited for its field of tick {tick} of episode {episode}")
+        })?;
         let waited = started.elapsed();
         if waited >= give_up {
             return Err(Error::GeneratorSilent {
@@ -280,6 +285,7 @@ fn wait_for_field(
         let timeout = deadline
             .saturating_sub(last_wake.elapsed())
             .min(give_up.saturating_sub(waited))
+            .min(LOOK_AFTER)
             .max(Duration::from_millis(1));
         let r = waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)

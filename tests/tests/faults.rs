@@ -1,6 +1,6 @@
 //! Bad input, mismatched configs, signals and killed processes.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use genswarms_tests::{Proc, TestRun, python_check, run, wait_until};
 
@@ -181,11 +181,13 @@ fn a_killed_monitor_leaves_a_recording_readable_up_to_its_last_chunk() {
 }
 
 #[test]
-fn a_killed_generator_makes_the_navigator_fail_with_a_clear_message() {
+fn a_killed_generator_makes_the_navigator_fail_at_once_with_a_clear_message() {
     let t = TestRun::new("kill-generator");
+    // A field timeout far longer than the test waits: the kill must be noticed from
+    // iceoryx2's node registry, not by the timeout.
     let cfg = t.write(
         "show.toml",
-        "drones = 64\nsteps = 100000\n[ipc]\nrequire_monitor = false\nfield_deadline_ms = 200\npeer_timeout_ms = 1500\n",
+        "drones = 64\nsteps = 100000\n[ipc]\nrequire_monitor = false\nfield_deadline_ms = 200\npeer_timeout_ms = 120000\n",
     );
     let cfg = cfg.to_str().expect("UTF-8 test path");
     let mut nav = Proc::spawn(
@@ -194,8 +196,7 @@ fn a_killed_generator_makes_the_navigator_fail_with_a_clear_message() {
         t.command("navigator", &["--config", cfg], true),
     );
     // The generator logs the episode's start (at debug level) only after it has accepted it,
-    // so the kill lands after the handshake: killed during the handshake, the navigator would
-    // wait ipc.startup_timeout_ms for an acceptance and report a missing peer instead.
+    // so the kill lands in the lockstep loop, not in the handshake.
     let mut gen_cmd = t.command("generator", &["node", "--config", cfg], true);
     gen_cmd.env("RUST_LOG", "warn,genswarms=debug");
     let generator = Proc::spawn(&t, "generator", gen_cmd);
@@ -205,11 +206,71 @@ fn a_killed_generator_makes_the_navigator_fail_with_a_clear_message() {
     });
     assert!(nav.running());
     generator.signal(libc::SIGKILL);
+    let killed = Instant::now();
     let n = nav.wait(LONG);
+    let noticed = killed.elapsed();
     n.assert_code(1);
     assert!(
-        n.stderr.contains("no field from the generator"),
+        n.stderr.contains(
+            "the generator died (its process was killed or crashed) while the navigator waited \
+             for its field of tick"
+        ),
         "{}",
         n.stderr
     );
+    assert!(
+        noticed < Duration::from_secs(20),
+        "noticed after {noticed:?}"
+    );
+}
+
+#[test]
+fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
+    let t = TestRun::new("kill-navigator");
+    let mcap = t.path("show.mcap");
+    let cfg = t.write(
+        "show.toml",
+        "drones = 64\nsteps = 100000\n[ipc]\nstartup_timeout_ms = 120000\n",
+    );
+    let cfg = cfg.to_str().expect("UTF-8 test path");
+    let mut mon_cmd = t.command("monitor", &["--config", cfg], true);
+    mon_cmd.arg("--out").arg(&mcap);
+    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    let generator = Proc::spawn(
+        &t,
+        "generator",
+        t.command("generator", &["node", "--config", cfg], true),
+    );
+    let nav = Proc::spawn(
+        &t,
+        "navigator",
+        t.command("navigator", &["--config", cfg], true),
+    );
+    wait_until("the recording to grow", LONG, || {
+        std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 100_000)
+    });
+    nav.signal(libc::SIGKILL);
+    assert_eq!(nav.wait(LONG).code(), None, "killed by a signal");
+    // The first peer to notice sees the navigator dead; once it has gone, iceoryx2 has cleaned
+    // up after the dead node and the other sees it gone.
+    for (role, peer) in [
+        ("generator", generator.wait(LONG)),
+        ("monitor", monitor.wait(LONG)),
+    ] {
+        peer.assert_code(1);
+        let died = "the navigator died (its process was killed or crashed)";
+        let gone = "the navigator is gone without saying goodbye";
+        assert!(
+            (peer.stderr.contains(died) || peer.stderr.contains(gone))
+                && peer
+                    .stderr
+                    .contains(&format!("during episode 0; this {role} stops too")),
+            "{}",
+            peer.stderr
+        );
+    }
+    let (report, ok) = python_check(&mcap, false);
+    assert!(ok, "the recording is readable: {report:#}");
+    assert_eq!(report["complete"], true, "the monitor wrote the footer");
+    assert!(report["messages"]["/swarm/points"].as_u64().unwrap() > 0);
 }
