@@ -161,10 +161,12 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         .join()
         .map_err(|_| Error::WorkerPanicked)?
         .map_err(Error::Record)?;
-    loop_result?;
+    // The summary of what was recorded is written even when the run failed (a lost
+    // navigator): it lists every episode that ended.
     if let Some(path) = &opts.summary {
         write_summary(path, &summary)?;
     }
+    loop_result?;
     Ok(summary)
 }
 

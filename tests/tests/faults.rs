@@ -228,13 +228,19 @@ fn a_killed_generator_makes_the_navigator_fail_at_once_with_a_clear_message() {
 fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
     let t = TestRun::new("kill-navigator");
     let mcap = t.path("show.mcap");
+    let summary = t.path("monitor.json");
+    // Many short episodes, so the kill falls after some have ended.
     let cfg = t.write(
         "show.toml",
-        "drones = 64\nsteps = 100000\n[ipc]\nstartup_timeout_ms = 120000\n",
+        "drones = 64\nsteps = 50\nepisodes = 100000\n[ipc]\nstartup_timeout_ms = 120000\n",
     );
     let cfg = cfg.to_str().expect("UTF-8 test path");
     let mut mon_cmd = t.command("monitor", &["--config", cfg], true);
-    mon_cmd.arg("--out").arg(&mcap);
+    mon_cmd
+        .arg("--out")
+        .arg(&mcap)
+        .arg("--summary")
+        .arg(&summary);
     let monitor = Proc::spawn(&t, "monitor", mon_cmd);
     let generator = Proc::spawn(
         &t,
@@ -262,9 +268,7 @@ fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
         let gone = "the navigator is gone without saying goodbye";
         assert!(
             (peer.stderr.contains(died) || peer.stderr.contains(gone))
-                && peer
-                    .stderr
-                    .contains(&format!("during episode 0; this {role} stops too")),
+                && peer.stderr.contains(&format!("; this {role} stops too")),
             "{}",
             peer.stderr
         );
@@ -273,4 +277,11 @@ fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
     assert!(ok, "the recording is readable: {report:#}");
     assert_eq!(report["complete"], true, "the monitor wrote the footer");
     assert!(report["messages"]["/swarm/points"].as_u64().unwrap() > 0);
+    // The monitor's summary keeps every episode that ended before the kill.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).expect("monitor summary"))
+            .expect("JSON summary");
+    assert_eq!(summary["finalised"], true, "{summary:#}");
+    let ended = summary["episodes"].as_array().expect("episodes").len();
+    assert!(ended > 0, "{summary:#}");
 }
