@@ -47,7 +47,8 @@ impl std::fmt::Display for Lost {
 /// [`poll`](Self::poll) whenever its wait wakes up.
 #[derive(Debug)]
 pub struct PeerWatch {
-    ipc: IpcSettings,
+    /// Every role with the node name it registers in this run.
+    names: [(Role, String); 3],
     config: Config,
     quiet_since: Cell<Instant>,
     lost_since: Cell<Option<Instant>>,
@@ -56,8 +57,13 @@ pub struct PeerWatch {
 impl PeerWatch {
     /// A watch over the peers of `ipc`'s run; quiet from now.
     pub fn new(ipc: &IpcSettings) -> Result<Self> {
+        let named = |role: Role| (role, ipc.node_name(role.name()));
         Ok(Self {
-            ipc: ipc.clone(),
+            names: [
+                named(Role::Generator),
+                named(Role::Navigator),
+                named(Role::Monitor),
+            ],
             config: ipc.iceoryx_config()?,
             quiet_since: Cell::new(Instant::now()),
             lost_since: Cell::new(None),
@@ -95,7 +101,17 @@ impl PeerWatch {
     /// One look at the registry: the first of `roles` with no live node, and why. A node whose
     /// owner cannot be told (no permission, or half created) counts as alive.
     pub fn look(&self, roles: &[Role]) -> Result<Option<(Role, Lost)>> {
-        let names: Vec<String> = roles.iter().map(|r| self.ipc.node_name(r.name())).collect();
+        let names: Vec<&str> = roles
+            .iter()
+            .map(|r| {
+                let (_, name) = self
+                    .names
+                    .iter()
+                    .find(|(role, _)| role == r)
+                    .expect("every role");
+                name.as_str()
+            })
+            .collect();
         let mut alive = vec![false; roles.len()];
         let mut dead = vec![false; roles.len()];
         let mut unknown = false;
@@ -112,7 +128,7 @@ impl PeerWatch {
                 unknown = true;
                 return CallbackProgression::Continue;
             };
-            if let Some(i) = names.iter().position(|n| n == details.name().as_str()) {
+            if let Some(i) = names.iter().position(|n| *n == details.name().as_str()) {
                 if live {
                     alive[i] = true;
                 } else {

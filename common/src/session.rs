@@ -198,9 +198,13 @@ impl PeerSession {
         self.navigator.heard();
     }
 
-    /// Fails with [`SessionError::PeerLost`] once the navigator that started an episode has
-    /// been quiet and its process is found gone. Call it whenever the peer's wait wakes up.
-    pub fn check_navigator(&self) -> std::result::Result<(), SessionError> {
+    /// What a peer does on every [`READY_INTERVAL`] tick of its wait: it announces itself
+    /// while no episode is under way, and fails with [`SessionError::PeerLost`] once the
+    /// navigator that started an episode has been quiet and its process is found gone.
+    pub fn on_ready_interval(&self, in_episode: bool) -> std::result::Result<(), SessionError> {
+        if !in_episode {
+            let _ = self.announce_ready();
+        }
         let Some(episode) = self.episode.get() else {
             return Ok(());
         };

@@ -125,14 +125,11 @@ pub fn run(
     };
 
     let result = waitset.wait_and_process(|id| {
-        if id.has_event_from(&ready_guard) {
-            if episode.is_none() {
-                let _ = session.announce_ready();
-            }
-            if let Err(e) = session.check_navigator() {
-                failure = Some(e.into());
-                return CallbackProgression::Stop;
-            }
+        if id.has_event_from(&ready_guard)
+            && let Err(e) = session.on_ready_interval(episode.is_some())
+        {
+            failure = Some(e.into());
+            return CallbackProgression::Stop;
         }
         if id.has_event_from(&control_guard) {
             match session.poll() {

@@ -212,15 +212,12 @@ fn receive_loop(
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
     let result = waitset.wait_and_process(|id| {
-        if id.has_event_from(&ready_guard) {
-            if !in_episode {
-                let _ = session.announce_ready();
-            }
-            // A lost navigator ends the run: the recording is finished with what arrived.
-            if let Err(e) = session.check_navigator() {
-                failure = Some(e.into());
-                return CallbackProgression::Stop;
-            }
+        // A lost navigator ends the run: the recording is finished with what arrived.
+        if id.has_event_from(&ready_guard)
+            && let Err(e) = session.on_ready_interval(in_episode)
+        {
+            failure = Some(e.into());
+            return CallbackProgression::Stop;
         }
         // States before fields: field k is always queued after state k.
         if id.has_event_from(&state_guard) || id.has_event_from(&field_guard) {
