@@ -229,10 +229,11 @@ fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
     let t = TestRun::new("kill-navigator");
     let mcap = t.path("show.mcap");
     let summary = t.path("monitor.json");
-    // Many short episodes, so the kill falls after some have ended.
+    // Many episodes of 10 steps, so the 100 KB of recording the kill waits for spans several
+    // that ended (5–12 in runs here; with 50 steps the kill could fall in the first).
     let cfg = t.write(
         "show.toml",
-        "drones = 64\nsteps = 50\nepisodes = 100000\n[ipc]\nstartup_timeout_ms = 120000\n",
+        "drones = 64\nsteps = 10\nepisodes = 100000\n[ipc]\nstartup_timeout_ms = 120000\n",
     );
     let cfg = cfg.to_str().expect("UTF-8 test path");
     let mut mon_cmd = t.command("monitor", &["--config", cfg], true);
