@@ -364,8 +364,11 @@ struct TrainArgs {
     )]
     categories: Vec<Category>,
     /// Architecture preset: paper (method-spec §2) or compact (half-width per-point networks)
-    #[arg(long, default_value = "compact", value_parser = ["paper", "compact"])]
-    preset: String,
+    /// [default: compact]. With --init, the --init model grows into the preset's wider
+    /// per-point networks, computing the same function at the start (e.g. --init
+    /// models/default --preset paper)
+    #[arg(long, value_parser = ["paper", "compact"], conflicts_with = "resume")]
+    preset: Option<String>,
     /// What to learn: cfm (the Gen-Swarms model) or diffusion (DPM's DDPM, the Diffusion
     /// baseline of method-spec §7.1)
     #[arg(long, value_enum, default_value = "cfm")]
@@ -408,8 +411,9 @@ struct TrainArgs {
     val_shapes: usize,
     /// Start from the weights of this model folder (an export, or models/default) instead of
     /// a fresh initialisation: a warm start that continues a model in a new run. The folder's
-    /// model.toml sets the architecture and categories; Adam and the LR schedule start afresh
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "categories", "preset", "objective"])]
+    /// model.toml sets the architecture (--preset can widen it) and categories; Adam and the
+    /// LR schedule start afresh
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "categories", "objective"])]
     init: Option<PathBuf>,
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
@@ -463,14 +467,18 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
     use genswarms_generator::train;
     let (model_config, init) = match &a.init {
         Some(dir) => {
-            let (config, init) =
-                train::warm_start(dir).map_err(genswarms_generator::Error::from)?;
+            let grow_to = a.preset.as_deref().map(|p| {
+                model::ModelConfig::preset(p, Vec::new()).expect("clap checked the preset")
+            });
+            let (config, init) = train::warm_start(dir, grow_to.as_ref())
+                .map_err(genswarms_generator::Error::from)?;
             (config, Some(init))
         }
         None => {
+            let preset = a.preset.as_deref().unwrap_or("compact");
             let config = model::ModelConfig {
                 objective: a.objective,
-                ..model::ModelConfig::preset(&a.preset, a.categories.clone())
+                ..model::ModelConfig::preset(preset, a.categories.clone())
                     .expect("clap checked the preset")
             };
             (config, None)

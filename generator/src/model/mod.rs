@@ -6,6 +6,8 @@
 //! - [`layers`]: ConcatSquashLinear and the sin/cos time embedding;
 //! - [`velocity`], [`encoder`], [`flow`]: the three networks;
 //! - [`GenSwarms`]: the three together, the training loss and sampling;
+//! - [`grow`]: a trained model embedded in wider per-point networks, computing the same
+//!   function;
 //! - [`diffusion`]: the DDPM objective and sampler of the Diffusion baseline (method-spec §7.1);
 //! - [`weights`]: saving and loading (burnpack checkpoints, SafeTensors exports) with errors
 //!   that name the file.
@@ -17,6 +19,7 @@ pub mod config;
 pub mod diffusion;
 pub mod encoder;
 pub mod flow;
+pub mod grow;
 pub mod layers;
 pub mod velocity;
 pub mod weights;

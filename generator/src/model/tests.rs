@@ -404,3 +404,81 @@ fn a_tiny_diffusion_model_learns_and_samples_deterministically() {
     assert_ne!(a, run(6), "the sampler's noise ξ comes from the seed");
     assert!(a[0].iter().flatten().all(|v| v.is_finite()));
 }
+
+#[test]
+fn a_grown_model_computes_the_narrow_ones_function() {
+    let config = tiny(vec![Category::Chair]);
+    let device = cpu().autodiff();
+    // A few steps, so that the weights and BatchNorm's running statistics are not an
+    // initialisation's.
+    let mut trained = GenSwarms::seeded(&config, &device, 3);
+    let batch = fixed_batch(&config, &device);
+    let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+    for _ in 0..3 {
+        let (loss, _) = trained.loss(&batch, PRIOR_WEIGHT);
+        let grads = GradientsParams::from_grads(loss.backward(), &trained);
+        trained = optim.step(1e-2, trained, grads);
+    }
+    let narrow = trained.valid();
+    let wide_config = ModelConfig {
+        velocity_widths: vec![24, 32],
+        encoder_widths: vec![20, 32],
+        head_widths: vec![24],
+        ..config.clone()
+    };
+    grow::check(&config, &wide_config).expect("growable");
+    let fresh = GenSwarms::seeded(&wide_config, &cpu(), 5);
+    let grown = grow::grow(&narrow, fresh).expect("grows");
+    assert_eq!(grown.velocity.layers[1].layer.weight.val().dims(), [24, 32]);
+
+    let cpu = cpu();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let x = normal_tensor(&mut rng, [2, 50, 3], &cpu);
+    let z = normal_tensor(&mut rng, [2, config.latent_dim], &cpu);
+    let t = Tensor::<2>::from_floats([[0.2], [0.9]], &cpu);
+    let max_diff = |a: Tensor<3>, b: Tensor<3>| -> f32 { (a - b).abs().max().into_scalar::<f32>() };
+    let v_narrow = narrow.velocity.forward(x.clone(), t.clone(), z.clone());
+    let v_grown = grown.velocity.forward(x.clone(), t, z);
+    assert!(max_diff(v_narrow, v_grown) < 1e-5);
+    // The encoder in inference mode reads the running statistics, so they were carried too.
+    let (m_narrow, s_narrow) = narrow.encoder.forward(x.clone());
+    let (m_grown, s_grown) = grown.encoder.forward(x);
+    assert!(max_diff(m_narrow.unsqueeze(), m_grown.unsqueeze()) < 1e-5);
+    assert!(max_diff(s_narrow.unsqueeze(), s_grown.unsqueeze()) < 1e-5);
+    // A new unit has weights into it of its own (row 0, column 23 of the first layer) and
+    // none out of it (rows 16.. of the second layer's [24, 32] weight).
+    let first = params(&grown.velocity.layers[0].layer)[0].clone();
+    assert_ne!(first[23], 0.0);
+    let second = params(&grown.velocity.layers[1].layer)[0].clone();
+    assert!(second[16 * 32..].iter().all(|&w| w == 0.0));
+    assert!(second[..16 * 32].iter().any(|&w| w != 0.0));
+
+    // Narrower, shallower or otherwise different architectures are refused, by name.
+    let narrower = ModelConfig {
+        velocity_widths: vec![8, 32],
+        ..wide_config.clone()
+    };
+    assert!(
+        grow::check(&config, &narrower)
+            .unwrap_err()
+            .contains("velocity_widths")
+    );
+    let deeper = ModelConfig {
+        head_widths: vec![24, 24],
+        ..wide_config.clone()
+    };
+    assert!(
+        grow::check(&config, &deeper)
+            .unwrap_err()
+            .contains("head_widths")
+    );
+    let other_latent = ModelConfig {
+        latent_dim: 16,
+        ..wide_config
+    };
+    assert!(
+        grow::check(&config, &other_latent)
+            .unwrap_err()
+            .contains("latent size")
+    );
+}

@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 pub use config::{TrainConfig, WarmStart};
 
-use crate::model::{self, GenSwarms, LossTerms, ModelConfig, weights};
+use crate::model::{self, GenSwarms, LossTerms, ModelConfig, grow, weights};
 
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
@@ -148,10 +148,22 @@ pub fn read_config(dir: &Path) -> Result<TrainConfig, TrainError> {
     Ok(config)
 }
 
-/// Reads the model folder `dir` for `generator train --init`: its architecture (which the run
-/// takes over) and the record of where the weights come from.
-pub fn warm_start(dir: &Path) -> Result<(ModelConfig, WarmStart), TrainError> {
-    read_warm_start(dir).map(|(model, init, _)| (model, init))
+/// Reads the model folder `dir` for `generator train --init`: the run's architecture and the
+/// record of where the weights come from. The run takes over the folder's architecture, with
+/// the per-point widths of `grow_to` when given (`--preset`): the trained model then grows into
+/// them ([`grow`]), refused if they are narrower.
+pub fn warm_start(
+    dir: &Path,
+    grow_to: Option<&ModelConfig>,
+) -> Result<(ModelConfig, WarmStart), TrainError> {
+    let (model, init, _) = read_warm_start(dir)?;
+    let Some(preset) = grow_to else {
+        return Ok((model, init));
+    };
+    let wide = grow::with_widths_of(&model, preset);
+    grow::check(&model, &wide)
+        .map_err(|e| TrainError::BadInput(format!("{}: {e}", dir.display())))?;
+    Ok((wide, init))
 }
 
 /// [`warm_start`] and the bytes of the weights it hashed.
@@ -178,19 +190,30 @@ fn warm_start_weights(
 ) -> Result<GenSwarms, TrainError> {
     let dir = Path::new(&init.dir);
     let (model_config, now, bytes) = read_warm_start(dir)?;
-    if now.sha256 != init.sha256 || model_config != config.model {
+    if now.sha256 != init.sha256 || grow::check(&model_config, &config.model).is_err() {
         return Err(TrainError::BadInput(format!(
             "{}: the model folder changed since this run recorded it as its --init",
             dir.display()
         )));
     }
     let path = dir.join("model.safetensors");
-    Ok(weights::from_safetensors(
-        &config.model,
-        bytes,
-        &path,
-        device,
-    )?)
+    let trained = weights::from_safetensors(&model_config, bytes, &path, device)?;
+    if model_config == config.model {
+        return Ok(trained);
+    }
+    log::info!(
+        "growing {} into wider networks: velocity {:?} -> {:?}, encoder {:?} -> {:?}, heads {:?} -> {:?}",
+        dir.display(),
+        model_config.velocity_widths,
+        config.model.velocity_widths,
+        model_config.encoder_widths,
+        config.model.encoder_widths,
+        model_config.head_widths,
+        config.model.head_widths
+    );
+    let fresh = GenSwarms::seeded(&config.model, device, data::init_seed(config));
+    grow::grow(&trained, fresh)
+        .map_err(|e| TrainError::BadInput(format!("{}: {e}", path.display())))
 }
 
 /// Loads the latest checkpoint of the run in `dir` on `device` (weights only).

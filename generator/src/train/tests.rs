@@ -205,7 +205,7 @@ fn a_warm_start_trains_on_from_the_model_folder() {
     let export = base.join("export");
     weights::save_dir(&export, &config.model, &trained, false).expect("export");
 
-    let (model_config, init) = warm_start(&export).expect("warm start");
+    let (model_config, init) = warm_start(&export, None).expect("warm start");
     assert_eq!(model_config, config.model);
     let warm_config = TrainConfig {
         init: Some(init.clone()),
@@ -246,9 +246,64 @@ fn a_warm_start_trains_on_from_the_model_folder() {
     weights::save_dir(&export, &config.model, &other, false).expect("overwrite");
     let err = warm_start_weights(&warm_config, &init, &device).expect_err("changed folder");
     assert!(err.to_string().contains("changed"), "{err}");
-    let err = warm_start(&base.join("missing")).expect_err("no folder");
+    let err = warm_start(&base.join("missing"), None).expect_err("no folder");
     assert!(err.to_string().contains("model.toml"), "{err}");
     for d in [base, warm] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn a_warm_start_grows_into_wider_networks() {
+    let base = temp("grow-base");
+    train(tiny_run(), &options(&base, false, Some(2))).expect("base run");
+    let device = crate::model::cpu();
+    let (config, trained, _) = load_model(&base, &device).expect("base model");
+    let export = base.join("export");
+    weights::save_dir(&export, &config.model, &trained, false).expect("export");
+
+    // The folder's architecture with the preset's widths, growing from 16 to 32 everywhere.
+    let preset = ModelConfig {
+        velocity_widths: vec![32, 32],
+        encoder_widths: vec![32, 32],
+        head_widths: vec![32],
+        ..crate::model::tests::tiny(Vec::new())
+    };
+    let (wide, init) = warm_start(&export, Some(&preset)).expect("grows");
+    assert_eq!(wide.velocity_widths, vec![32, 32]);
+    assert_eq!(wide.categories, config.model.categories);
+    let warm_config = TrainConfig {
+        init: Some(init.clone()),
+        ..TrainConfig::new(wide.clone())
+    };
+    let start = warm_start_weights(&warm_config, &init, &device).expect("weights");
+    assert_eq!(start.velocity.layers[0].layer.weight.val().dims(), [3, 32]);
+    let mut rng = rand::SeedableRng::seed_from_u64(1);
+    let x = crate::model::normal_tensor(&mut rng, [1, 40, 3], &device);
+    let z = crate::model::normal_tensor(&mut rng, [1, wide.latent_dim], &device);
+    let t = burn::tensor::Tensor::<2>::from_floats([[0.5]], &device);
+    let field = |m: &GenSwarms| {
+        m.velocity
+            .forward(x.clone(), t.clone(), z.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("f32")
+    };
+    let (narrow_field, grown_field) = (field(&trained), field(&start));
+    let gap = narrow_field
+        .iter()
+        .zip(&grown_field)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0f32, f32::max);
+    assert!(gap < 1e-5, "the grown field differs by {gap}");
+
+    // A narrower preset is refused, naming the folder.
+    let narrower = ModelConfig {
+        velocity_widths: vec![8, 8],
+        ..preset
+    };
+    let err = warm_start(&export, Some(&narrower)).expect_err("narrower");
+    assert!(err.to_string().contains("export"), "{err}");
+    assert!(err.to_string().contains("velocity_widths"), "{err}");
+    let _ = std::fs::remove_dir_all(base);
 }
