@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use genswarms_common::config::{Avoidance, Objective, ShowConfig};
 use genswarms_generator::network::NetworkField;
-use genswarms_tests::{TestRun, in_process, recorded_frames, run};
+use genswarms_tests::{TestRun, in_process, recorded_frames, run, workspace};
 
 fn model_show(t: &TestRun, extra: &[&str], code: i32) -> (serde_json::Value, ShowConfig) {
     let out = t.path("out");
@@ -340,4 +340,56 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     let done = run(&t, "show-chair", cmd, Duration::from_secs(60));
     done.assert_code(2);
     assert!(done.stderr.contains("field.category"), "{}", done.stderr);
+}
+
+#[test]
+fn a_warm_start_grows_the_bundled_model_into_the_paper_preset() {
+    let t = TestRun::new("model-grow");
+    let bundled = workspace().join("models/default");
+    let train = |init: &std::path::Path, preset: Option<&str>, out: &str| {
+        let mut args = vec![
+            "train",
+            "--stop-after",
+            "1",
+            "--batch",
+            "4",
+            "--points",
+            "64",
+            "--encoder-points",
+            "64",
+            "--train-shapes",
+            "2",
+            "--json",
+        ];
+        if let Some(p) = preset {
+            args.extend(["--preset", p]);
+        }
+        let mut cmd = t.command("generator", &args, false);
+        cmd.arg("--init").arg(init).arg("--out").arg(t.path(out));
+        run(&t, out, cmd, Duration::from_secs(300))
+    };
+    train(&bundled, None, "compact").assert_code(0);
+    train(&bundled, Some("paper"), "paper").assert_code(0);
+    let config = std::fs::read_to_string(t.path("paper/train.toml")).unwrap();
+    assert!(
+        config.contains("velocity_widths = [128, 256, 512, 256, 128]"),
+        "{config}"
+    );
+    // The same batch, and the grown model computes the compact one's function: the first
+    // step's loss terms agree (the columns after step and LR; step time and speed differ).
+    let first_loss = |out: &str| {
+        let log = std::fs::read_to_string(t.path(out).join("log.csv")).unwrap();
+        let row = log.lines().nth(1).expect("one step").to_string();
+        row.split(',').skip(2).take(4).collect::<Vec<_>>().join(",")
+    };
+    assert_eq!(first_loss("paper"), first_loss("compact"));
+
+    // A paper-width model does not shrink back into the compact preset.
+    let grown = t.path("grown-model");
+    let mut cmd = t.command("generator", &["export", "--run"], false);
+    cmd.arg(t.path("paper")).arg("--out").arg(&grown);
+    run(&t, "export", cmd, Duration::from_secs(60)).assert_code(0);
+    let done = train(&grown, Some("compact"), "shrunk");
+    done.assert_code(2);
+    assert!(done.stderr.contains("cannot grow"), "{}", done.stderr);
 }
