@@ -453,32 +453,20 @@ fn a_grown_model_computes_the_narrow_ones_function() {
     assert!(second[16 * 32..].iter().all(|&w| w == 0.0));
     assert!(second[..16 * 32].iter().any(|&w| w != 0.0));
 
-    // Narrower, shallower or otherwise different architectures are refused, by name.
-    let narrower = ModelConfig {
-        velocity_widths: vec![8, 32],
-        ..wide_config.clone()
-    };
-    assert!(
-        grow::check(&config, &narrower)
-            .unwrap_err()
-            .contains("velocity_widths")
-    );
-    let deeper = ModelConfig {
-        head_widths: vec![24, 24],
-        ..wide_config.clone()
-    };
-    assert!(
-        grow::check(&config, &deeper)
-            .unwrap_err()
-            .contains("head_widths")
-    );
-    let other_latent = ModelConfig {
-        latent_dim: 16,
-        ..wide_config
-    };
-    assert!(
-        grow::check(&config, &other_latent)
-            .unwrap_err()
-            .contains("latent size")
-    );
+    // Narrower, deeper or otherwise different architectures are refused, by name.
+    let refused = [
+        (vec![8, 32], vec![24], 8, "velocity_widths"),
+        (vec![24, 32], vec![24, 24], 8, "head_widths"),
+        (vec![24, 32], vec![24], 16, "latent size"),
+    ];
+    for (velocity_widths, head_widths, latent_dim, named) in refused {
+        let other = ModelConfig {
+            velocity_widths,
+            head_widths,
+            latent_dim,
+            ..wide_config.clone()
+        };
+        let err = grow::check(&config, &other).unwrap_err();
+        assert!(err.contains(named), "{err}");
+    }
 }
