@@ -47,8 +47,9 @@ impl std::fmt::Display for Lost {
 /// [`poll`](Self::poll) whenever its wait wakes up.
 #[derive(Debug)]
 pub struct PeerWatch {
-    /// Every role with the node name it registers in this run.
-    names: [(Role, String); 3],
+    /// The node name each role registers in this run, indexed by `Role as usize` (the roles in
+    /// their declaration order).
+    names: [String; 3],
     config: Config,
     quiet_since: Cell<Instant>,
     lost_since: Cell<Option<Instant>>,
@@ -57,13 +58,10 @@ pub struct PeerWatch {
 impl PeerWatch {
     /// A watch over the peers of `ipc`'s run; quiet from now.
     pub fn new(ipc: &IpcSettings) -> Result<Self> {
-        let named = |role: Role| (role, ipc.node_name(role.name()));
+        let names = [Role::Generator, Role::Navigator, Role::Monitor]
+            .map(|role| ipc.node_name(role.name()));
         Ok(Self {
-            names: [
-                named(Role::Generator),
-                named(Role::Navigator),
-                named(Role::Monitor),
-            ],
+            names,
             config: ipc.iceoryx_config()?,
             quiet_since: Cell::new(Instant::now()),
             lost_since: Cell::new(None),
@@ -103,14 +101,7 @@ impl PeerWatch {
     pub fn look(&self, roles: &[Role]) -> Result<Option<(Role, Lost)>> {
         let names: Vec<&str> = roles
             .iter()
-            .map(|r| {
-                let (_, name) = self
-                    .names
-                    .iter()
-                    .find(|(role, _)| role == r)
-                    .expect("every role");
-                name.as_str()
-            })
+            .map(|&r| self.names[r as usize].as_str())
             .collect();
         let mut alive = vec![false; roles.len()];
         let mut dead = vec![false; roles.len()];
