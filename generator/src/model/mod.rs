@@ -41,10 +41,33 @@ pub const SIGMA_MIN: f32 = 1e-4;
 /// `TrainConfig::prior_weight`.
 pub const PRIOR_WEIGHT: f32 = 1e-3;
 
-/// The inference device: burn-flex on this machine's CPU.
+/// The inference device: burn-flex on this machine's CPU. The first call also sets up the
+/// allocator for tensor traffic ([`keep_freed_memory`]).
 pub fn cpu() -> Device {
+    static ALLOCATOR: std::sync::Once = std::sync::Once::new();
+    ALLOCATOR.call_once(keep_freed_memory);
     Device::flex()
 }
+
+/// Every burn op allocates its output and frees its inputs, megabytes at a time. With glibc's
+/// defaults a freed block at the top of the heap goes back to the kernel and the next op faults
+/// it in again page by page: a third of an evaluation's time was spent in the kernel. A fixed
+/// mmap threshold (32 MiB, the most glibc allows) and no trimming keep freed memory for reuse.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn keep_freed_memory() {
+    // SAFETY: mallopt only changes two allocator parameters; it is safe at any time.
+    let ok = unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20) == 1
+            && libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX) == 1
+    };
+    if !ok {
+        log::warn!("glibc refused the allocator settings; tensor memory churns through the kernel");
+    }
+}
+
+/// Other allocators keep their own policy.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
 
 /// Serialises every draw from burn's per-process initialisation generator.
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
