@@ -2,6 +2,10 @@
 //! at M = 2048, 10 000 and 100 000 drones, for the bundled (compact) model and the paper-width
 //! network.
 //!
+//! The baseline "unfolded" is the same network written the direct way, every layer as
+//! (W h + b) ⊙ g + s over the points, as it ran before the gate was folded into the weights
+//! (`ConcatSquashLinear::forward`); the last column is its time over the field's.
+//!
 //! The ceiling is a plain matrix product through the same backend (burn-flex's gemm) with the
 //! same FLOP count, timed in the same process: M×k times k×k with k² equal to the network's
 //! multiply-accumulates per point. The ratio says how close the network gets to what this CPU
@@ -11,9 +15,11 @@
 
 use std::time::Instant;
 
+use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::{Tensor, TensorData};
 use genswarms_generator::data::Category;
-use genswarms_generator::model::{self, GenSwarms, ModelConfig};
+use genswarms_generator::model::layers::time_embedding;
+use genswarms_generator::model::{self, GenSwarms, ModelConfig, VelocityNet};
 use genswarms_generator::network;
 
 const SIZES: [usize; 3] = [2048, 10_000, 100_000];
@@ -29,7 +35,7 @@ fn reps(m: usize) -> usize {
     } else if m >= 10_000 {
         15
     } else {
-        40
+        150
     }
 }
 
@@ -46,14 +52,36 @@ fn time(reps: usize, mut f: impl FnMut()) -> f64 {
     )
 }
 
+/// The velocity field (CFM, ReLU) with every layer's gate applied over the points.
+fn unfolded(net: &VelocityNet, x: Tensor<3>, t: Tensor<2>, z: Tensor<2>) -> Tensor<3> {
+    let ctx = Tensor::cat(vec![time_embedding(t), z], 1).unsqueeze_dim::<3>(1);
+    let last = net.layers.len() - 1;
+    let mut h = x.clone();
+    for (i, l) in net.layers.iter().enumerate() {
+        let gate = sigmoid(l.gate.forward(ctx.clone()));
+        h = l.layer.forward(h) * gate + l.hyper_bias.forward(ctx.clone());
+        if i < last {
+            h = relu(h);
+        }
+    }
+    if net.residual { x + h } else { h }
+}
+
 fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
     let device = model::cpu();
     let macs = config.velocity_macs_per_point();
     let k = ((macs as f64).sqrt().round() as usize).max(1);
     println!("\n{label}: {macs} multiply-adds per drone; ceiling: [M×{k}]·[{k}×{k}] matmul");
     println!(
-        "{:>8}  {:>10}  {:>9}  {:>12}  {:>12}  {:>7}",
-        "drones", "field ms", "GFLOP/s", "matmul ms", "matmul GF/s", "ratio"
+        "{:>8}  {:>10}  {:>9}  {:>12}  {:>12}  {:>7}  {:>12}  {:>8}",
+        "drones",
+        "field ms",
+        "GFLOP/s",
+        "matmul ms",
+        "matmul GF/s",
+        "ratio",
+        "unfolded ms",
+        "speedup"
     );
     let z = Tensor::<2>::zeros([1, config.latent_dim], &device);
     for m in SIZES {
@@ -66,6 +94,10 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
             let v = model.velocity.forward(x.clone(), t.clone(), z.clone());
             std::hint::black_box(v.into_data());
         });
+        let plain = time(reps(m), || {
+            let v = unfolded(&model.velocity, x.clone(), t.clone(), z.clone());
+            std::hint::black_box(v.into_data());
+        });
         let a = Tensor::<2>::ones([m, k], &device);
         let b = Tensor::<2>::ones([k, k], &device);
         let mm = time(reps(m), || {
@@ -75,10 +107,12 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
         let mm_flop = 2.0 * (m * k * k) as f64;
         let (gf, mm_gf) = (flop / field / 1e9, mm_flop / mm / 1e9);
         println!(
-            "{m:>8}  {:>10.2}  {gf:>9.1}  {:>12.2}  {mm_gf:>12.1}  {:>6.0}%",
+            "{m:>8}  {:>10.2}  {gf:>9.1}  {:>12.2}  {mm_gf:>12.1}  {:>6.0}%  {:>12.2}  {:>7.2}×",
             field * 1e3,
             mm * 1e3,
-            100.0 * gf / mm_gf
+            100.0 * gf / mm_gf,
+            plain * 1e3,
+            plain / field
         );
     }
 }
