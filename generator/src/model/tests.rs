@@ -470,3 +470,29 @@ fn a_grown_model_computes_the_narrow_ones_function() {
         assert!(err.contains(named), "{err}");
     }
 }
+
+#[test]
+fn a_folded_gate_computes_the_direct_layer() {
+    use burn::tensor::activation::sigmoid;
+    let device = cpu();
+    let values = |shape: [usize; 3], seed: usize| {
+        let n = shape.iter().product::<usize>();
+        let v: Vec<f32> = (0..n)
+            .map(|i| ((i * 37 + seed) as f32 * 0.71).sin())
+            .collect();
+        Tensor::<3>::from_data(TensorData::new(v, shape), &device)
+    };
+    let layer = layers::ConcatSquashLinear::new(4, 6, 5, &device);
+    let ctx = values([2, 1, 5], 1);
+    // 3 points ≤ 4 inputs runs the direct form, 9 points the folded one: both must equal
+    // (W h + b) ⊙ sigmoid(W_g c + b_g) + W_h c, shape by shape.
+    for points in [3, 9] {
+        let h = values([2, points, 4], 2);
+        let gate = sigmoid(layer.gate.forward(ctx.clone()));
+        let want = layer.layer.forward(h.clone()) * gate + layer.hyper_bias.forward(ctx.clone());
+        let got = layer.forward(h, ctx.clone());
+        assert_eq!(got.dims(), [2, points, 6]);
+        let gap = (got - want).abs().max().into_scalar::<f32>();
+        assert!(gap < 1e-5, "{points} points: off by {gap}");
+    }
+}
