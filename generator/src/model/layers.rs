@@ -34,8 +34,8 @@ impl ConcatSquashLinear {
     ///
     /// The gate and the shift are per shape, so with more points than inputs the gate is folded
     /// into the weights: (W h + b) ⊙ g + s = (W ⊙ g) h + (b ⊙ g + s), one pass over the points
-    /// after the matmul instead of three (1.12× for the paper-width field at 2048 drones). The
-    /// two forms agree up to rounding; which one runs depends only on the shapes.
+    /// after the matmul instead of three (1.08–1.27× in the velocity bench). The two forms
+    /// agree up to rounding; which one runs depends only on the shapes.
     pub fn forward(&self, h: Tensor<3>, ctx: Tensor<3>) -> Tensor<3> {
         let gate = sigmoid(self.gate.forward(ctx.clone()));
         let shift = self.hyper_bias.forward(ctx);
