@@ -15,7 +15,7 @@
 
 use std::time::Instant;
 
-use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::activation::relu;
 use burn::tensor::{Tensor, TensorData};
 use genswarms_generator::data::Category;
 use genswarms_generator::model::layers::time_embedding;
@@ -52,14 +52,13 @@ fn time(reps: usize, mut f: impl FnMut()) -> f64 {
     )
 }
 
-/// The velocity field (CFM, ReLU) with every layer's gate applied over the points.
+/// The velocity field (CFM, ReLU) with every layer in its direct form.
 fn unfolded(net: &VelocityNet, x: Tensor<3>, t: Tensor<2>, z: Tensor<2>) -> Tensor<3> {
     let ctx = Tensor::cat(vec![time_embedding(t), z], 1).unsqueeze_dim::<3>(1);
     let last = net.layers.len() - 1;
     let mut h = x.clone();
     for (i, l) in net.layers.iter().enumerate() {
-        let gate = sigmoid(l.gate.forward(ctx.clone()));
-        h = l.layer.forward(h) * gate + l.hyper_bias.forward(ctx.clone());
+        h = l.forward_direct(h, ctx.clone());
         if i < last {
             h = relu(h);
         }

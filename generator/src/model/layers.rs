@@ -37,18 +37,26 @@ impl ConcatSquashLinear {
     /// after the matmul instead of three (1.08–1.27× in the velocity bench). The two forms
     /// agree up to rounding; which one runs depends only on the shapes.
     pub fn forward(&self, h: Tensor<3>, ctx: Tensor<3>) -> Tensor<3> {
-        let gate = sigmoid(self.gate.forward(ctx.clone()));
-        let shift = self.hyper_bias.forward(ctx);
         let [_, points, d_in] = h.dims();
         if points <= d_in {
-            return self.layer.forward(h) * gate + shift;
+            return self.forward_direct(h, ctx);
         }
+        let gate = sigmoid(self.gate.forward(ctx.clone()));
+        let shift = self.hyper_bias.forward(ctx);
         let weight = self.layer.weight.val().unsqueeze::<3>() * gate.clone();
         let bias = match &self.layer.bias {
             Some(b) => b.val().unsqueeze::<3>() * gate + shift,
             None => shift,
         };
         h.matmul(weight) + bias
+    }
+
+    /// The layer as written, (W h + b) ⊙ g + s with the gate applied over the points: what
+    /// `forward` runs when there are no more points than inputs, and the velocity bench's
+    /// baseline for the fold.
+    pub fn forward_direct(&self, h: Tensor<3>, ctx: Tensor<3>) -> Tensor<3> {
+        let gate = sigmoid(self.gate.forward(ctx.clone()));
+        self.layer.forward(h) * gate + self.hyper_bias.forward(ctx)
     }
 }
 
