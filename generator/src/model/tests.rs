@@ -241,12 +241,16 @@ fn a_tiny_model_overfits_one_shape() {
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let mut first = None;
     let mut cfm = f32::NAN;
-    for _ in 0..400 {
+    // 400 steps at a constant LR, then a linear decay to a tenth over 200, as training does:
+    // at the constant LR the loss spikes now and then, and whether the last step lands on a
+    // spike depends on the matmul kernels' rounding.
+    for step in 0..600_usize {
         let (loss, terms) = model.loss(&batch, PRIOR_WEIGHT);
         first.get_or_insert(terms.cfm);
         cfm = terms.cfm;
         let grads = GradientsParams::from_grads(loss.backward(), &model);
-        model = optim.step(5e-3, model, grads);
+        let decay = step.saturating_sub(400) as f64 / 200.0;
+        model = optim.step(5e-3 * (1.0 - 0.9 * decay), model, grads);
     }
     let first = first.expect("ran");
     assert!(cfm < first / 10.0, "CFM loss went from {first} to {cfm}");
