@@ -1,10 +1,12 @@
-//! One evaluation of the velocity field v_θ(X, t, z) — what the generator computes every tick —
-//! at M = 2048, 10 000 and 100 000 drones, for the bundled (compact) model and the paper-width
-//! network.
+//! One evaluation of the velocity field v_θ(X, t, z) — what the generator computes every tick,
+//! `VelocityNet::field` — at M = 2048, 10 000 and 100 000 drones, for the bundled (compact)
+//! model and the paper-width network.
 //!
-//! The baseline "unfolded" is the same network written the direct way, every layer as
-//! (W h + b) ⊙ g + s over the points, as it ran before the gate was folded into the weights
-//! (`ConcatSquashLinear::forward`); the last column is its time over the field's.
+//! Two baselines, each with its time over the field's: "one call" is `VelocityNet::forward`
+//! on all M points at once, as the field ran before it was computed in tiles of
+//! `TILE_POINTS` points (the same below that size); "unfolded" is that one call with every
+//! layer written the direct way, (W h + b) ⊙ g + s over the points, as it ran before the gate
+//! was folded into the weights (`ConcatSquashLinear::forward`).
 //!
 //! The ceiling is a plain matrix product through the same backend (burn-flex's gemm) with the
 //! same FLOP count, timed in the same process: M×k times k×k with k² equal to the network's
@@ -72,13 +74,15 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
     let k = ((macs as f64).sqrt().round() as usize).max(1);
     println!("\n{label}: {macs} multiply-adds per drone; ceiling: [M×{k}]·[{k}×{k}] matmul");
     println!(
-        "{:>8}  {:>10}  {:>9}  {:>12}  {:>12}  {:>7}  {:>12}  {:>8}",
+        "{:>8}  {:>10}  {:>9}  {:>12}  {:>12}  {:>7}  {:>12}  {:>8}  {:>12}  {:>8}",
         "drones",
         "field ms",
         "GFLOP/s",
         "matmul ms",
         "matmul GF/s",
         "ratio",
+        "one call ms",
+        "speedup",
         "unfolded ms",
         "speedup"
     );
@@ -90,6 +94,10 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
         let x = Tensor::<3>::from_data(TensorData::new(pts, [1, m, 3]), &device);
         let t = Tensor::<2>::full([1, 1], 0.5, &device);
         let field = time(reps(m), || {
+            let v = model.velocity.field(x.clone(), t.clone(), z.clone());
+            std::hint::black_box(v.into_data());
+        });
+        let one_call = time(reps(m), || {
             let v = model.velocity.forward(x.clone(), t.clone(), z.clone());
             std::hint::black_box(v.into_data());
         });
@@ -106,10 +114,12 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
         let mm_flop = 2.0 * (m * k * k) as f64;
         let (gf, mm_gf) = (flop / field / 1e9, mm_flop / mm / 1e9);
         println!(
-            "{m:>8}  {:>10.2}  {gf:>9.1}  {:>12.2}  {mm_gf:>12.1}  {:>6.0}%  {:>12.2}  {:>7.2}×",
+            "{m:>8}  {:>10.2}  {gf:>9.1}  {:>12.2}  {mm_gf:>12.1}  {:>6.0}%  {:>12.2}  {:>7.2}×  {:>12.2}  {:>7.2}×",
             field * 1e3,
             mm * 1e3,
             100.0 * gf / mm_gf,
+            one_call * 1e3,
+            one_call / field,
             plain * 1e3,
             plain / field
         );

@@ -232,7 +232,7 @@ impl NetworkField {
         let v = match &mut self.diffusion {
             None => {
                 let t = Tensor::<2>::full([1, 1], t, &device);
-                self.model.velocity.forward(x, t, z.clone())
+                self.model.velocity.field(x, t, z.clone())
             }
             Some(d) => {
                 let steps = d.schedule.steps();

@@ -140,7 +140,7 @@ pub fn step(
     let dims = x.dims();
     let device: Device = x.device();
     let beta = Tensor::<2>::full([dims[0], 1], schedule.beta[t], &device);
-    let eps = velocity.forward(x.clone(), beta, z);
+    let eps = velocity.field(x.clone(), beta, z);
     let xi = (t > 1).then(|| super::normal_tensor(rng, dims, &device));
     schedule.reverse(t, x, eps, xi)
 }

@@ -240,7 +240,7 @@ impl GenSwarms {
         let dt = 1.0 / steps as f32;
         for k in 0..steps {
             let t = Tensor::<2>::full([b, 1], 1.0 - k as f32 * dt, &device);
-            let v = self.velocity.forward(x.clone(), t, z.clone());
+            let v = self.velocity.field(x.clone(), t, z.clone());
             x = x + v.mul_scalar(dt);
         }
         x

@@ -500,3 +500,30 @@ fn a_folded_gate_computes_the_direct_layer() {
         assert!(gap < 1e-5, "{points} points: off by {gap}");
     }
 }
+
+#[test]
+fn the_tiled_field_equals_one_call() {
+    let device = cpu();
+    let config = tiny(vec![Category::Airplane]);
+    let net = VelocityNet::new(&config, &device);
+    let tile = velocity::TILE_POINTS;
+    // One shape in two tiles and a remainder; groups of two small shapes and a last group of
+    // one; a call below the tile. Every shape gets its own t and z, so a tile that took
+    // another shape's context would be caught.
+    for (shapes, points) in [(2, 2 * tile + 5), (5, tile / 2 - 1), (1, 100)] {
+        let n = shapes * points * 3;
+        let x: Vec<f32> = (0..n).map(|i| ((i * 37) as f32 * 0.013).sin()).collect();
+        let x = Tensor::<3>::from_data(TensorData::new(x, [shapes, points, 3]), &device);
+        let t: Vec<f32> = (0..shapes).map(|s| 0.1 + 0.17 * s as f32).collect();
+        let t = Tensor::<2>::from_data(TensorData::new(t, [shapes, 1]), &device);
+        let z: Vec<f32> = (0..shapes * config.latent_dim)
+            .map(|i| ((i * 11) as f32 * 0.37).cos())
+            .collect();
+        let z = Tensor::<2>::from_data(TensorData::new(z, [shapes, config.latent_dim]), &device);
+        let want = net.forward(x.clone(), t.clone(), z.clone());
+        let got = net.field(x, t, z);
+        assert_eq!(got.dims(), [shapes, points, 3]);
+        let gap = (got - want).abs().max().into_scalar::<f32>();
+        assert!(gap < 1e-5, "{shapes} × {points}: off by {gap}");
+    }
+}

@@ -12,6 +12,12 @@ use super::layers::{ConcatSquashLinear, beta_context, time_embedding};
 /// Slope of DPM's leaky ReLU.
 const LEAKY_SLOPE: f64 = 0.01;
 
+/// Points per network call in [`VelocityNet::field`]. At paper widths a tile's widest
+/// activation (2048 × 512 floats, 4 MiB) still fits a core's L2 here, so the passes over the
+/// points after each matmul run from cache; with tiles of 2048, the velocity bench measured
+/// 100 000 drones 1.9–2.1× faster (compact) and 1.5–1.6× (paper widths) than in one call.
+pub const TILE_POINTS: usize = 2048;
+
 /// The velocity network.
 #[derive(Module, Debug)]
 pub struct VelocityNet {
@@ -62,5 +68,35 @@ impl VelocityNet {
             }
         }
         if self.residual { x + h } else { h }
+    }
+
+    /// `forward` for sampling: the same velocities, computed in calls of at most
+    /// [`TILE_POINTS`] points (one shape's points in tiles, or several small shapes together),
+    /// since every point's velocity depends only on its own position and its shape's context.
+    /// Training keeps `forward`: its batches are already small per call, and one graph is
+    /// cheaper to differentiate than many.
+    pub fn field(&self, x: Tensor<3>, t: Tensor<2>, z: Tensor<2>) -> Tensor<3> {
+        let [shapes, points, _] = x.dims();
+        if shapes * points <= TILE_POINTS {
+            return self.forward(x, t, z);
+        }
+        let group = (TILE_POINTS / points.max(1)).max(1);
+        let per_group = (0..shapes).step_by(group).map(|first| {
+            let rows = first..(first + group).min(shapes);
+            let (x, t, z) = (
+                x.clone().slice(rows.clone()),
+                t.clone().slice(rows.clone()),
+                z.clone().slice(rows),
+            );
+            let tiles: Vec<Tensor<3>> = (0..points)
+                .step_by(TILE_POINTS)
+                .map(|start| {
+                    let tile = start..(start + TILE_POINTS).min(points);
+                    self.forward(x.clone().slice([0..x.dims()[0], tile]), t.clone(), z.clone())
+                })
+                .collect();
+            Tensor::cat(tiles, 1)
+        });
+        Tensor::cat(per_group.collect(), 0)
     }
 }
