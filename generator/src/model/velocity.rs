@@ -92,7 +92,11 @@ impl VelocityNet {
                 .step_by(TILE_POINTS)
                 .map(|start| {
                     let tile = start..(start + TILE_POINTS).min(points);
-                    self.forward(x.clone().slice([0..x.dims()[0], tile]), t.clone(), z.clone())
+                    self.forward(
+                        x.clone().slice([0..x.dims()[0], tile]),
+                        t.clone(),
+                        z.clone(),
+                    )
                 })
                 .collect();
             Tensor::cat(tiles, 1)
