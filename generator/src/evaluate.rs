@@ -10,6 +10,10 @@
 //! With [`Latents::Encoded`] the samples use the encoder's z of the oracle's own shapes instead
 //! of prior draws: the decoder's quality under a perfect prior. Against the oracle it tells
 //! whether the prior (few modes drawn) or the decoder (blurred shapes) holds the model back.
+//!
+//! Every category also reports how much the encoder's latent says about its shapes
+//! ([`LatentInformation`]): a decoder trained on latents that carry little about a category
+//! can only draw that category's average, blurred shape.
 
 use std::borrow::Cow;
 use std::path::Path;
@@ -91,6 +95,63 @@ pub struct CategoryResult {
     pub pass: bool,
     /// Sampling wall time (s).
     pub sample_s: f64,
+    /// What the encoder's latent carries about the oracle's shapes.
+    pub latent: LatentInformation,
+}
+
+/// How much the encoder's posterior q(z | X) = N(μ, σ²) tells shapes of one category apart,
+/// treating each latent dimension as a Gaussian channel: the spread of the posterior means
+/// across shapes is the signal, the posterior's own variance the noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LatentInformation {
+    /// Σ_d ½ ln(1 + SNR_d) with SNR_d = Var_shapes(μ_d) / mean_shapes(σ²_d), in nats. The
+    /// spread is estimated from the shapes given, so compare figures over equal counts.
+    pub nats: f64,
+    /// Dimensions with SNR_d > 1: where shapes differ by more than the posterior's noise.
+    pub active_dims: usize,
+}
+
+impl LatentInformation {
+    /// From the posterior means and log-variances of n shapes (row-major n × `dim`).
+    pub fn of(means: &[f32], log_vars: &[f32], dim: usize) -> Self {
+        let n = means.len() / dim.max(1);
+        let mut nats = 0.0;
+        let mut active_dims = 0;
+        for d in 0..dim {
+            let mu: Vec<f64> = (0..n).map(|i| f64::from(means[i * dim + d])).collect();
+            let mean = mu.iter().sum::<f64>() / n as f64;
+            let signal = mu.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / n as f64;
+            let noise = (0..n)
+                .map(|i| f64::from(log_vars[i * dim + d]).exp())
+                .sum::<f64>()
+                / n as f64;
+            let snr = signal / noise.max(1e-30);
+            nats += 0.5 * snr.ln_1p();
+            active_dims += usize::from(snr > 1.0);
+        }
+        Self { nats, active_dims }
+    }
+}
+
+/// Shapes the encoder sees per call in [`latent_information`].
+const ENCODER_BATCH: usize = 8;
+
+/// The [`LatentInformation`] of the encoder over `shapes`.
+fn latent_information(model: &GenSwarms, shapes: &[Vec<[f32; 3]>]) -> LatentInformation {
+    let device = model::cpu();
+    let (mut means, mut log_vars) = (Vec::new(), Vec::new());
+    let mut dim = 0;
+    for batch in shapes.chunks(ENCODER_BATCH) {
+        let clouds: Vec<&[[f32; 3]]> = batch.iter().map(Vec::as_slice).collect();
+        let (mu, log_var) = model
+            .encoder
+            .forward(model::clouds_tensor(&clouds, &device));
+        dim = mu.dims()[1];
+        let floats = |t: burn::tensor::Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32");
+        means.extend(floats(mu));
+        log_vars.extend(floats(log_var));
+    }
+    LatentInformation::of(&means, &log_vars, dim)
 }
 
 /// Evaluates `model` as `options` says; writes `evaluation.json`, `evaluation.md` and one
@@ -149,14 +210,13 @@ pub fn evaluate(
             batch: 8,
         };
         let progress = |d: usize| bar.set_position(d as u64);
+        let views = encoder_views(&oracle, options.encoder_points, options.seed);
         let generated = match options.latents {
             Latents::Prior => model::sample_clouds(model, config, spec, &mut rng, &progress),
-            Latents::Encoded => {
-                let views = encoder_views(&oracle, options.encoder_points, options.seed);
-                reconstructions(model, &views, spec, &mut rng, &progress)
-            }
+            Latents::Encoded => reconstructions(model, &views, spec, &mut rng, &progress),
         };
         let sample_s = t0.elapsed().as_secs_f64();
+        let latent = latent_information(model, &views);
         bar.set_message("distances");
         let q =
             |v: &[Vec<[f32; 3]>]| -> Vec<Cloud> { v.iter().map(|c| quality_cloud(c)).collect() };
@@ -201,14 +261,18 @@ pub fn evaluate(
             model: model_q,
             oracle: oracle_q,
             sample_s,
+            latent,
         };
         log::info!(
-            "{}: COV {:.3} (oracle {:.3}), MMD {:.2} (oracle {:.2})",
+            "{}: COV {:.3} (oracle {:.3}), MMD {:.2} (oracle {:.2}); z carries {:.1} nats in {} \
+             dimensions",
             r.category,
             r.model.cov,
             r.oracle.cov,
             r.model.mmd,
-            r.oracle.mmd
+            r.oracle.mmd,
+            r.latent.nats,
+            r.latent.active_dims
         );
         results.push(r);
     }
@@ -280,12 +344,13 @@ pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
             }
     );
     s.push_str(
-        "| category | n | COV | oracle COV | COV ratio | MMD | oracle MMD | MMD ratio | goals |\n",
+        "| category | n | COV | oracle COV | COV ratio | MMD | oracle MMD | MMD ratio | goals \
+         | z nats | z dims |\n",
     );
-    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---|\n");
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|\n");
     for r in results {
         s.push_str(&format!(
-            "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} | {} |\n",
+            "| {} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {:.1} | {} |\n",
             r.category,
             r.n,
             r.model.cov,
@@ -294,9 +359,17 @@ pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
             r.model.mmd,
             r.oracle.mmd,
             r.mmd_ratio,
-            if r.pass { "met" } else { "missed" }
+            if r.pass { "met" } else { "missed" },
+            r.latent.nats,
+            r.latent.active_dims
         ));
     }
+    s.push_str(
+        "\nz nats: what the encoder's latent tells the oracle's shapes apart by, Σ_d ½ ln(1 + \
+         SNR_d) with SNR_d the spread of the posterior means across shapes over the posterior \
+         variance, over the n oracle shapes (the spread is estimated from them, so compare \
+         figures at equal n); z dims: the dimensions with SNR_d > 1.\n",
+    );
     s
 }
 
@@ -304,5 +377,25 @@ fn io(path: &Path, e: impl std::fmt::Display) -> crate::Error {
     crate::Error::Output {
         path: path.to_path_buf(),
         message: e.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LatentInformation;
+
+    #[test]
+    fn latent_information_is_the_gaussian_channel_capacity_per_dimension() {
+        // Two shapes, two dimensions. Dimension 0: means ±1 (variance 1) under posterior
+        // variances 1 and 0.25 (mean 0.625), SNR 1.6; dimension 1: equal means, SNR 0.
+        let means = [1.0, 3.0, -1.0, 3.0];
+        let log_vars = [0.0, 0.0, 0.25f32.ln(), 0.0];
+        let info = LatentInformation::of(&means, &log_vars, 2);
+        assert!((info.nats - 0.5 * 2.6f64.ln()).abs() < 1e-6, "{info:?}");
+        assert_eq!(info.active_dims, 1);
+        // Posterior noise as wide as the means' spread: SNR 1 is not "active".
+        let info = LatentInformation::of(&means, &[0.0; 4], 2);
+        assert!((info.nats - 0.5 * 2f64.ln()).abs() < 1e-6, "{info:?}");
+        assert_eq!(info.active_dims, 0);
     }
 }

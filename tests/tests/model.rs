@@ -267,6 +267,10 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     assert_eq!(rows.as_array().unwrap().len(), 2);
     assert_eq!(rows[1]["category"], "guitar");
     assert!(rows[0]["oracle"]["mmd"].as_f64().unwrap() > 0.0);
+    // The encoder's latent information: a finite, non-negative figure per category.
+    let nats = rows[1]["latent"]["nats"].as_f64().unwrap();
+    assert!(nats.is_finite() && nats >= 0.0, "{nats}");
+    assert!(rows[1]["latent"]["active_dims"].as_u64().is_some());
     assert!(out.join("evaluation.md").exists() && out.join("samples-guitar.png").exists());
 
     // The prior-free diagnostic: latents from the encoder of the oracle's shapes.
