@@ -14,8 +14,9 @@ const LEAKY_SLOPE: f64 = 0.01;
 
 /// Points per network call in [`VelocityNet::field`]. At paper widths a tile's widest
 /// activation (2048 × 512 floats, 4 MiB) still fits a core's L2 here, so the passes over the
-/// points after each matmul run from cache; with tiles of 2048, the velocity bench measured
-/// 100 000 drones 1.9–2.1× faster (compact) and 1.5–1.6× (paper widths) than in one call.
+/// points after each matmul run from cache. The velocity bench measured 100 000 drones
+/// 1.8–1.9× faster (compact) and 1.6–1.9× (paper widths) than in one call; tiles of 1024,
+/// 4096 and 8192 points were slower or level.
 pub const TILE_POINTS: usize = 2048;
 
 /// The velocity network.
