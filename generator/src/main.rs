@@ -55,6 +55,10 @@ enum Cmd {
     Train(TrainArgs),
     /// Measure the model's shape quality (COV, MMD) on the procedural test split against an
     /// oracle of training shapes; writes evaluation.md, evaluation.json and galleries.
+    ///
+    /// Each category also gets the nats its shapes' latents carry (z nats, z dims): how well
+    /// the encoder tells that category's shapes apart. A decoder trained on latents that carry
+    /// little can only draw the category's average shape, blurred.
     Evaluate(EvaluateArgs),
     /// Reproduce the paper's Table 1 (Diffusion, CFM, CFM+ORCA, Gen-Swarms) or Table 2
     /// (Gen-Swarms at 5–100 steps) through the real three-process pipeline.
