@@ -18,6 +18,7 @@
 use std::borrow::Cow;
 use std::path::Path;
 
+use burn::tensor::{Tensor, TensorData};
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use serde::Serialize;
@@ -133,25 +134,46 @@ impl LatentInformation {
     }
 }
 
-/// Shapes the encoder sees per call in [`latent_information`].
-const ENCODER_BATCH: usize = 8;
+/// Shapes per network call, for the samples and for the encoder alike.
+const BATCH: usize = 8;
 
-/// The [`LatentInformation`] of the encoder over `shapes`.
-fn latent_information(model: &GenSwarms, shapes: &[Vec<[f32; 3]>]) -> LatentInformation {
-    let device = model::cpu();
-    let (mut means, mut log_vars) = (Vec::new(), Vec::new());
-    let mut dim = 0;
-    for batch in shapes.chunks(ENCODER_BATCH) {
-        let clouds: Vec<&[[f32; 3]]> = batch.iter().map(Vec::as_slice).collect();
-        let (mu, log_var) = model
-            .encoder
-            .forward(model::clouds_tensor(&clouds, &device));
-        dim = mu.dims()[1];
-        let floats = |t: burn::tensor::Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32");
-        means.extend(floats(mu));
-        log_vars.extend(floats(log_var));
+/// The encoder's posterior N(μ, σ²) for each of n shapes, row-major n × `dim`.
+struct Posteriors {
+    means: Vec<f32>,
+    log_vars: Vec<f32>,
+    dim: usize,
+}
+
+impl Posteriors {
+    /// The encoder over `shapes`, [`BATCH`] shapes a call.
+    fn of(model: &GenSwarms, shapes: &[Vec<[f32; 3]>]) -> Self {
+        let device = model::cpu();
+        let floats = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().expect("f32");
+        let mut p = Self {
+            means: Vec::new(),
+            log_vars: Vec::new(),
+            dim: 0,
+        };
+        for batch in shapes.chunks(BATCH) {
+            let clouds: Vec<&[[f32; 3]]> = batch.iter().map(Vec::as_slice).collect();
+            let (mu, log_var) = model
+                .encoder
+                .forward(model::clouds_tensor(&clouds, &device));
+            p.dim = mu.dims()[1];
+            p.means.extend(floats(mu));
+            p.log_vars.extend(floats(log_var));
+        }
+        p
     }
-    LatentInformation::of(&means, &log_vars, dim)
+
+    /// The means of shapes `range` as a tensor (range.len() × dim).
+    fn means_of(&self, range: std::ops::Range<usize>) -> Tensor<2> {
+        let rows = self.means[range.start * self.dim..range.end * self.dim].to_vec();
+        Tensor::from_data(
+            TensorData::new(rows, [range.len(), self.dim]),
+            &model::cpu(),
+        )
+    }
 }
 
 /// Evaluates `model` as `options` says; writes `evaluation.json`, `evaluation.md` and one
@@ -201,22 +223,23 @@ pub fn evaluate(
         };
         let refs = data::shapes(&set(Split::Test), threads, &|_| {});
         let oracle = data::shapes(&set(Split::Train), threads, &|_| {});
+        let views = encoder_views(&oracle, options.encoder_points, options.seed);
+        let posteriors = Posteriors::of(model, &views);
         let t0 = std::time::Instant::now();
         let spec = model::SampleSpec {
             category,
             count: n,
             points: options.points,
             steps: options.steps,
-            batch: 8,
+            batch: BATCH,
         };
         let progress = |d: usize| bar.set_position(d as u64);
-        let views = encoder_views(&oracle, options.encoder_points, options.seed);
         let generated = match options.latents {
             Latents::Prior => model::sample_clouds(model, config, spec, &mut rng, &progress),
-            Latents::Encoded => reconstructions(model, &views, spec, &mut rng, &progress),
+            Latents::Encoded => reconstructions(model, &posteriors, spec, &mut rng, &progress),
         };
         let sample_s = t0.elapsed().as_secs_f64();
-        let latent = latent_information(model, &views);
+        let latent = LatentInformation::of(&posteriors.means, &posteriors.log_vars, posteriors.dim);
         bar.set_message("distances");
         let q =
             |v: &[Vec<[f32; 3]>]| -> Vec<Cloud> { v.iter().map(|c| quality_cloud(c)).collect() };
@@ -303,26 +326,21 @@ fn encoder_views(
     )
 }
 
-/// Samples whose latents are the encoder's means for `shapes` (X_T and the sampler as in
+/// Samples whose latents are the encoder's means of `posteriors` (X_T and the sampler as in
 /// [`model::sample_clouds`]).
 fn reconstructions(
     model: &GenSwarms,
-    shapes: &[Vec<[f32; 3]>],
+    posteriors: &Posteriors,
     spec: model::SampleSpec,
     rng: &mut ChaCha8Rng,
     progress: &dyn Fn(usize),
 ) -> Vec<Vec<[f32; 3]>> {
-    let device = model::cpu();
     let spec = model::SampleSpec {
-        count: shapes.len(),
+        count: posteriors.means.len() / posteriors.dim.max(1),
         ..spec
     };
     model::sample_batches(model, spec, rng, progress, |range, _| {
-        let clouds: Vec<&[[f32; 3]]> = shapes[range].iter().map(Vec::as_slice).collect();
-        model
-            .encoder
-            .forward(model::clouds_tensor(&clouds, &device))
-            .0
+        posteriors.means_of(range)
     })
 }
 
