@@ -367,10 +367,10 @@ struct TrainArgs {
         default_value = "airplane,car,chair,table,guitar"
     )]
     categories: Vec<Category>,
-    /// Architecture preset: paper (method-spec §2) or compact (half-width per-point networks)
-    /// [default: compact]. With --init, the --init model grows into the preset's wider
-    /// per-point networks, computing the same function at the start (e.g. --init
-    /// models/default --preset paper)
+    /// Architecture preset: paper (method-spec §2, the bundled model's) or compact (half-width
+    /// per-point networks, 2.7× faster steps) [default: paper; with --init, the --init model's].
+    /// With --init, a compact model grows into the paper's wider per-point networks, computing
+    /// the same function at the start (e.g. --init models/steps-31k --preset paper)
     #[arg(long, value_parser = ["paper", "compact"], conflicts_with = "resume")]
     preset: Option<String>,
     /// What to learn: cfm (the Gen-Swarms model) or diffusion (DPM's DDPM, the Diffusion
@@ -479,7 +479,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
             (config, Some(init))
         }
         None => {
-            let preset = a.preset.as_deref().unwrap_or("compact");
+            let preset = a.preset.as_deref().unwrap_or("paper");
             let config = model::ModelConfig {
                 objective: a.objective,
                 ..model::ModelConfig::preset(preset, a.categories.clone())

@@ -347,9 +347,10 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
 }
 
 #[test]
-fn a_warm_start_grows_the_bundled_model_into_the_paper_preset() {
+fn a_warm_start_grows_a_compact_model_into_the_paper_preset() {
     let t = TestRun::new("model-grow");
-    let bundled = workspace().join("models/default");
+    // The compact model the bundled paper-width one was grown from.
+    let compact = workspace().join("models/steps-31k");
     let train = |init: &std::path::Path, preset: Option<&str>, out: &str| {
         let mut args = vec![
             "train",
@@ -372,8 +373,8 @@ fn a_warm_start_grows_the_bundled_model_into_the_paper_preset() {
         cmd.arg("--init").arg(init).arg("--out").arg(t.path(out));
         run(&t, out, cmd, Duration::from_secs(300))
     };
-    train(&bundled, None, "compact").assert_code(0);
-    train(&bundled, Some("paper"), "paper").assert_code(0);
+    train(&compact, None, "compact").assert_code(0);
+    train(&compact, Some("paper"), "paper").assert_code(0);
     let config = std::fs::read_to_string(t.path("paper/train.toml")).unwrap();
     assert!(
         config.contains("velocity_widths = [128, 256, 512, 256, 128]"),
