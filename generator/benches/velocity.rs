@@ -1,6 +1,6 @@
 //! One evaluation of the velocity field v_θ(X, t, z) — what the generator computes every tick,
-//! `VelocityNet::field` — at M = 2048, 10 000 and 100 000 drones, for the bundled (compact)
-//! model and the paper-width network.
+//! `VelocityNet::field` — at M = 2048, 10 000 and 100 000 drones, for the bundled model (paper
+//! preset) and the compact preset's half-width network.
 //!
 //! Two baselines, each with its time over the field's: "one call" is `VelocityNet::forward`
 //! on all M points at once, as the field ran before it was computed in tiles of
@@ -128,8 +128,12 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms) {
 
 fn main() {
     let (config, model) = network::load_model(None).expect("the bundled model loads");
-    bench("bundled model (compact preset)", &config, &model);
-    let paper = ModelConfig::paper(Category::ALL.to_vec());
+    bench("bundled model (paper preset)", &config, &model);
+    let compact = ModelConfig::compact(Category::ALL.to_vec());
     let device = model::cpu();
-    bench("paper preset", &paper, &GenSwarms::new(&paper, &device));
+    bench(
+        "compact preset",
+        &compact,
+        &GenSwarms::new(&compact, &device),
+    );
 }
