@@ -8,7 +8,8 @@
 #
 # Settings (environment):
 #   SAMPLES=607          samples per method (the paper's 607; a small number for a quick check)
-#   JOBS=2               1: one evaluation at a time; 2: Table 1 in one lane, the rest in another
+#   JOBS=2               1: one evaluation at a time; 2: two lanes (Table 1 and the radius
+#                        ablation; Table 2 and the two other ablations)
 #   RUNS=runs/results    where the evaluations write (the recordings: ~5.5 GB per method)
 #   DOC=docs/results.md  the document to update (its JSON goes to <DOC without .md>/<block>/)
 #   FIGURES=<DOC's folder>/figures/results   where Table 1's figures are copied (the names
@@ -78,19 +79,24 @@ table1() {
     done
 }
 
+# The two lanes hold about the same work: Table 1 (four methods) and the radius ablation in one,
+# Table 2 (five step counts) and the two other ablations in the other.
+radius() {
+    eval_block table1-radius --methods gen-swarms \
+        --config docs/results/configs/orca-radius-kappa-half.toml --block table1-radius
+}
+
 ablations() {
+    eval_block table2 --table steps
     eval_block table1-fresh-noise --methods cfm-orca --orca-start fresh-noise --no-figures \
         --block table1-fresh-noise
     eval_block table1-rvo2-search --methods gen-swarms \
         --config docs/results/configs/orca-rvo2-search.toml --block table1-rvo2-search
-    eval_block table1-radius --methods gen-swarms \
-        --config docs/results/configs/orca-radius-kappa-half.toml --block table1-radius
-    eval_block table2 --table steps
 }
 
 start=$(date +%s)
 if [[ $JOBS == 2 ]]; then
-    table1 &
+    { table1; radius; } &
     lane1=$!
     ablations &
     lane2=$!
@@ -100,6 +106,7 @@ if [[ $JOBS == 2 ]]; then
     [[ $status == 0 ]] || exit 1
 else
     table1
+    radius
     ablations
 fi
 echo "all blocks of $DOC regenerated in $(( ($(date +%s) - start) / 60 )) min;" \
