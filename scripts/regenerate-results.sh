@@ -86,7 +86,7 @@ radius() {
         --config docs/results/configs/orca-radius-kappa-half.toml --block table1-radius
 }
 
-ablations() {
+steps_and_ablations() {
     eval_block table2 --table steps
     eval_block table1-fresh-noise --methods cfm-orca --orca-start fresh-noise --no-figures \
         --block table1-fresh-noise
@@ -98,7 +98,7 @@ start=$(date +%s)
 if [[ $JOBS == 2 ]]; then
     { table1; radius; } &
     lane1=$!
-    ablations &
+    steps_and_ablations &
     lane2=$!
     status=0
     wait $lane1 || status=1
@@ -107,7 +107,7 @@ if [[ $JOBS == 2 ]]; then
 else
     table1
     radius
-    ablations
+    steps_and_ablations
 fi
 echo "all blocks of $DOC regenerated in $(( ($(date +%s) - start) / 60 )) min;" \
     "now update the page's prose to the new numbers (git diff $DOC)"
