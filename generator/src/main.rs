@@ -359,13 +359,11 @@ struct TrainArgs {
     /// Continue the run in --out (its train.toml wins; --steps, when given, changes its length)
     #[arg(long)]
     resume: bool,
-    /// Categories the model serves (comma-separated)
-    #[arg(
-        long,
-        value_enum,
-        value_delimiter = ',',
-        default_value = "airplane,car,chair,table,guitar"
-    )]
+    /// Categories the model serves (comma-separated) [default: all five]. With --init, the
+    /// model keeps the --init model's categories and the run trains on these only, a subset
+    /// of them (e.g. --init models/default --categories car continues the bundled model on
+    /// cars)
+    #[arg(long, value_enum, value_delimiter = ',', conflicts_with = "resume")]
     categories: Vec<Category>,
     /// Architecture preset: paper (method-spec §2, the bundled model's) or compact (half-width
     /// per-point networks, 2.7× faster steps) [default: paper; with --init, the --init model's].
@@ -417,7 +415,7 @@ struct TrainArgs {
     /// a fresh initialisation: a warm start that continues a model in a new run. The folder's
     /// model.toml sets the architecture (--preset can widen it) and categories; Adam and the
     /// LR schedule start afresh
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "categories", "objective"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "objective"])]
     init: Option<PathBuf>,
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
@@ -467,6 +465,15 @@ fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
     })
 }
 
+/// `categories`, or all of them when none were named.
+fn categories_or_all(categories: &[Category]) -> Vec<Category> {
+    if categories.is_empty() {
+        Category::ALL.to_vec()
+    } else {
+        categories.to_vec()
+    }
+}
+
 fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
     use genswarms_generator::train;
     let (model_config, init) = match &a.init {
@@ -482,7 +489,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
             let preset = a.preset.as_deref().unwrap_or("paper");
             let config = model::ModelConfig {
                 objective: a.objective,
-                ..model::ModelConfig::preset(preset, a.categories.clone())
+                ..model::ModelConfig::preset(preset, categories_or_all(&a.categories))
                     .expect("clap checked the preset")
             };
             (config, None)
@@ -501,6 +508,8 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         checkpoint_every: a.checkpoint_every,
         validate_every: a.validate_every,
         val_shapes: a.val_shapes,
+        train_categories: (a.init.is_some() && !a.categories.is_empty())
+            .then(|| a.categories.clone()),
         init,
         ..fresh
     };

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::data::{DATA_SEED, ScaleMode};
+use crate::data::{Category, DATA_SEED, ScaleMode};
 use crate::model::{ModelConfig, PRIOR_WEIGHT};
 
 fn spec_prior_weight() -> f32 {
@@ -58,6 +58,10 @@ pub struct TrainConfig {
     /// (`generator train --init`); absent for a run trained from scratch.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init: Option<WarmStart>,
+    /// The categories the run trains and validates on, when only some of the model's (a warm
+    /// start continued on one category keeps the others' embeddings); absent: all of them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_categories: Option<Vec<Category>>,
 }
 
 /// The model folder a warm-started run began from, recorded so the run says exactly which
@@ -96,7 +100,15 @@ impl TrainConfig {
             val_points: 1024,
             val_steps: 100,
             init: None,
+            train_categories: None,
         }
+    }
+
+    /// The categories whose shapes the run trains and validates on.
+    pub fn data_categories(&self) -> &[Category] {
+        self.train_categories
+            .as_deref()
+            .unwrap_or(&self.model.categories)
     }
 
     /// Learning rate of step `step` (0-based): constant, then linear to `lr_final` at the end.
@@ -139,6 +151,23 @@ impl TrainConfig {
                 return Err(format!(
                     "train.{name} is {v}, more than the {} points of a shape",
                     crate::data::POINTS
+                ));
+            }
+        }
+        if let Some(cats) = &self.train_categories {
+            if cats.is_empty() {
+                return Err("train.train_categories is empty".into());
+            }
+            if let Some(c) = cats.iter().find(|c| !self.model.categories.contains(c)) {
+                return Err(format!(
+                    "train.train_categories has {}, which the model does not serve (it serves {})",
+                    c.name(),
+                    self.model
+                        .categories
+                        .iter()
+                        .map(|c| c.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ));
             }
         }

@@ -51,7 +51,7 @@ impl Pool {
     pub fn build(config: &TrainConfig, progress: &(dyn Fn(usize) + Sync)) -> Self {
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
         let mut shapes = Vec::new();
-        for (k, &category) in config.model.categories.iter().enumerate() {
+        for (k, &category) in config.data_categories().iter().enumerate() {
             let sel = Selection {
                 category,
                 split: Split::Train,

@@ -376,7 +376,7 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
 
     let pool_bar = crate::progress_bar(
         options.progress,
-        (config.train_shapes * config.model.categories.len()) as u64,
+        (config.train_shapes * config.data_categories().len()) as u64,
         "data",
         "shapes",
     );
@@ -525,7 +525,7 @@ fn prepare_dir(
 fn write_manifest(run: &RunDir, config: &TrainConfig, pool: &data::Pool) -> Result<(), TrainError> {
     let manifest = serde_json::json!({
         "source": "procedural",
-        "categories": config.model.categories.iter().map(|c| c.name()).collect::<Vec<_>>(),
+        "categories": config.data_categories().iter().map(|c| c.name()).collect::<Vec<_>>(),
         "train_shapes_per_category": config.train_shapes,
         "val_shapes_per_category": config.val_shapes,
         "split_sizes": { "train": "unbounded", "val": 405, "test": 607 },

@@ -101,6 +101,41 @@ fn validation_writes_metrics_and_a_gallery() {
 }
 
 #[test]
+fn a_run_on_some_of_the_models_categories_trains_and_validates_on_those_only() {
+    let config = TrainConfig {
+        steps: 2,
+        validate_every: 2,
+        train_categories: Some(vec![Category::Guitar]),
+        ..tiny_run()
+    };
+    let dir = temp("subset");
+    train(config, &options(&dir, false, None)).expect("run");
+    let val = std::fs::read_to_string(dir.join("val.csv")).expect("val.csv");
+    assert_eq!(
+        val.lines().next(),
+        Some("step,val_loss,val_cfm,mmd_guitar,cov_guitar")
+    );
+    let manifest = std::fs::read_to_string(dir.join("manifest.json")).expect("manifest");
+    assert!(manifest.contains("\"guitar\"") && !manifest.contains("\"airplane\""));
+    // The model still serves both categories, and the stored settings say which one trained.
+    let stored = read_config(&dir).expect("config");
+    assert_eq!(stored.model.categories, tiny_run().model.categories);
+    assert_eq!(stored.train_categories, Some(vec![Category::Guitar]));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let unserved = TrainConfig {
+        train_categories: Some(vec![Category::Car]),
+        ..tiny_run()
+    };
+    let err = train(unserved, &options(&dir, false, None)).expect_err("car is not served");
+    assert!(
+        err.to_string().contains("train.train_categories has car"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
 fn bad_runs_are_refused_clearly() {
     let dir = temp("bad");
     let err = train(tiny_run(), &options(&dir, true, None)).expect_err("nothing to resume");

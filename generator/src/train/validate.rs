@@ -55,7 +55,7 @@ impl ValRow {
 /// The `val.csv` header for `config`'s categories.
 pub fn header(config: &TrainConfig) -> String {
     let mut h = String::from("step,val_loss,val_cfm");
-    for c in &config.model.categories {
+    for c in config.data_categories() {
         h.push_str(&format!(",mmd_{0},cov_{0}", c.name()));
     }
     h
@@ -67,7 +67,7 @@ impl Validator {
         let mut shapes = Vec::new();
         let mut references = Vec::new();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5641_4c49_4441_5445);
-        for &category in &config.model.categories {
+        for &category in config.data_categories() {
             let sel = Selection {
                 category,
                 split: Split::Val,
