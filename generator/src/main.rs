@@ -363,7 +363,7 @@ struct TrainArgs {
     /// model keeps the --init model's categories and the run trains on these only, a subset
     /// of them (e.g. --init models/default --categories car continues the bundled model on
     /// cars)
-    #[arg(long, value_enum, value_delimiter = ',', conflicts_with = "resume")]
+    #[arg(long, value_enum, value_delimiter = ',')]
     categories: Vec<Category>,
     /// Architecture preset: paper (method-spec §2, the bundled model's) or compact (half-width
     /// per-point networks, 2.7× faster steps) [default: paper; with --init, the --init model's].
