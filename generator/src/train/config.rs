@@ -158,7 +158,10 @@ impl TrainConfig {
             if cats.is_empty() {
                 return Err("train.train_categories is empty".into());
             }
-            if let Some(c) = cats.iter().find(|c| !self.model.categories.contains(c)) {
+            if let Some(c) = cats
+                .iter()
+                .find(|&&c| self.model.category_index(c).is_none())
+            {
                 return Err(format!(
                     "train.train_categories has {}, which the model does not serve (it serves {})",
                     c.name(),
