@@ -417,6 +417,12 @@ struct TrainArgs {
     /// LR schedule start afresh
     #[arg(long, value_name = "DIR", conflicts_with_all = ["resume", "objective"])]
     init: Option<PathBuf>,
+    /// Normalise the encoder by the --init model's running statistics, as at inference,
+    /// instead of each batch's own (gamma and beta still train). For a warm start whose
+    /// batches mix categories differently from the init model's training, e.g. --categories
+    /// car: batch statistics would move every latent at the first step. Needs --init
+    #[arg(long, requires = "init")]
+    freeze_encoder_norm: bool,
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
     stop_after: Option<u64>,
@@ -510,6 +516,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         val_shapes: a.val_shapes,
         train_categories: (a.init.is_some() && !a.categories.is_empty())
             .then(|| a.categories.clone()),
+        freeze_encoder_norm: a.freeze_encoder_norm,
         init,
         ..fresh
     };

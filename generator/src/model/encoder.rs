@@ -37,6 +37,11 @@ impl Head {
         }
     }
 
+    fn freeze_norms(mut self) -> Self {
+        self.norms = freeze(self.norms);
+        self
+    }
+
     fn forward(&self, mut h: Tensor<2>) -> Tensor<2> {
         for (layer, norm) in self.hidden.iter().zip(&self.norms) {
             h = relu(norm.forward(layer.forward(h)));
@@ -79,6 +84,18 @@ impl PointNetEncoder {
         }
     }
 
+    /// The encoder with every BatchNorm normalising by its running statistics, as at inference,
+    /// even on an autodiff device; the statistics stop updating, gamma and beta still train.
+    /// (burn keeps this flag out of records, so a loaded model must be frozen again.)
+    pub fn with_frozen_norms(self) -> Self {
+        Self {
+            norms: freeze(self.norms),
+            mean: self.mean.freeze_norms(),
+            log_var: self.log_var.freeze_norms(),
+            ..self
+        }
+    }
+
     /// (mean, log-variance), each B×D, of clouds `x` (B×N×3).
     pub fn forward(&self, x: Tensor<3>) -> (Tensor<2>, Tensor<2>) {
         let [b, n, _] = x.dims();
@@ -97,4 +114,15 @@ impl PointNetEncoder {
             self.log_var.forward(pooled),
         )
     }
+}
+
+/// `norms` switched to their inference path (burn's per-layer `training` flag).
+fn freeze(norms: Vec<BatchNorm>) -> Vec<BatchNorm> {
+    norms
+        .into_iter()
+        .map(|mut n| {
+            n.training = n.training.with_value(false);
+            n
+        })
+        .collect()
 }

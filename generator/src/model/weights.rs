@@ -85,7 +85,11 @@ pub fn save_checkpoint(model: &GenSwarms, path: &Path) -> Result<(), WeightsErro
 /// Loads a burnpack written by [`save_checkpoint`] into `model` (all tensors must match).
 pub fn load_checkpoint(model: &mut GenSwarms, path: &Path) -> Result<(), WeightsError> {
     check_readable(path)?;
-    let mut store = BurnpackStore::from_file(path).auto_extension(false);
+    // Read whole, not with `BurnpackStore::from_file`: that one leaves each tensor a lazy
+    // window on the path, read at first use. A tensor no step rewrites (frozen BatchNorm
+    // statistics) would then be read after the next checkpoint replaced the file.
+    let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+    let mut store = BurnpackStore::from_bytes(Some(burn::tensor::Bytes::from_bytes_vec(bytes)));
     guarded(path, || model.load_from(&mut store).map(|_| ()))
 }
 

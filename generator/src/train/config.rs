@@ -62,6 +62,13 @@ pub struct TrainConfig {
     /// start continued on one category keeps the others' embeddings); absent: all of them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub train_categories: Option<Vec<Category>>,
+    /// The encoder's BatchNorms normalise with their running statistics, as at inference,
+    /// instead of each batch's own (`generator train --freeze-encoder-norm`). A warm start
+    /// whose batches mix categories differently from the init model's training (one category
+    /// alone, say) would otherwise move every latent at its first step. The statistics stay
+    /// those of the init model; gamma and beta still train.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub freeze_encoder_norm: bool,
 }
 
 /// The model folder a warm-started run began from, recorded so the run says exactly which
@@ -101,6 +108,7 @@ impl TrainConfig {
             val_steps: 100,
             init: None,
             train_categories: None,
+            freeze_encoder_norm: false,
         }
     }
 
@@ -173,6 +181,14 @@ impl TrainConfig {
                         .join(", ")
                 ));
             }
+        }
+        if self.freeze_encoder_norm && self.init.is_none() {
+            return Err(
+                "train.freeze_encoder_norm needs a warm start (init): a fresh model's \
+                 running statistics are 0 and 1, so freezing them would train the encoder \
+                 unnormalised"
+                    .into(),
+            );
         }
         if self.batch < 2 {
             return Err("train.batch must be at least 2 (BatchNorm needs a batch)".into());

@@ -371,6 +371,9 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
         model = warm_start_weights(&config, init, &device)?;
         log::info!("starting from the weights of {}", init.dir);
     }
+    if config.freeze_encoder_norm {
+        model.encoder = model.encoder.with_frozen_norms();
+    }
     truncate_log(&run.log(), LOG_HEADER, state.step)?;
     truncate_log(&run.val(), &validate::header(&config), state.step + 1)?;
 

@@ -342,3 +342,66 @@ fn a_warm_start_grows_into_wider_networks() {
     assert!(err.to_string().contains("velocity_widths"), "{err}");
     let _ = std::fs::remove_dir_all(base);
 }
+
+#[test]
+fn a_frozen_encoder_norm_keeps_the_init_statistics_and_trains_the_rest() {
+    let base = temp("frozen-base");
+    train(tiny_run(), &options(&base, false, Some(2))).expect("base run");
+    let device = crate::model::cpu();
+    let (config, trained, _) = load_model(&base, &device).expect("base model");
+    let export = base.join("export");
+    weights::save_dir(&export, &config.model, &trained, false).expect("export");
+    let (_, init) = warm_start(&export, None).expect("warm start");
+
+    // Every BatchNorm's running statistics, and every trainable encoder weight.
+    let statistics = |m: &GenSwarms| {
+        let e = &m.encoder;
+        e.norms
+            .iter()
+            .chain(&e.mean.norms)
+            .chain(&e.log_var.norms)
+            .flat_map(|n| [n.running_mean.value(), n.running_var.value()])
+            .map(|t| t.into_data().try_to_vec::<f32>().expect("f32"))
+            .collect::<Vec<_>>()
+    };
+    let continued = |freeze: bool, name: &str| {
+        let dir = temp(name);
+        let config = TrainConfig {
+            init: Some(init.clone()),
+            train_categories: Some(vec![Category::Guitar]),
+            freeze_encoder_norm: freeze,
+            ..tiny_run()
+        };
+        train(config, &options(&dir, false, Some(2))).expect("warm run");
+        let stored = read_config(&dir).expect("config").freeze_encoder_norm;
+        let (_, model, _) = load_model(&dir, &device).expect("warm model");
+        let _ = std::fs::remove_dir_all(dir);
+        (stored, model)
+    };
+    let (stored, frozen) = continued(true, "frozen");
+    assert!(stored);
+    assert_eq!(statistics(&frozen), statistics(&trained));
+    let encoder = |m: &GenSwarms| crate::model::tests::params(&m.encoder);
+    assert_ne!(
+        encoder(&frozen),
+        encoder(&trained),
+        "the encoder still trains"
+    );
+    // Without the flag, guitar-only batches move the statistics (the check above can fail).
+    let (stored, batch_norm) = continued(false, "unfrozen");
+    assert!(!stored);
+    assert_ne!(statistics(&batch_norm), statistics(&trained));
+
+    // A fresh model has no statistics worth keeping.
+    let fresh = TrainConfig {
+        freeze_encoder_norm: true,
+        ..tiny_run()
+    };
+    let err = train(fresh, &options(&base.join("fresh"), false, None)).expect_err("no init");
+    assert!(
+        err.to_string()
+            .contains("freeze_encoder_norm needs a warm start"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(base);
+}
