@@ -423,6 +423,12 @@ struct TrainArgs {
     /// car: batch statistics would move every latent at the first step. Needs --init
     #[arg(long, requires = "init")]
     freeze_encoder_norm: bool,
+    /// Visit each shape of these categories this many times an epoch (comma-separated
+    /// CATEGORY=N, N ≥ 1; the others once), to spend more of the steps on the categories that
+    /// lag, e.g. car=3,table=2. With --init, add --freeze-encoder-norm so that the new mix does
+    /// not move the encoder's batch statistics
+    #[arg(long, value_name = "CATEGORY=N", value_delimiter = ',', value_parser = parse_category_weight)]
+    category_weights: Vec<(Category, u32)>,
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
     stop_after: Option<u64>,
@@ -471,6 +477,20 @@ fn run_evaluate(a: EvaluateArgs) -> anyhow::Result<u8> {
     })
 }
 
+/// One `CATEGORY=N` of `--category-weights`.
+fn parse_category_weight(s: &str) -> Result<(Category, u32), String> {
+    use clap::ValueEnum;
+    let (name, n) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?} is not CATEGORY=N (e.g. car=3)"))?;
+    let category = Category::from_str(name.trim(), true)?;
+    let n = n
+        .trim()
+        .parse()
+        .map_err(|e| format!("{s:?}: the weight must be a whole number: {e}"))?;
+    Ok((category, n))
+}
+
 /// `categories`, or all of them when none were named.
 fn categories_or_all(categories: &[Category]) -> Vec<Category> {
     if categories.is_empty() {
@@ -517,6 +537,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         train_categories: (a.init.is_some() && !a.categories.is_empty())
             .then(|| a.categories.clone()),
         freeze_encoder_norm: a.freeze_encoder_norm,
+        category_weights: a.category_weights.iter().copied().collect(),
         init,
         ..fresh
     };

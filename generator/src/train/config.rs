@@ -1,5 +1,7 @@
 //! The settings of a training run, stored as `train.toml` in its directory.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::data::{Category, DATA_SEED, ScaleMode};
@@ -69,7 +71,15 @@ pub struct TrainConfig {
     /// those of the init model; gamma and beta still train.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub freeze_encoder_norm: bool,
+    /// How many times an epoch visits each shape of a category (`generator train
+    /// --category-weights car=3`); a category not named is visited once. Weighting the
+    /// categories that lag spends more of the steps on them without dropping the others.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub category_weights: CategoryWeights,
 }
+
+/// Visits per epoch of each shape of a category (see [`TrainConfig::category_weights`]).
+pub type CategoryWeights = BTreeMap<Category, u32>;
 
 /// The model folder a warm-started run began from, recorded so the run says exactly which
 /// weights it continued.
@@ -109,6 +119,7 @@ impl TrainConfig {
             init: None,
             train_categories: None,
             freeze_encoder_norm: false,
+            category_weights: CategoryWeights::new(),
         }
     }
 
@@ -179,6 +190,21 @@ impl TrainConfig {
                         .map(|c| c.name())
                         .collect::<Vec<_>>()
                         .join(", ")
+                ));
+            }
+        }
+        for (c, &w) in &self.category_weights {
+            if w == 0 {
+                return Err(format!(
+                    "train.category_weights gives {} the weight 0; name the categories to \
+                     train on instead (--categories)",
+                    c.name()
+                ));
+            }
+            if !self.data_categories().contains(c) {
+                return Err(format!(
+                    "train.category_weights weights {}, which the run does not train on",
+                    c.name()
                 ));
             }
         }

@@ -9,13 +9,16 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::data::{self, Category, Selection, Split};
 use crate::model::{self, Batch};
 
-use super::config::TrainConfig;
+use super::config::{CategoryWeights, TrainConfig};
 use burn::tensor::{Device, Tensor, TensorData};
 
 /// The shapes a run trains on.
 pub struct Pool {
     /// (category, cloud) in pool order.
     pub shapes: Vec<(Category, Vec<[f32; 3]>)>,
+    /// The pool indices one epoch visits: each shape once, or as many times as its
+    /// category's weight.
+    slots: Vec<usize>,
 }
 
 /// Streams of randomness, one per purpose.
@@ -47,6 +50,19 @@ pub fn validation_rng(config: &TrainConfig) -> ChaCha8Rng {
 }
 
 impl Pool {
+    /// A pool of `shapes` whose epochs visit each shape of category c `weights[c]` times (once
+    /// when c has no weight).
+    pub fn new(shapes: Vec<(Category, Vec<[f32; 3]>)>, weights: &CategoryWeights) -> Self {
+        let slots = shapes
+            .iter()
+            .enumerate()
+            .flat_map(|(i, (c, _))| {
+                std::iter::repeat_n(i, weights.get(c).map_or(1, |&w| w as usize))
+            })
+            .collect();
+        Self { shapes, slots }
+    }
+
     /// Generates `config.train_shapes` training shapes of each category.
     pub fn build(config: &TrainConfig, progress: &(dyn Fn(usize) + Sync)) -> Self {
         let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -64,7 +80,7 @@ impl Pool {
             let clouds = data::shapes(&sel, threads, &|d| progress(offset + d));
             shapes.extend(clouds.into_iter().map(|c| (category, c)));
         }
-        Self { shapes }
+        Self::new(shapes, &config.category_weights)
     }
 
     /// SHA-256 of the pool's points (for the run's data manifest).
@@ -158,7 +174,7 @@ impl Batcher {
 
     /// The pool indices of the shapes of step `step`.
     pub fn shapes_of(&mut self, config: &TrainConfig, pool: &Pool, step: u64) -> Vec<usize> {
-        let len = pool.shapes.len();
+        let len = pool.slots.len();
         (0..config.batch as u64)
             .map(|j| {
                 let pos = step * config.batch as u64 + j;
@@ -167,7 +183,7 @@ impl Batcher {
                     self.order = epoch_order(config, len, epoch);
                     self.epoch = Some(epoch);
                 }
-                self.order[(pos % len as u64) as usize]
+                pool.slots[self.order[(pos % len as u64) as usize]]
             })
             .collect()
     }

@@ -405,3 +405,57 @@ fn a_frozen_encoder_norm_keeps_the_init_statistics_and_trains_the_rest() {
     );
     let _ = std::fs::remove_dir_all(base);
 }
+
+#[test]
+fn category_weights_repeat_a_categorys_shapes_in_every_epoch() {
+    // 3 airplanes + 3 guitars visited 3 times each: an epoch is 12 draws, 3 steps of 4.
+    let config = TrainConfig {
+        category_weights: [(Category::Guitar, 3)].into(),
+        ..tiny_run()
+    };
+    config.validate().expect("valid");
+    let pool = data::Pool::build(&config, &|_| {});
+    let mut batcher = data::Batcher::new();
+    for epoch in 0..2 {
+        let ids: Vec<usize> = (3 * epoch..3 * epoch + 3)
+            .flat_map(|step| batcher.shapes_of(&config, &pool, step))
+            .collect();
+        let guitars = ids
+            .iter()
+            .filter(|&&i| pool.shapes[i].0 == Category::Guitar)
+            .count();
+        assert_eq!((guitars, ids.len()), (9, 12), "epoch {epoch}: {ids:?}");
+        for i in 0..6 {
+            let visits = ids.iter().filter(|&&j| j == i).count();
+            let expected = if pool.shapes[i].0 == Category::Guitar {
+                3
+            } else {
+                1
+            };
+            assert_eq!(visits, expected, "shape {i} in epoch {epoch}");
+        }
+    }
+    // Unweighted, the epochs are the pool's permutations, as before weights existed.
+    let plain = tiny_run();
+    let pool = data::Pool::build(&plain, &|_| {});
+    let ids: Vec<usize> = (0..3)
+        .flat_map(|step| data::Batcher::new().shapes_of(&plain, &pool, step))
+        .collect();
+    let order = data::epoch_order(&plain, 6, 0);
+    assert_eq!(ids[..6], order[..]);
+
+    for (weights, message) in [
+        ([(Category::Guitar, 0)], "the weight 0"),
+        (
+            [(Category::Car, 2)],
+            "weights car, which the run does not train on",
+        ),
+    ] {
+        let bad = TrainConfig {
+            category_weights: weights.into(),
+            ..tiny_run()
+        };
+        let err = bad.validate().expect_err("bad weights");
+        assert!(err.contains(message), "{err}");
+    }
+}

@@ -87,7 +87,7 @@ impl Validator {
             shapes.extend(clouds.into_iter().map(|c| (category, c)));
         }
         Self {
-            pool: Pool { shapes },
+            pool: Pool::new(shapes, &Default::default()),
             references,
             seed: config.seed,
         }
