@@ -38,6 +38,16 @@ fn options(dir: &Path, resume: bool, stop_after: Option<u64>) -> TrainOptions {
     }
 }
 
+/// Trains `tiny_run` for 2 steps in `base` and exports it to `base/export` (a model folder to
+/// warm-start from); returns the run's config, its model and the folder.
+fn exported_base_run(base: &Path) -> (TrainConfig, GenSwarms, PathBuf) {
+    train(tiny_run(), &options(base, false, Some(2))).expect("base run");
+    let (config, trained, _) = load_model(base, &crate::model::cpu()).expect("base model");
+    let export = base.join("export");
+    weights::save_dir(&export, &config.model, &trained, false).expect("export");
+    (config, trained, export)
+}
+
 #[test]
 fn a_resumed_run_equals_a_straight_run() {
     let config = tiny_run();
@@ -291,11 +301,8 @@ fn a_warm_start_trains_on_from_the_model_folder() {
 #[test]
 fn a_warm_start_grows_into_wider_networks() {
     let base = temp("grow-base");
-    train(tiny_run(), &options(&base, false, Some(2))).expect("base run");
+    let (config, trained, export) = exported_base_run(&base);
     let device = crate::model::cpu();
-    let (config, trained, _) = load_model(&base, &device).expect("base model");
-    let export = base.join("export");
-    weights::save_dir(&export, &config.model, &trained, false).expect("export");
 
     // The folder's architecture with the preset's widths, growing from 16 to 32 everywhere.
     let preset = ModelConfig {
@@ -346,11 +353,8 @@ fn a_warm_start_grows_into_wider_networks() {
 #[test]
 fn a_frozen_encoder_norm_keeps_the_init_statistics_and_trains_the_rest() {
     let base = temp("frozen-base");
-    train(tiny_run(), &options(&base, false, Some(2))).expect("base run");
+    let (_, trained, export) = exported_base_run(&base);
     let device = crate::model::cpu();
-    let (config, trained, _) = load_model(&base, &device).expect("base model");
-    let export = base.join("export");
-    weights::save_dir(&export, &config.model, &trained, false).expect("export");
     let (_, init) = warm_start(&export, None).expect("warm start");
 
     // Every BatchNorm's running statistics, and every trainable encoder weight.
