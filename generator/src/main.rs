@@ -537,7 +537,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         train_categories: (a.init.is_some() && !a.categories.is_empty())
             .then(|| a.categories.clone()),
         freeze_encoder_norm: a.freeze_encoder_norm,
-        category_weights: a.category_weights.iter().copied().collect(),
+        category_weights: a.category_weights.into_iter().collect(),
         init,
         ..fresh
     };

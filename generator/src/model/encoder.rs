@@ -37,11 +37,6 @@ impl Head {
         }
     }
 
-    fn freeze_norms(mut self) -> Self {
-        self.norms = freeze(self.norms);
-        self
-    }
-
     fn forward(&self, mut h: Tensor<2>) -> Tensor<2> {
         for (layer, norm) in self.hidden.iter().zip(&self.norms) {
             h = relu(norm.forward(layer.forward(h)));
@@ -90,8 +85,14 @@ impl PointNetEncoder {
     pub fn with_frozen_norms(self) -> Self {
         Self {
             norms: freeze(self.norms),
-            mean: self.mean.freeze_norms(),
-            log_var: self.log_var.freeze_norms(),
+            mean: Head {
+                norms: freeze(self.mean.norms),
+                ..self.mean
+            },
+            log_var: Head {
+                norms: freeze(self.log_var.norms),
+                ..self.log_var
+            },
             ..self
         }
     }

@@ -66,14 +66,6 @@ fn guarded<T, E: std::fmt::Display>(
     }
 }
 
-fn check_readable(path: &Path) -> Result<(), WeightsError> {
-    let meta = std::fs::metadata(path).map_err(|e| io(path, e))?;
-    if meta.len() == 0 {
-        return Err(invalid(path, "the file is empty"));
-    }
-    Ok(())
-}
-
 /// Writes a full-precision burnpack of `model` (parameter ids included) to `path`.
 pub fn save_checkpoint(model: &GenSwarms, path: &Path) -> Result<(), WeightsError> {
     let mut store = BurnpackStore::from_file(path)
@@ -84,11 +76,13 @@ pub fn save_checkpoint(model: &GenSwarms, path: &Path) -> Result<(), WeightsErro
 
 /// Loads a burnpack written by [`save_checkpoint`] into `model` (all tensors must match).
 pub fn load_checkpoint(model: &mut GenSwarms, path: &Path) -> Result<(), WeightsError> {
-    check_readable(path)?;
     // Read whole, not with `BurnpackStore::from_file`: that one leaves each tensor a lazy
     // window on the path, read at first use. A tensor no step rewrites (frozen BatchNorm
     // statistics) would then be read after the next checkpoint replaced the file.
     let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+    if bytes.is_empty() {
+        return Err(invalid(path, "the file is empty"));
+    }
     let mut store = BurnpackStore::from_bytes(Some(burn::tensor::Bytes::from_bytes_vec(bytes)));
     guarded(path, || model.load_from(&mut store).map(|_| ()))
 }
