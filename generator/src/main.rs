@@ -388,10 +388,19 @@ struct TrainArgs {
     /// Points per shape the encoder sees
     #[arg(long, default_value_t = 512)]
     encoder_points: usize,
-    /// Adam learning rate until the decay (reference 2e-3; the run ends at 1e-4). A lower one
-    /// suits a warm start (--init): a fresh Adam moves every weight by about the LR at first
+    /// Adam learning rate until the decay (reference 2e-3). A lower one suits a warm start
+    /// (--init): a fresh Adam moves every weight by about the LR at first
     #[arg(long, default_value_t = 2e-3)]
     lr: f64,
+    /// Learning rate at the end of the run, reached by a linear decay from --lr (reference
+    /// 1e-4). Below --lr on a warm start, it anneals the weights instead of leaving them to
+    /// wander at a constant LR, e.g. --lr 1e-4 --lr-final 1e-5 --decay-start 0
+    #[arg(long, value_name = "LR", default_value_t = 1e-4)]
+    lr_final: f64,
+    /// Fraction of the run at constant --lr before the linear decay to --lr-final begins
+    /// (reference 0.5: 200k of 400k steps; 0 decays from the first step)
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.5)]
+    decay_start: f64,
     /// Weight λ of the prior terms (−entropy − log p(z)) in the loss; the paper's code uses
     /// 0.001. Smaller lets the latent carry more of each shape
     #[arg(long, default_value_t = model::PRIOR_WEIGHT)]
@@ -529,6 +538,8 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
         points: a.points,
         encoder_points: a.encoder_points,
         lr: a.lr,
+        lr_final: a.lr_final,
+        decay_start: a.decay_start,
         prior_weight: a.prior_weight,
         train_shapes: a.train_shapes,
         checkpoint_every: a.checkpoint_every,

@@ -222,6 +222,13 @@ impl TrainConfig {
         if !(self.lr > 0.0 && self.lr_final > 0.0 && self.clip_norm > 0.0) {
             return Err("train.lr, train.lr_final and train.clip_norm must be positive".into());
         }
+        if !(0.0..=1.0).contains(&self.decay_start) {
+            return Err(format!(
+                "train.decay_start is {}; it is the fraction of the run before the LR decay, \
+                 from 0 to 1",
+                self.decay_start
+            ));
+        }
         // Zero would leave the flow prior without a gradient (it learns only through λ log q).
         if !(self.prior_weight > 0.0 && self.prior_weight.is_finite()) {
             return Err(format!(

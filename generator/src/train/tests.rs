@@ -220,6 +220,23 @@ fn the_lr_schedule_is_constant_then_linear() {
     assert_eq!(c.lr_at(500), 2e-3);
     assert!((c.lr_at(750) - 1.05e-3).abs() < 1e-12);
     assert!((c.lr_at(1000) - 1e-4).abs() < 1e-12);
+    // An anneal of a warm start: decaying from the first step, below the starting LR.
+    let anneal = TrainConfig {
+        lr: 1e-4,
+        lr_final: 1e-5,
+        decay_start: 0.0,
+        ..c
+    };
+    assert_eq!(anneal.lr_at(0), 1e-4);
+    assert!((anneal.lr_at(500) - 5.5e-5).abs() < 1e-15);
+    assert!((anneal.lr_at(1000) - 1e-5).abs() < 1e-15);
+    anneal.validate().expect("an anneal is valid");
+    let late = TrainConfig {
+        decay_start: 1.5,
+        ..anneal
+    };
+    let err = late.validate().expect_err("decay_start past the end");
+    assert!(err.contains("train.decay_start is 1.5"), "{err}");
 }
 
 #[test]
