@@ -3,7 +3,7 @@
 # the figures in docs/figures/results/, by running the page's five `generator eval` commands
 # through the real pipeline. Run it after the bundled model or the navigator changes.
 #
-#   bash scripts/regenerate-results.sh                   # ~2 h on 2 cores at paper widths
+#   bash scripts/regenerate-results.sh                   # ~3 h on 2 cores at paper widths
 #   SAMPLES=2 DOC=/tmp/page/results.md bash scripts/regenerate-results.sh   # a one-minute dry run
 #
 # Settings (environment):
