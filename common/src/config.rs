@@ -500,6 +500,31 @@ impl ShowConfig {
         if !(s.is_finite() && s > 0.0 && s < 1.0) {
             return Err(bad("sample.sigma_min", s, "must be in (0, 1)"));
         }
+        // A model only samples a category: without one the generator flies to --shape/--target
+        // with the CFM-to-target field, and a model or the diffusion objective would be ignored.
+        if self.field.category.is_none() {
+            if let Some(model) = &self.field.model {
+                return Err(bad(
+                    "field.model",
+                    model.display(),
+                    "needs field.category (--category): a model samples a category, a --shape or --target flight uses none",
+                ));
+            }
+            if self.field.objective == Objective::Diffusion {
+                return Err(bad(
+                    "field.objective",
+                    "diffusion",
+                    "needs field.category (--category): the diffusion model samples a category, a --shape or --target flight is CFM to the target",
+                ));
+            }
+        }
+        if let (Some(_), Some(target)) = (&self.field.category, &self.field.target) {
+            return Err(bad(
+                "field.target",
+                target.display(),
+                "conflicts with field.category: a show samples a category or flies to a target, not both",
+            ));
+        }
         if self.field.assignment == Assignment::Optimal && self.drones > MAX_OPTIMAL_ASSIGNMENT {
             return Err(bad(
                 "field.assignment",
@@ -601,6 +626,36 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .starts_with("metrics.scale_m = NaN")
+        );
+    }
+
+    /// Settings one kind of show would ignore are refused rather than silently dropped: a model
+    /// folder or the diffusion objective on a --shape/--target flight, a target on a category.
+    #[test]
+    fn settings_the_show_would_ignore_are_refused() {
+        let mut c = ShowConfig::default();
+        c.field.model = Some("my_model".into());
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.starts_with("field.model = my_model: needs field.category"),
+            "{e}"
+        );
+        c.field.category = Some("chair".into());
+        c.validate().unwrap();
+        let mut c = ShowConfig::default();
+        c.field.objective = Objective::Diffusion;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.starts_with("field.objective = diffusion: needs field.category"),
+            "{e}"
+        );
+        c.field.category = Some("airplane".into());
+        c.validate().unwrap();
+        c.field.target = Some("goals.npy".into());
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.starts_with("field.target = goals.npy: conflicts with field.category"),
+            "{e}"
         );
     }
 
