@@ -47,6 +47,14 @@ pub enum Error {
     /// A training run.
     #[error(transparent)]
     Train(#[from] train::TrainError),
+    /// A category the loaded model does not serve; lists the ones it does.
+    #[error("field.category = {name}: not a category this model serves (it serves: {served})")]
+    Category {
+        /// The name asked for.
+        name: String,
+        /// The model's categories, comma-separated.
+        served: String,
+    },
     /// An output file could not be written.
     #[error("{}: {message}", path.display())]
     Output {
@@ -64,6 +72,7 @@ impl genswarms_common::cli::Classify for Error {
             Error::Session(e) => e.is_bad_input(),
             Error::Weights(_) => true,
             Error::Train(e) => !matches!(e, train::TrainError::Io { .. }),
+            Error::Category { .. } => true,
             Error::Output { .. } => false,
         }
     }

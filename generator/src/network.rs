@@ -126,12 +126,14 @@ pub fn parse_category(name: &str, served: &[Category]) -> crate::Result<Category
     let found = Category::ALL.iter().find(|c| c.name() == name).copied();
     match found {
         Some(c) if served.contains(&c) => Ok(c),
-        _ => Err(genswarms_common::Error::Config {
-            field: "field.category",
-            value: name.to_string(),
-            expected: "a category the model serves (bundled: airplane, car, chair, table, guitar)",
-        }
-        .into()),
+        _ => Err(crate::Error::Category {
+            name: name.to_string(),
+            served: served
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(", "),
+        }),
     }
 }
 

@@ -343,7 +343,12 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     cmd.arg(&model);
     let done = run(&t, "show-chair", cmd, Duration::from_secs(60));
     done.assert_code(2);
-    assert!(done.stderr.contains("field.category"), "{}", done.stderr);
+    assert!(
+        done.stderr.contains("field.category = chair")
+            && done.stderr.contains("it serves: airplane, guitar)"),
+        "{}",
+        done.stderr
+    );
 }
 
 #[test]
