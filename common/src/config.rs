@@ -525,7 +525,11 @@ impl ShowConfig {
                 "conflicts with field.category: a show samples a category or flies to a target, not both",
             ));
         }
-        if self.field.assignment == Assignment::Optimal && self.drones > MAX_OPTIMAL_ASSIGNMENT {
+        // The assignment pairs drones with target points; a category show has none to pair.
+        if self.field.category.is_none()
+            && self.field.assignment == Assignment::Optimal
+            && self.drones > MAX_OPTIMAL_ASSIGNMENT
+        {
             return Err(bad(
                 "field.assignment",
                 "optimal",
@@ -657,6 +661,20 @@ mod tests {
             e.starts_with("field.target = goals.npy: conflicts with field.category"),
             "{e}"
         );
+    }
+
+    /// The optimal assignment's drone limit binds target flights only: a category show pairs
+    /// no drones with target points, so it may fly more drones than the assignment allows.
+    #[test]
+    fn the_assignment_limit_binds_target_flights_only() {
+        let mut c = ShowConfig {
+            drones: MAX_OPTIMAL_ASSIGNMENT + 1,
+            ..ShowConfig::default()
+        };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.starts_with("field.assignment = optimal"), "{e}");
+        c.field.category = Some("airplane".into());
+        c.validate().unwrap();
     }
 
     #[test]
