@@ -277,8 +277,9 @@ fn wait_for_field(
         if last_wake.elapsed() >= deadline {
             report.held += 1;
             log::warn!(
-                "no field for tick {tick} after {} ms: holding position",
-                waited.as_millis()
+                "no field for tick {tick} after {} ms: holding position (ipc.field_deadline_ms = {})",
+                waited.as_millis(),
+                deadline.as_millis()
             );
             last_wake = Instant::now();
         }
