@@ -6,6 +6,8 @@
 //! - [`metrics`]: nearest-neighbour distances, collision share, speeds;
 //! - [`record`]: the MCAP writer and its embedded schemas;
 //! - [`report`]: `monitor report`, the paper's metrics and figures from recordings;
+//! - [`export`]: `monitor export`, a recorded episode as a Skybrush `.skyc` show and a
+//!   Blender CSV archive, timed to and checked against real-show limits;
 //! - [`figures`]: the bundled font and colour map every figure uses.
 //!
 //! ```no_run
@@ -21,6 +23,7 @@
 //! println!("{} episodes", summary.episodes.len());
 //! ```
 
+pub mod export;
 pub mod figures;
 pub mod live;
 pub mod metrics;
@@ -47,6 +50,9 @@ pub enum Error {
     /// A report.
     #[error(transparent)]
     Report(#[from] report::ReportError),
+    /// An export.
+    #[error(transparent)]
+    Export(#[from] export::ExportError),
 }
 
 impl genswarms_common::cli::Classify for Error {
@@ -57,6 +63,10 @@ impl genswarms_common::cli::Classify for Error {
             Error::Report(e) => matches!(
                 e,
                 report::ReportError::Read(_) | report::ReportError::Reference(_)
+            ),
+            Error::Export(e) => !matches!(
+                e,
+                export::ExportError::Output { .. } | export::ExportError::Figure(_)
             ),
             _ => false,
         }

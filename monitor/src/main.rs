@@ -4,7 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_OK, IpcArgs};
+use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
+use genswarms_monitor::export::{self, ExportOptions, Limits};
 use genswarms_monitor::node::{MonitorOptions, run as run_monitor};
 
 /// Runs the monitor of a genswarms show: it subscribes to the swarm state and the velocity
@@ -63,9 +64,103 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Export a recorded episode for real show tools: a Skybrush compiled show (show.skyc) and
+    /// a Skybrush Studio for Blender animation archive (blender.zip, one CSV per drone), with
+    /// export.json (every value measured) and export.png (closest pair, speeds and altitude
+    /// over show time, against the limits).
+    ///
+    /// The swarm is lifted so that its lowest drone is at --min-altitude and timed so that the
+    /// smooth trajectory between the recorded frames keeps the speed and acceleration limits
+    /// (the shortest such show, unless --duration is given). Distances (κ, and the warning
+    /// distance) and the altitude limit are checked and reported, never fixed silently: a
+    /// smaller --scale lowers the show and shrinks κ with it. Exits 1 when an error-level check
+    /// fails (the files are still written, for inspection). Frame 0 is the generator's random
+    /// cloud in the air: the export adds no take-off.
+    Export {
+        /// The recording (show.mcap)
+        #[arg(value_name = "RUN.mcap")]
+        run: PathBuf,
+        /// Episode to export (default: the recording's first)
+        #[arg(long, value_name = "N")]
+        episode: Option<u64>,
+        /// Metres per model unit (default: the recording's metrics.scale_m, 33.3 in the paper
+        /// profile)
+        #[arg(long, value_name = "M")]
+        scale: Option<f64>,
+        /// Altitude of the lowest drone over the whole show (m)
+        #[arg(long, value_name = "M", default_value_t = 2.0)]
+        min_altitude: f64,
+        /// Show duration (s); default: the shortest that keeps the limits
+        #[arg(long, value_name = "S")]
+        duration: Option<f64>,
+        /// Highest altitude allowed (m)
+        #[arg(long, value_name = "M", default_value_t = Limits::default().max_altitude_m)]
+        max_altitude: f64,
+        /// Horizontal speed limit (m/s)
+        #[arg(long, value_name = "M/S", default_value_t = Limits::default().max_speed_xy)]
+        max_speed_xy: f64,
+        /// Climbing speed limit (m/s)
+        #[arg(long, value_name = "M/S", default_value_t = Limits::default().max_speed_z_up)]
+        max_speed_z_up: f64,
+        /// Descending speed limit (m/s)
+        #[arg(long, value_name = "M/S", default_value_t = Limits::default().max_speed_z_down)]
+        max_speed_z_down: f64,
+        /// Acceleration limit (m/s²)
+        #[arg(long, value_name = "M/S2", default_value_t = Limits::default().max_accel)]
+        max_accel: f64,
+        /// Distance below which a pair is a warning (m; below the recording's κ it is an
+        /// error)
+        #[arg(long, value_name = "M", default_value_t = Limits::default().warn_distance_m)]
+        warn_distance: f64,
+        /// Output folder
+        #[arg(long, value_name = "DIR", default_value = "out/export")]
+        out: PathBuf,
+        /// Print the summary as JSON
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn run(args: Args) -> anyhow::Result<u8> {
+    if let Some(Cmd::Export {
+        run,
+        episode,
+        scale,
+        min_altitude,
+        duration,
+        max_altitude,
+        max_speed_xy,
+        max_speed_z_up,
+        max_speed_z_down,
+        max_accel,
+        warn_distance,
+        out,
+        json,
+    }) = args.command
+    {
+        let options = ExportOptions {
+            episode,
+            scale_m: scale,
+            min_altitude_m: min_altitude,
+            duration_s: duration,
+            limits: Limits {
+                max_altitude_m: max_altitude,
+                max_speed_xy,
+                max_speed_z_up,
+                max_speed_z_down,
+                max_accel,
+                warn_distance_m: warn_distance,
+            },
+            out,
+        };
+        let summary = export::export(&run, &options).map_err(genswarms_monitor::Error::from)?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&summary)?);
+        } else {
+            print!("{}", export::render(&summary));
+        }
+        return Ok(if summary.ok { EXIT_OK } else { EXIT_FAILED });
+    }
     if let Some(Cmd::Report {
         runs,
         reference,

@@ -162,3 +162,135 @@ fn monitor_report_reads_the_recording_and_agrees_with_the_live_summary() {
         assert_eq!(&png[1..4], b"PNG", "{fig} is a PNG");
     }
 }
+
+/// Runs the independent Python check of an export (PyPI `mcap` for the recording, the standard
+/// library for the archives) and returns its report.
+fn python_export_check(s: &Show, out: &std::path::Path) -> serde_json::Value {
+    let output = std::process::Command::new(genswarms_tests::python())
+        .arg(genswarms_tests::workspace().join("tests/python/check_skyc.py"))
+        .arg(out.join("show.skyc"))
+        .arg(out.join("blender.zip"))
+        .arg(s.run.path("out/show.mcap"))
+        .arg(out.join("export.json"))
+        .output()
+        .expect("running check_skyc.py");
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "check_skyc.py printed no JSON ({e}): {}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    assert!(output.status.success(), "{report}");
+    report
+}
+
+#[test]
+fn monitor_export_writes_a_show_that_an_independent_reader_measures_within_the_limits() {
+    let s = show();
+    let rec = s.run.path("out/show.mcap");
+    let export = |name: &str, extra: &[&str]| {
+        let out = s.run.path(name);
+        let mut cmd = s.run.command("monitor", &["export", "--json"], false);
+        cmd.args(extra).arg("--out").arg(&out).arg(&rec);
+        (run(&s.run, name, cmd, Duration::from_secs(120)), out)
+    };
+
+    // At a 20 m scale the show stays under 150 m; the shortest timing keeps every speed limit.
+    let (done, out) = export("export", &["--scale", "20"]);
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    let ok = summary["ok"].as_bool().unwrap();
+    done.assert_code(if ok { 0 } else { 1 });
+    assert_eq!(summary["drones"], 2048);
+    assert_eq!(summary["keypoints"], 101);
+    assert_eq!(summary["auto_timed"], true);
+    let checks = summary["checks"].as_array().unwrap();
+    let check = |name: &str| checks.iter().find(|c| c["name"] == name).unwrap().clone();
+    for name in [
+        "altitude",
+        "horizontal speed",
+        "climbing speed",
+        "descending speed",
+        "acceleration",
+    ] {
+        assert_eq!(check(name)["ok"], true, "{name}: {}", check(name));
+    }
+    // Only X_T (frame 0) may hold pairs closer than κ: ORCA separates them from tick 1 on.
+    let kappa = check("min distance ≥ κ");
+    assert_eq!(kappa["ok"], ok);
+    if !ok {
+        assert!(
+            kappa["detail"]
+                .as_str()
+                .unwrap()
+                .starts_with("1 frame(s): 0"),
+            "{kappa}"
+        );
+    }
+    assert!((summary["altitude_range_m"][0].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    assert_eq!(
+        summary["profile"]["segments"].as_array().unwrap().len(),
+        100
+    );
+    let png = std::fs::read(out.join("export.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let py = python_export_check(s, &out);
+    assert_eq!(py["drones"], 2048);
+    assert_eq!(py["keypoints"], 101);
+    assert_eq!(py["light_ops"], 1);
+    assert!(py["max_position_error_m"].as_f64().unwrap() < 1e-3, "{py}");
+    for (key, limit) in [
+        ("speed_xy", 10.0),
+        ("speed_z_up", 2.0),
+        ("speed_z_down", 2.0),
+        ("accel", 4.0),
+    ] {
+        let v = py[key].as_f64().unwrap();
+        let ours = summary["curve"][key].as_f64().unwrap();
+        // Python samples 256 points a segment; the export finds z and the acceleration exactly.
+        assert!(v <= limit * 1.001, "{key}: {v} > {limit}");
+        assert!(
+            (v - ours).abs() <= 0.01 * ours.max(1e-9),
+            "{key}: {v} vs {ours}"
+        );
+    }
+
+    // Ten seconds is too fast for these limits: reported, exit 1, files still written.
+    let (done, out) = export("export-fast", &["--scale", "20", "--duration", "10"]);
+    done.assert_code(1);
+    let fast: serde_json::Value = serde_json::from_str(&done.stdout).unwrap();
+    assert_eq!(fast["period_ms"], 100);
+    assert_eq!(fast["ok"], false);
+    assert!(
+        fast["checks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|c| c["name"] == "climbing speed" && c["ok"] == false)
+    );
+    assert!(out.join("show.skyc").is_file());
+
+    // Bad input exits 2 naming what is wrong.
+    let (done, _) = export("export-episode", &["--episode", "7"]);
+    done.assert_code(2);
+    assert!(
+        done.stderr.contains("no episode 7 (it holds 0)"),
+        "{}",
+        done.stderr
+    );
+    let (done, _) = export("export-scale", &["--scale=0"]);
+    done.assert_code(2);
+    assert!(
+        done.stderr
+            .contains("--scale = 0: must be a finite number > 0"),
+        "{}",
+        done.stderr
+    );
+    let cut = s.run.path("cut.mcap");
+    let bytes = std::fs::read(&rec).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let mut cmd = s.run.command("monitor", &["export", "--out"], false);
+    cmd.arg(s.run.path("export-cut")).arg(&cut);
+    let done = run(&s.run, "export-cut", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(done.stderr.contains("of its 101 frames"), "{}", done.stderr);
+}

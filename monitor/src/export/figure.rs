@@ -1,0 +1,165 @@
+//! `export.png`: the exported show against its limits over show time — closest pair, speeds,
+//! altitude — so that a failed check shows where and by how much.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::{Limits, Profile};
+use crate::figures::{FigureError, LineChart, ensure_font, legend};
+
+type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+/// Draws `profile` with `limits` and κ to `path`.
+pub fn draw(
+    path: &Path,
+    profile: &Profile,
+    limits: &Limits,
+    kappa_m: f64,
+    title: &str,
+) -> Result<(), FigureError> {
+    ensure_font();
+    panels(path, profile, limits, kappa_m, title).map_err(|e| FigureError::new(path, e))
+}
+
+/// A horizontal limit line across the chart, labelled.
+fn limit_line(
+    c: &mut LineChart<'_, '_>,
+    t_end: f64,
+    y: f64,
+    label: &str,
+    color: RGBColor,
+) -> DrawResult {
+    c.draw_series(DashedLineSeries::new(
+        [(0.0, y), (t_end, y)],
+        8,
+        5,
+        color.stroke_width(2),
+    ))?
+    .label(label)
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    Ok(())
+}
+
+fn series(
+    c: &mut LineChart<'_, '_>,
+    points: Vec<(f64, f64)>,
+    label: &str,
+    color: RGBColor,
+) -> DrawResult {
+    c.draw_series(LineSeries::new(points, color.stroke_width(2)))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    Ok(())
+}
+
+fn panels(path: &Path, p: &Profile, l: &Limits, kappa_m: f64, title: &str) -> DrawResult {
+    let root = BitMapBackend::new(path, (1500, 480)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(
+        title,
+        &TextStyle::from(("sans-serif", 20).into_font()).color(&BLACK),
+        (12, 8),
+    )?;
+    let areas = body.split_evenly((1, 3));
+    let t_end = p.time_s.last().copied().unwrap_or(1.0).max(1e-3);
+    let (red, orange, blue, green, black) = (
+        RGBColor(200, 30, 30),
+        RGBColor(230, 140, 20),
+        RGBColor(40, 80, 170),
+        RGBColor(30, 140, 60),
+        RGBColor(0, 0, 0),
+    );
+    let chart = |area, caption: &str, top: f64, y: &str| {
+        let mut c = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 17))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..t_end, 0.0..top)?;
+        c.configure_mesh()
+            .x_desc("show time (s)")
+            .y_desc(y)
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        Ok::<_, Box<dyn std::error::Error>>(c)
+    };
+    let fmax = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, f64::max);
+
+    // Closest pair against κ and the warning distance.
+    let top = fmax(&mut p.min_distance_m.iter().copied()).max(l.warn_distance_m) * 1.15;
+    let mut c = chart(&areas[0], "closest pair", top, "distance (m)")?;
+    let at_frames = |v: &[f64]| -> Vec<(f64, f64)> {
+        p.time_s.iter().copied().zip(v.iter().copied()).collect()
+    };
+    series(&mut c, at_frames(&p.min_distance_m), "closest pair", blue)?;
+    limit_line(&mut c, t_end, kappa_m, &format!("κ = {kappa_m:.2} m"), red)?;
+    limit_line(
+        &mut c,
+        t_end,
+        l.warn_distance_m,
+        &format!("warning {:.1} m", l.warn_distance_m),
+        orange,
+    )?;
+    legend(&mut c).map_err(|e| e.to_string())?;
+
+    // Speeds per segment (drawn at the segment's start) against their limits.
+    let seg = |f: fn(&super::CurveExtremes) -> f64| -> Vec<(f64, f64)> {
+        p.segments
+            .iter()
+            .enumerate()
+            .map(|(k, e)| (p.time_s[k], f(e)))
+            .collect()
+    };
+    let top = fmax(
+        &mut p
+            .segments
+            .iter()
+            .map(|e| e.speed_xy.max(e.speed_z_up).max(e.speed_z_down)),
+    )
+    .max(l.max_speed_z_up.max(l.max_speed_z_down))
+        * 1.15;
+    let mut c = chart(&areas[1], "fastest drone per segment", top, "speed (m/s)")?;
+    series(&mut c, seg(|e| e.speed_xy), "horizontal", blue)?;
+    series(&mut c, seg(|e| e.speed_z_up), "climbing", green)?;
+    series(&mut c, seg(|e| e.speed_z_down), "descending", black)?;
+    limit_line(
+        &mut c,
+        t_end,
+        l.max_speed_z_up,
+        &format!("vertical limit {:.1} m/s", l.max_speed_z_up),
+        red,
+    )?;
+    if l.max_speed_xy <= top {
+        limit_line(
+            &mut c,
+            t_end,
+            l.max_speed_xy,
+            &format!("horizontal limit {:.1} m/s", l.max_speed_xy),
+            orange,
+        )?;
+    }
+    legend(&mut c).map_err(|e| e.to_string())?;
+
+    // Altitude band against the ceiling.
+    let top = fmax(&mut p.altitude_max_m.iter().copied()).max(l.max_altitude_m) * 1.1;
+    let mut c = chart(
+        &areas[2],
+        "altitude of the lowest and highest drone",
+        top,
+        "altitude (m)",
+    )?;
+    series(&mut c, at_frames(&p.altitude_max_m), "highest", blue)?;
+    series(&mut c, at_frames(&p.altitude_min_m), "lowest", green)?;
+    limit_line(
+        &mut c,
+        t_end,
+        l.max_altitude_m,
+        &format!("ceiling {:.0} m", l.max_altitude_m),
+        red,
+    )?;
+    legend(&mut c).map_err(|e| e.to_string())?;
+    root.present()?;
+    Ok(())
+}

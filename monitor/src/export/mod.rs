@@ -1,0 +1,824 @@
+//! `monitor export`: one recorded episode as files that drone-show tools load
+//! (show-formats.md): a Skybrush compiled show (`show.skyc`, §3) and Skybrush Studio for
+//! Blender's animation CSV ZIP (`blender.zip`, §4), with `export.json` saying how it was timed
+//! and which real-show limits (§6) hold.
+//!
+//! A recording is already in show metres, Z up. The export optionally rescales it (metres per
+//! model unit), lifts it so that the lowest drone over the whole show is at `min_altitude_m`,
+//! and times it (§1): keypoint k is frame k, the frame period is the shortest whole number of
+//! milliseconds at which the smooth trajectory played between the keypoints (cubic Hermite,
+//! §3.3) keeps the speed and acceleration limits. Distance and altitude do not change with
+//! time, so they are checked and reported, never fixed silently.
+
+pub mod blender;
+pub mod figure;
+pub mod skyc;
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use genswarms_common::config::ShowConfig;
+use genswarms_common::nearest::NearestNeighbours;
+
+use crate::report::{nearest_distances, read_recording, reader::ReadError};
+
+/// Real-show limits (show-formats.md §6, the project's defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Limits {
+    /// Highest altitude (m).
+    pub max_altitude_m: f64,
+    /// Horizontal speed (m/s).
+    pub max_speed_xy: f64,
+    /// Climbing speed (m/s).
+    pub max_speed_z_up: f64,
+    /// Descending speed (m/s).
+    pub max_speed_z_down: f64,
+    /// Acceleration (m/s²).
+    pub max_accel: f64,
+    /// Distance below which a pair is a warning (m; Skybrush's proximity check). Below the
+    /// recording's κ it is an error.
+    pub warn_distance_m: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_altitude_m: 150.0,
+            max_speed_xy: 10.0,
+            max_speed_z_up: 2.0,
+            max_speed_z_down: 2.0,
+            max_accel: 4.0,
+            warn_distance_m: 3.0,
+        }
+    }
+}
+
+/// What to export and how.
+#[derive(Debug, Clone)]
+pub struct ExportOptions {
+    /// The episode (default: the recording's first).
+    pub episode: Option<u64>,
+    /// Metres per model unit (default: the recording's `metrics.scale_m`).
+    pub scale_m: Option<f64>,
+    /// Altitude of the lowest drone over the whole show (m).
+    pub min_altitude_m: f64,
+    /// Show duration (s); default: the shortest that keeps the speed and acceleration limits.
+    pub duration_s: Option<f64>,
+    /// The limits checked.
+    pub limits: Limits,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// Errors of an export.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The recording could not be read.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// The recording cannot be exported as asked (bad input).
+    #[error("{}: {message}", path.display())]
+    Input {
+        /// The recording.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// An option is out of range.
+    #[error("{option} = {value}: {expected}")]
+    Option {
+        /// The flag.
+        option: &'static str,
+        /// Its value.
+        value: f64,
+        /// The rule.
+        expected: &'static str,
+    },
+    /// The figure could not be drawn.
+    #[error(transparent)]
+    Figure(#[from] crate::figures::FigureError),
+    /// An output file could not be written, or did not read back.
+    #[error("{}: {message}", path.display())]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// A flight in show coordinates: one keypoint per recorded frame, a fixed period between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    /// Positions per keypoint and drone (m, Z up).
+    pub frames: Vec<Vec<[f64; 3]>>,
+    /// Time between keypoints (ms).
+    pub period_ms: u64,
+}
+
+impl Track {
+    /// Number of drones.
+    pub fn drones(&self) -> usize {
+        self.frames.first().map_or(0, Vec::len)
+    }
+
+    /// Time between keypoints (s).
+    pub fn period_s(&self) -> f64 {
+        self.period_ms as f64 / 1000.0
+    }
+
+    /// Time from the first keypoint to the last (s).
+    pub fn duration_s(&self) -> f64 {
+        self.frames.len().saturating_sub(1) as f64 * self.period_s()
+    }
+
+    /// Hermite velocities in metres per frame: central differences, one-sided at the ends.
+    pub fn frame_velocities(&self) -> Vec<Vec<[f64; 3]>> {
+        let n = self.frames.len();
+        (0..n)
+            .map(|k| {
+                let (a, b, div) = match (k.checked_sub(1), (k + 1 < n).then_some(k + 1)) {
+                    (Some(a), Some(b)) => (a, b, 2.0),
+                    (None, Some(b)) => (k, b, 1.0),
+                    (Some(a), None) => (a, k, 1.0),
+                    (None, None) => (k, k, 1.0),
+                };
+                (0..self.drones())
+                    .map(|i| sub(self.frames[b][i], self.frames[a][i]).map(|c| c / div))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The cubic Bézier control points (m) of drone `i`'s segment from keypoint `k` to `k + 1`:
+    /// c₁ = P_k + V_k/3 and c₂ = P_{k+1} − V_{k+1}/3 with V per frame (show-formats.md §3.3),
+    /// rounded to the millimetre as the files store them, so that the limits are checked on
+    /// the very curves a show tool plays.
+    pub fn controls(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> ([f64; 3], [f64; 3]) {
+        let c1 = add(self.frames[k][i], v[k][i].map(|c| c / 3.0));
+        let c2 = sub(self.frames[k + 1][i], v[k + 1][i].map(|c| c / 3.0));
+        (c1.map(milli), c2.map(milli))
+    }
+
+    /// Drone `i`'s position halfway along its curve from keypoint `k` to `k + 1`:
+    /// B(½) = (P_k + 3c₁ + 3c₂ + P_{k+1}) / 8.
+    pub fn midpoint(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> [f64; 3] {
+        let (c1, c2) = self.controls(v, k, i);
+        let (p0, p3) = (self.frames[k][i], self.frames[k + 1][i]);
+        [0, 1, 2].map(|j| (p0[j] + 3.0 * c1[j] + 3.0 * c2[j] + p3[j]) / 8.0)
+    }
+}
+
+/// Rounds to whole millimetres (or milliseconds): what the files store.
+pub fn milli(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+fn norm_xy(a: [f64; 3]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Largest speeds and acceleration on the played curves, in metres per frame (and per frame²):
+/// they scale with the period h as 1/h and 1/h².
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CurveExtremes {
+    /// Horizontal speed.
+    pub speed_xy: f64,
+    /// Climbing speed.
+    pub speed_z_up: f64,
+    /// Descending speed.
+    pub speed_z_down: f64,
+    /// Acceleration.
+    pub accel: f64,
+}
+
+/// Points per segment at which the horizontal speed is sampled (the vertical speed's extremes
+/// and the acceleration's, linear in the curve parameter, are found exactly).
+const SPEED_SAMPLES: usize = 16;
+
+/// The extremes of every drone's Hermite curves (per frame), segment by segment.
+pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes> {
+    let mut out = Vec::with_capacity(track.frames.len().saturating_sub(1));
+    for k in 0..track.frames.len().saturating_sub(1) {
+        let mut e = CurveExtremes::default();
+        for i in 0..track.drones() {
+            let p0 = track.frames[k][i];
+            let p3 = track.frames[k + 1][i];
+            let (c1, c2) = track.controls(v, k, i);
+            // B'(u) = 3[(1−u)² d0 + 2u(1−u) d1 + u² d2]
+            let (d0, d1, d2) = (sub(c1, p0), sub(c2, c1), sub(p3, c2));
+            let velocity = |u: f64| -> [f64; 3] {
+                let (a, b, c) = ((1.0 - u) * (1.0 - u), 2.0 * u * (1.0 - u), u * u);
+                [0, 1, 2].map(|j| 3.0 * (a * d0[j] + b * d1[j] + c * d2[j]))
+            };
+            let mut zs = vec![velocity(0.0)[2], velocity(1.0)[2]];
+            // z'(u) is quadratic: its vertex, where its derivative 2[(d1−d0)(1−u) + (d2−d1)u]
+            // vanishes, may lie inside the segment.
+            let (p, q) = (d1[2] - d0[2], d2[2] - d1[2]);
+            if (p - q).abs() > 1e-15 {
+                let u = p / (p - q);
+                if (0.0..=1.0).contains(&u) {
+                    zs.push(velocity(u)[2]);
+                }
+            }
+            for z in zs {
+                e.speed_z_up = e.speed_z_up.max(z);
+                e.speed_z_down = e.speed_z_down.max(-z);
+            }
+            for s in 0..=SPEED_SAMPLES {
+                let u = s as f64 / SPEED_SAMPLES as f64;
+                e.speed_xy = e.speed_xy.max(norm_xy(velocity(u)));
+            }
+            // B''(u) = 6[(1−u)(d1 − d0) + u(d2 − d1)]: linear, so largest at an end.
+            let a0 = sub(d1, d0).map(|c| 6.0 * c);
+            let a1 = sub(d2, d1).map(|c| 6.0 * c);
+            e.accel = e.accel.max(norm(a0)).max(norm(a1));
+        }
+        out.push(e);
+    }
+    out
+}
+
+/// The extremes over all segments.
+pub fn curve_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> CurveExtremes {
+    segment_extremes(track, v)
+        .into_iter()
+        .fold(CurveExtremes::default(), |a, e| a.max(&e))
+}
+
+impl CurveExtremes {
+    /// The larger of each value.
+    pub fn max(&self, o: &Self) -> Self {
+        Self {
+            speed_xy: self.speed_xy.max(o.speed_xy),
+            speed_z_up: self.speed_z_up.max(o.speed_z_up),
+            speed_z_down: self.speed_z_down.max(o.speed_z_down),
+            accel: self.accel.max(o.accel),
+        }
+    }
+
+    /// In SI units at period `h` (s): speeds scale as 1/h, the acceleration as 1/h².
+    pub fn at_period(&self, h: f64) -> Self {
+        Self {
+            speed_xy: self.speed_xy / h,
+            speed_z_up: self.speed_z_up / h,
+            speed_z_down: self.speed_z_down / h,
+            accel: self.accel / (h * h),
+        }
+    }
+}
+
+/// The shortest whole-millisecond period at which curves with extremes `e` keep `limits`.
+pub fn shortest_period_ms(e: &CurveExtremes, limits: &Limits) -> u64 {
+    let h = [
+        e.speed_xy / limits.max_speed_xy,
+        e.speed_z_up / limits.max_speed_z_up,
+        e.speed_z_down / limits.max_speed_z_down,
+        (e.accel / limits.max_accel).sqrt(),
+    ]
+    .into_iter()
+    .fold(0.0f64, f64::max);
+    // A tiny tolerance keeps an exact whole number from rounding up through float noise.
+    ((h * 1000.0 - 1e-9).ceil() as u64).max(1)
+}
+
+/// How bad a failed check is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Level {
+    /// The show is unsafe or will be refused: `monitor export` exits 1.
+    Error,
+    /// Show tools warn.
+    Warning,
+}
+
+/// One limit, measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Check {
+    /// What is checked.
+    pub name: &'static str,
+    /// The measured value.
+    pub value: f64,
+    /// The limit.
+    pub limit: f64,
+    /// `max`: value ≤ limit passes; `min`: value ≥ limit passes.
+    pub kind: &'static str,
+    /// Unit of value and limit.
+    pub unit: &'static str,
+    /// What a failure means.
+    pub level: Level,
+    /// Whether it holds.
+    pub ok: bool,
+    /// Where it fails, when it does.
+    pub detail: String,
+}
+
+fn at_most(name: &'static str, value: f64, limit: f64, unit: &'static str) -> Check {
+    Check {
+        name,
+        value,
+        limit,
+        kind: "max",
+        unit,
+        level: Level::Error,
+        ok: value <= limit,
+        detail: String::new(),
+    }
+}
+
+/// The measured values over show time, as `export.png` draws them.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Profile {
+    /// Keypoint times (s).
+    pub time_s: Vec<f64>,
+    /// Closest pair per frame (m), the segment's midpoint included.
+    pub min_distance_m: Vec<f64>,
+    /// Lowest drone per frame (m).
+    pub altitude_min_m: Vec<f64>,
+    /// Highest drone per frame (m).
+    pub altitude_max_m: Vec<f64>,
+    /// Largest speeds and acceleration per segment (m/s, m/s²).
+    pub segments: Vec<CurveExtremes>,
+}
+
+/// What an export wrote and measured (`export.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct ExportSummary {
+    /// The recording.
+    pub recording: PathBuf,
+    /// The episode exported.
+    pub episode: u64,
+    /// Drones.
+    pub drones: usize,
+    /// Keypoints per drone (the recorded frames).
+    pub keypoints: usize,
+    /// Metres per model unit.
+    pub scale_m: f64,
+    /// The recording's κ at this scale (m).
+    pub kappa_m: f64,
+    /// Height added to the recorded positions (m).
+    pub altitude_offset_m: f64,
+    /// Lowest and highest altitude (m).
+    pub altitude_range_m: [f64; 2],
+    /// Time between keypoints (ms).
+    pub period_ms: u64,
+    /// Show duration (s).
+    pub duration_s: f64,
+    /// Whether the period is the shortest that keeps the limits (no `--duration`).
+    pub auto_timed: bool,
+    /// Largest speeds (m/s) and acceleration (m/s²) on the played curves.
+    pub curve: CurveExtremes,
+    /// Smallest distance between two drones at a keypoint or a segment's midpoint (m).
+    pub min_distance_m: f64,
+    /// The frame of `min_distance_m` (a midpoint counts towards its segment's first frame).
+    pub min_distance_frame: usize,
+    /// Every limit, measured.
+    pub checks: Vec<Check>,
+    /// The same over show time.
+    pub profile: Profile,
+    /// What the files do not cover.
+    pub notes: Vec<String>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Whether every error-level check holds.
+    pub ok: bool,
+}
+
+/// How many frames have some pair closer than `d`, and which (the first few).
+fn frames_below(min_per_frame: &[f64], d: f64) -> (usize, String) {
+    let bad: Vec<usize> = (0..min_per_frame.len())
+        .filter(|&k| min_per_frame[k] < d)
+        .collect();
+    let mut list: Vec<String> = bad.iter().take(8).map(usize::to_string).collect();
+    if bad.len() > list.len() {
+        list.push("…".into());
+    }
+    let detail = if bad.is_empty() {
+        String::new()
+    } else {
+        let start = if bad[0] == 0 {
+            "; frame 0 is X_T, the initial cloud"
+        } else {
+            ""
+        };
+        format!("{} frame(s): {}{start}", bad.len(), list.join(", "))
+    };
+    (bad.len(), detail)
+}
+
+fn positive(option: &'static str, v: f64) -> Result<(), ExportError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ExportError::Option {
+            option,
+            value: v,
+            expected: "must be a finite number > 0",
+        })
+    }
+}
+
+/// Checks the options' values.
+fn validate(o: &ExportOptions) -> Result<(), ExportError> {
+    let l = &o.limits;
+    positive("--max-altitude", l.max_altitude_m)?;
+    positive("--max-speed-xy", l.max_speed_xy)?;
+    positive("--max-speed-z-up", l.max_speed_z_up)?;
+    positive("--max-speed-z-down", l.max_speed_z_down)?;
+    positive("--max-accel", l.max_accel)?;
+    positive("--warn-distance", l.warn_distance_m)?;
+    if let Some(s) = o.scale_m {
+        positive("--scale", s)?;
+    }
+    if let Some(d) = o.duration_s {
+        positive("--duration", d)?;
+    }
+    if !(o.min_altitude_m.is_finite() && o.min_altitude_m >= 0.0) {
+        return Err(ExportError::Option {
+            option: "--min-altitude",
+            value: o.min_altitude_m,
+            expected: "must be a finite number ≥ 0",
+        });
+    }
+    Ok(())
+}
+
+/// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip` and
+/// `export.json` into `options.out`, reads the `.skyc` back with the format's checker and
+/// compares it with the recording (1 mm at every keypoint).
+pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, ExportError> {
+    validate(options)?;
+    let input = |message: String| ExportError::Input {
+        path: path.to_path_buf(),
+        message,
+    };
+    let rec = read_recording(path)?;
+    let config = ShowConfig::from_toml(
+        rec.metadata.get("config_toml").map_or("", String::as_str),
+        path,
+    )
+    .map_err(|e| input(format!("no usable show config in the metadata ({e})")))?;
+    let episode = match options.episode {
+        None => &rec.episodes[0],
+        Some(e) => rec
+            .episodes
+            .iter()
+            .find(|x| x.episode == e)
+            .ok_or_else(|| {
+                let have: Vec<String> =
+                    rec.episodes.iter().map(|x| x.episode.to_string()).collect();
+                input(format!("no episode {e} (it holds {})", have.join(", ")))
+            })?,
+    };
+    let expected = config.steps as usize + 1;
+    if episode.frames.len() != expected {
+        return Err(input(format!(
+            "episode {} has {} of its {expected} frames{}: only a whole flight is exported",
+            episode.episode,
+            episode.frames.len(),
+            if rec.truncated {
+                " (the recording was cut short)"
+            } else {
+                ""
+            }
+        )));
+    }
+    let drones = episode.frames[0].len();
+    if drones > skyc::MAX_DRONES {
+        return Err(input(format!(
+            "{drones} drones: a .skyc show holds at most {} (the Skybrush loader's limit)",
+            skyc::MAX_DRONES
+        )));
+    }
+    for (k, f) in episode.frames.iter().enumerate() {
+        if f.len() != drones {
+            return Err(input(format!(
+                "frame {k} has {} of {drones} drones",
+                f.len()
+            )));
+        }
+        if let Some(i) = f.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+            return Err(input(format!(
+                "drone {i} is not finite at frame {k}: {:?}",
+                f[i]
+            )));
+        }
+    }
+
+    // Scale, then lift: the lowest drone of the whole show at min_altitude_m.
+    let recorded_scale = f64::from(config.metrics.scale_m);
+    let scale_m = options.scale_m.unwrap_or(recorded_scale);
+    let factor = scale_m / recorded_scale;
+    let kappa_m = f64::from(config.metrics.kappa) * scale_m;
+    let mut frames: Vec<Vec<[f64; 3]>> = episode
+        .frames
+        .iter()
+        .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
+        .collect();
+    let lowest = frames
+        .iter()
+        .flatten()
+        .map(|p| p[2])
+        .fold(f64::INFINITY, f64::min);
+    let offset = options.min_altitude_m - lowest;
+    for p in frames.iter_mut().flatten() {
+        p[2] += offset;
+    }
+    // The recording as lifted, for the round trip; the track holds what the files store.
+    let lifted = frames.clone();
+    for p in frames.iter_mut().flatten() {
+        *p = p.map(milli);
+    }
+    let highest = frames
+        .iter()
+        .flatten()
+        .map(|p| p[2])
+        .fold(f64::NEG_INFINITY, f64::max);
+
+    // Time it.
+    let mut track = Track {
+        frames,
+        period_ms: 1,
+    };
+    let velocities = track.frame_velocities();
+    let segments = segment_extremes(&track, &velocities);
+    let per_frame = segments
+        .iter()
+        .fold(CurveExtremes::default(), |a, e| a.max(e));
+    let steps = expected as f64 - 1.0;
+    track.period_ms = match options.duration_s {
+        Some(d) => ((d * 1000.0 / steps).round() as u64).max(1),
+        None => shortest_period_ms(&per_frame, &options.limits),
+    };
+    let h = track.period_s();
+    let curve = per_frame.at_period(h);
+
+    // Distances at the keypoints and halfway along each segment's curve; a segment's midpoint
+    // counts towards the frame it starts from.
+    let mut nn = NearestNeighbours::default();
+    let mut d = Vec::new();
+    let mut closest = |points: Vec<[f32; 3]>| {
+        nearest_distances(&mut nn, &points, &mut d);
+        f64::from(d.iter().copied().fold(f32::INFINITY, f32::min))
+    };
+    let mut min_per_frame = Vec::with_capacity(track.frames.len());
+    for (k, f) in track.frames.iter().enumerate() {
+        let mut m = closest(f.iter().map(|p| p.map(|c| c as f32)).collect());
+        if k + 1 < track.frames.len() {
+            let mid = (0..drones).map(|i| track.midpoint(&velocities, k, i).map(|c| c as f32));
+            m = m.min(closest(mid.collect()));
+        }
+        min_per_frame.push(m);
+    }
+    let mut min_distance_frame = 0;
+    for (k, &m) in min_per_frame.iter().enumerate() {
+        if m < min_per_frame[min_distance_frame] {
+            min_distance_frame = k;
+        }
+    }
+    let min_distance_m = min_per_frame[min_distance_frame];
+
+    let l = &options.limits;
+    let mut checks = Vec::new();
+    for (name, limit, level) in [
+        ("min distance ≥ κ", kappa_m, Level::Error),
+        (
+            "min distance ≥ warning distance",
+            l.warn_distance_m,
+            Level::Warning,
+        ),
+    ] {
+        let (n, detail) = frames_below(&min_per_frame, limit);
+        checks.push(Check {
+            name,
+            value: min_distance_m,
+            limit,
+            kind: "min",
+            unit: "m",
+            level,
+            ok: n == 0,
+            detail,
+        });
+    }
+    checks.push(at_most("altitude", highest, l.max_altitude_m, "m"));
+    checks.push(at_most(
+        "horizontal speed",
+        curve.speed_xy,
+        l.max_speed_xy,
+        "m/s",
+    ));
+    checks.push(at_most(
+        "climbing speed",
+        curve.speed_z_up,
+        l.max_speed_z_up,
+        "m/s",
+    ));
+    checks.push(at_most(
+        "descending speed",
+        curve.speed_z_down,
+        l.max_speed_z_down,
+        "m/s",
+    ));
+    checks.push(at_most("acceleration", curve.accel, l.max_accel, "m/s²"));
+    let ok = checks.iter().all(|c| c.ok || c.level == Level::Warning);
+
+    let notes = vec![
+        "frame 0 is the generator's initial cloud X_T, in the air: a real show needs a take-off \
+         phase from a ground grid to it (show-formats.md §1), which this export does not add"
+            .to_string(),
+        "distances are checked at every keypoint and halfway along every segment; the speeds \
+         and the acceleration along the whole curves"
+            .to_string(),
+        format!(
+            "the scale is {scale_m:.3} m per model unit, so κ is {kappa_m:.2} m; a smaller \
+             --scale lowers the altitude and shrinks κ"
+        ),
+    ];
+
+    // Write, then read the show back.
+    std::fs::create_dir_all(&options.out).map_err(|e| ExportError::Output {
+        path: options.out.clone(),
+        message: e.to_string(),
+    })?;
+    let title = format!(
+        "genswarms: {}, episode {} of {}",
+        config.field.category.as_deref().unwrap_or("target flight"),
+        episode.episode,
+        path.display()
+    );
+    let skyc_path = options.out.join("show.skyc");
+    write_zip(&skyc_path, |f| {
+        skyc::write(f, &track, &velocities, l, &title).map(drop)
+    })?;
+    let blender_path = options.out.join("blender.zip");
+    write_zip(&blender_path, |f| blender::write(f, &track).map(drop))?;
+    round_trip(&skyc_path, &lifted, track.period_s())?;
+
+    let profile = Profile {
+        time_s: (0..track.frames.len()).map(|k| k as f64 * h).collect(),
+        min_distance_m: min_per_frame.clone(),
+        altitude_min_m: track
+            .frames
+            .iter()
+            .map(|f| f.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min))
+            .collect(),
+        altitude_max_m: track
+            .frames
+            .iter()
+            .map(|f| f.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max))
+            .collect(),
+        segments: segments.iter().map(|e| e.at_period(h)).collect(),
+    };
+    let figure_path = options.out.join("export.png");
+    figure::draw(&figure_path, &profile, l, kappa_m, &title)?;
+    let json_path = options.out.join("export.json");
+    let summary = ExportSummary {
+        recording: path.to_path_buf(),
+        episode: episode.episode,
+        drones,
+        keypoints: track.frames.len(),
+        scale_m,
+        kappa_m,
+        altitude_offset_m: offset,
+        altitude_range_m: [options.min_altitude_m, highest],
+        period_ms: track.period_ms,
+        duration_s: milli(track.duration_s()),
+        auto_timed: options.duration_s.is_none(),
+        curve,
+        min_distance_m,
+        min_distance_frame,
+        checks,
+        profile,
+        notes,
+        files: vec![skyc_path, blender_path, figure_path, json_path.clone()],
+        ok,
+    };
+    let text = serde_json::to_string_pretty(&summary).expect("the summary serialises");
+    std::fs::write(&json_path, text).map_err(|e| ExportError::Output {
+        path: json_path,
+        message: e.to_string(),
+    })?;
+    Ok(summary)
+}
+
+/// Writes a ZIP through a temporary file renamed into place, so a failed export leaves no
+/// half-written archive under the final name.
+fn write_zip(
+    path: &Path,
+    write: impl FnOnce(BufWriter<File>) -> zip::result::ZipResult<()>,
+) -> Result<(), ExportError> {
+    let output = |message: String| ExportError::Output {
+        path: path.to_path_buf(),
+        message,
+    };
+    let tmp = path.with_extension("partial");
+    let file = File::create(&tmp).map_err(|e| output(e.to_string()))?;
+    write(BufWriter::new(file)).map_err(|e| output(e.to_string()))?;
+    std::fs::rename(&tmp, path).map_err(|e| output(e.to_string()))
+}
+
+/// Reads the written `.skyc` with the format's checker and compares its keypoints with the
+/// recording as scaled and lifted: same drones, times k·period, positions within 1 mm
+/// (show-formats.md §3.5, rule 5).
+fn round_trip(path: &Path, lifted: &[Vec<[f64; 3]>], period_s: f64) -> Result<(), ExportError> {
+    let fail = |message: String| ExportError::Output {
+        path: path.to_path_buf(),
+        message: format!("does not read back: {message}"),
+    };
+    let contents = skyc::check_file(path).map_err(fail)?;
+    let drones = lifted[0].len();
+    if contents.keypoints.len() != drones {
+        return Err(fail(format!(
+            "{} drones, not {drones}",
+            contents.keypoints.len()
+        )));
+    }
+    for (i, points) in contents.keypoints.iter().enumerate() {
+        if points.len() != lifted.len() {
+            return Err(fail(format!("drone {i} has {} keypoints", points.len())));
+        }
+        for (k, (t, p)) in points.iter().enumerate() {
+            let dt = (t - k as f64 * period_s).abs();
+            let dp = norm(sub(*p, lifted[k][i]));
+            if dt > 1e-6 || dp > 1e-3 {
+                return Err(fail(format!(
+                    "drone {i} keypoint {k} is {dp:.4} m and {dt:.4} s from the recording"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The one-screen text of a summary.
+pub fn render(s: &ExportSummary) -> String {
+    let mut out = format!(
+        "monitor export: {} drones, {} keypoints every {} ms ({:.1} s{}), scale {:.3} m/unit, \
+         κ {:.2} m — {}\n",
+        s.drones,
+        s.keypoints,
+        s.period_ms,
+        s.duration_s,
+        if s.auto_timed {
+            ", the shortest that keeps the limits"
+        } else {
+            ", as asked"
+        },
+        s.scale_m,
+        s.kappa_m,
+        if s.ok { "OK" } else { "FAILED" }
+    );
+    for c in &s.checks {
+        let mark = match (c.ok, c.level) {
+            (true, _) => "ok  ",
+            (false, Level::Warning) => "warn",
+            (false, Level::Error) => "FAIL",
+        };
+        let rel = if c.kind == "max" { "≤" } else { "≥" };
+        out.push_str(&format!(
+            "  {mark} {:<32} {:>9.3} {} {rel} {:.3}{}\n",
+            c.name,
+            c.value,
+            c.unit,
+            c.limit,
+            if c.detail.is_empty() {
+                String::new()
+            } else {
+                format!("  ({})", c.detail)
+            }
+        ));
+    }
+    out.push_str(&format!(
+        "  altitude {:.1}–{:.1} m (lifted {:+.1} m); closest pair {:.3} m at frame {}\n",
+        s.altitude_range_m[0],
+        s.altitude_range_m[1],
+        s.altitude_offset_m,
+        s.min_distance_m,
+        s.min_distance_frame
+    ));
+    for n in &s.notes {
+        out.push_str(&format!("  note: {n}\n"));
+    }
+    for f in &s.files {
+        out.push_str(&format!("  wrote {}\n", f.display()));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,188 @@
+use std::io::{Cursor, Read, Write};
+
+use super::*;
+
+/// Two drones: drone 0 flies +x at `dx` m per frame, drone 1 climbs `dz` m per frame, 10 m apart.
+fn straight(frames: usize, dx: f64, dz: f64) -> Track {
+    Track {
+        frames: (0..frames)
+            .map(|k| {
+                let k = k as f64;
+                vec![[k * dx, 0.0, 5.0], [0.0, 10.0, 5.0 + k * dz]]
+            })
+            .collect(),
+        period_ms: 1,
+    }
+}
+
+#[test]
+fn steady_flight_is_timed_by_its_speed() {
+    // Speeds whose thirds are whole millimetres, so the stored control points are exact.
+    let t = straight(11, 0.9, 0.6);
+    let v = t.frame_velocities();
+    assert_eq!(v[0][0], [0.9, 0.0, 0.0]);
+    assert!((v[5][1][2] - 0.6).abs() < 1e-12);
+    let e = curve_extremes(&t, &v);
+    assert!((e.speed_xy - 0.9).abs() < 1e-9, "{e:?}");
+    assert!((e.speed_z_up - 0.6).abs() < 1e-9, "{e:?}");
+    assert_eq!(e.speed_z_down, 0.0);
+    assert!(e.accel < 1e-9, "{e:?}");
+    // 0.9 m a frame at 10 m/s is 90 ms; 0.6 m a frame at 2 m/s is 300 ms: the climb decides.
+    assert_eq!(shortest_period_ms(&e, &Limits::default()), 300);
+    let fast = Limits {
+        max_speed_z_up: 100.0,
+        ..Limits::default()
+    };
+    assert_eq!(shortest_period_ms(&e, &fast), 90);
+}
+
+#[test]
+fn the_curve_finds_a_climb_between_keypoints_and_the_acceleration_at_them() {
+    // Up 3 m and back down: the keypoints' central difference is 0 at the top, so the curve's
+    // fastest climb lies inside the first segment, above the one-sided 3 m per frame at frame 0.
+    let t = Track {
+        frames: vec![
+            vec![[0.0, 0.0, 0.0]],
+            vec![[0.0, 0.0, 3.0]],
+            vec![[0.0, 0.0, 0.0]],
+        ],
+        period_ms: 1,
+    };
+    let v = t.frame_velocities();
+    assert_eq!(v[1][0], [0.0, 0.0, 0.0]);
+    let e = curve_extremes(&t, &v);
+    // Segment 0 is P₀ = 0, c₁ = 1, c₂ = 3, P₃ = 3: z(u) = 3(u + u² − u³), z'(u) = 3 + 6u − 9u²,
+    // largest at u = 1/3: 4 (segment 1 mirrors it downwards).
+    assert!((e.speed_z_up - 4.0).abs() < 1e-9, "{e:?}");
+    assert!((e.speed_z_down - 4.0).abs() < 1e-9, "{e:?}");
+    // z''(u) = 6 − 18u: 6 and −12 at the ends.
+    assert!((e.accel - 12.0).abs() < 1e-9, "{e:?}");
+    // 4 / 2 = 2 s against √(12 / 4) = 1.73 s: the climb decides.
+    assert_eq!(shortest_period_ms(&e, &Limits::default()), 2000);
+}
+
+#[test]
+fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
+    let mut t = straight(6, 0.3, 0.1);
+    t.period_ms = 250;
+    let v = t.frame_velocities();
+    let limits = Limits::default();
+    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &limits, "test")
+        .unwrap()
+        .into_inner();
+    let c = skyc::check(Cursor::new(&bytes)).unwrap();
+    assert_eq!(c.keypoints.len(), 2);
+    for (i, points) in c.keypoints.iter().enumerate() {
+        assert_eq!(points.len(), 6);
+        for (k, (time, p)) in points.iter().enumerate() {
+            assert!((time - 0.25 * k as f64).abs() < 1e-9);
+            assert!(norm(sub(*p, t.frames[k][i])) < 1e-3);
+        }
+    }
+    assert_eq!(c.validation["maxAltitude"], 150.0);
+    assert_eq!(c.validation["minDistance"], 3.0);
+
+    let mut zip = zip::ZipArchive::new(Cursor::new(&bytes)).unwrap();
+    let mut text = String::new();
+    zip.by_name("drones/drone_0002/trajectory.json")
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
+    let traj: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(traj["landingTime"], 1.25);
+    // Segment 1 of the climbing drone: c₁ = P₀ + V₀/3 with V₀ = 0.1 m per frame.
+    let c1 = traj["points"][1][2][0].as_array().unwrap();
+    assert!((c1[2].as_f64().unwrap() - (5.0 + 0.1 / 3.0)).abs() < 1e-3);
+}
+
+/// Rewrites `name` in a `.skyc` held in memory.
+fn with_file(bytes: &[u8], name: &str, edit: impl Fn(&mut serde_json::Value)) -> Vec<u8> {
+    let mut zip = zip::ZipArchive::new(Cursor::new(bytes)).unwrap();
+    let mut out = zip::ZipWriter::new(Cursor::new(Vec::new()));
+    for i in 0..zip.len() {
+        let mut f = zip.by_index(i).unwrap();
+        let fname = f.name().expect("a UTF-8 name").to_string();
+        let mut data = Vec::new();
+        f.read_to_end(&mut data).unwrap();
+        if fname == name {
+            let mut v: serde_json::Value = serde_json::from_slice(&data).unwrap();
+            edit(&mut v);
+            data = serde_json::to_vec(&v).unwrap();
+        }
+        out.start_file(fname, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        out.write_all(&data).unwrap();
+    }
+    out.finish().unwrap().into_inner()
+}
+
+#[test]
+fn the_checker_refuses_what_the_loaders_refuse() {
+    let mut t = straight(4, 0.3, 0.1);
+    t.period_ms = 100;
+    let v = t.frame_velocities();
+    let good = skyc::write(Cursor::new(Vec::new()), &t, &v, &Limits::default(), "t")
+        .unwrap()
+        .into_inner();
+    let traj = "drones/drone_0001/trajectory.json";
+    let cases: Vec<(Vec<u8>, &str)> = vec![
+        (
+            with_file(&good, "show.json", |s| s["version"] = 2.into()),
+            "version",
+        ),
+        (
+            with_file(&good, "show.json", |s| {
+                s["swarm"]["drones"] = serde_json::json!([])
+            }),
+            "empty",
+        ),
+        (
+            with_file(&good, traj, |j| j["points"][2][0] = 0.1.into()),
+            "does not move forward",
+        ),
+        (
+            with_file(&good, traj, |j| {
+                j["points"][0][2] = serde_json::json!([[0, 0, 0]])
+            }),
+            "control points",
+        ),
+        (
+            with_file(&good, "drones/drone_0002/lights.json", |j| {
+                j["data"] = "BAEC".into()
+            }),
+            "lights",
+        ),
+        (
+            with_file(&good, "show.json", |s| {
+                s["swarm"]["drones"][0]["settings"]["trajectory"]["$ref"] = "./nowhere.json#".into()
+            }),
+            "not in the archive",
+        ),
+        (b"not a zip".to_vec(), "not a ZIP"),
+    ];
+    for (bytes, expected) in cases {
+        let e = skyc::check(Cursor::new(bytes)).unwrap_err();
+        assert!(e.contains(expected), "{e} (expected {expected})");
+    }
+}
+
+#[test]
+fn the_blender_archive_has_one_csv_per_drone_in_milliseconds() {
+    let mut t = straight(3, 1.0, 0.5);
+    t.period_ms = 250;
+    let bytes = blender::write(Cursor::new(Vec::new()), &t)
+        .unwrap()
+        .into_inner();
+    let mut zip = zip::ZipArchive::new(Cursor::new(bytes)).unwrap();
+    assert_eq!(zip.len(), 2);
+    let mut text = String::new();
+    zip.by_name("drone_0002.csv")
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
+    assert_eq!(
+        text,
+        "Time_msec,x,y,z,r,g,b\n0,0.000,10.000,5.000,255,255,255\n\
+         250,0.000,10.000,5.500,255,255,255\n500,0.000,10.000,6.000,255,255,255\n"
+    );
+}

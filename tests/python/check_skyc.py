@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""Independent check of a `monitor export` against the recording it came from.
+
+Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` and the Blender
+CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
+measures the show on its own: keypoint positions against the recording (scaled and lifted as
+export.json says), keypoint times, control lists, the light programs' opcodes, and the speeds
+and accelerations along the cubic Bézier segments, sampled densely. Prints a JSON report:
+
+    {"drones": 2048, "keypoints": 101, "max_position_error_m": 0.0004, "speed_xy": 2.0, ...,
+     "errors": []}
+
+Exit code 0 when nothing is wrong, 1 otherwise, 2 on bad usage.
+"""
+
+import argparse
+import base64
+import csv
+import io
+import json
+import sys
+import tomllib
+import zipfile
+
+import numpy as np
+from mcap.reader import make_reader
+
+# Light opcodes: (fixed argument bytes, whether a varuint duration/timestamp follows).
+OPCODES = {
+    1: (0, False), 2: (0, True), 3: (0, True), 4: (3, True), 5: (1, True), 6: (0, True),
+    7: (0, True), 8: (3, True), 9: (1, True), 10: (0, True), 11: (0, True), 12: (1, False),
+    13: (0, False), 20: (1, False), 21: (1, False),
+}
+
+
+def recorded_frames(path, episode):
+    """Positions of every frame of `episode`, in recording order, and the show config."""
+    frames, ticks = [], []
+    with open(path, "rb") as f:
+        meta = next(m for m in make_reader(f).iter_metadata() if m.name == "genswarms")
+        config = tomllib.loads(meta.metadata["config_toml"])
+    with open(path, "rb") as f:
+        clouds = []
+        for _, channel, message in make_reader(f).iter_messages(
+                topics=["/swarm/points", "/swarm/metrics"], log_time_order=False):
+            doc = json.loads(message.data)
+            if channel.topic == "/swarm/points":
+                data = np.frombuffer(base64.b64decode(doc["data"]), dtype=np.uint8)
+                stride = doc["point_stride"]
+                rows = data.reshape(-1, stride)[:, :12].copy().view("<f4").reshape(-1, 3)
+                clouds.append(rows.astype(np.float64))
+            else:
+                ticks.append((doc["episode"], doc["tick"]))
+    for cloud, (ep, _) in zip(clouds, ticks):
+        if ep == episode:
+            frames.append(cloud)
+    return np.stack(frames), config
+
+
+def varuint(code, at):
+    value, shift = 0, 0
+    while True:
+        byte = code[at]
+        at += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if not byte & 0x80:
+            return value, at
+
+
+def light_ops(code):
+    """Number of opcodes before END; raises on a malformed program."""
+    at, ops = 0, 0
+    while True:
+        op = code[at]
+        at += 1
+        if op == 0:
+            return ops
+        fixed, has_varuint = OPCODES[op]
+        at += fixed
+        if has_varuint:
+            _, at = varuint(code, at)
+        ops += 1
+
+
+def bezier_extremes(p0, c1, c2, p3, h, samples=256):
+    """Largest horizontal speed, climb, descent (m/s) and acceleration (m/s²) on a segment."""
+    u = np.linspace(0.0, 1.0, samples)[:, None]
+    d0, d1, d2 = c1 - p0, c2 - c1, p3 - c2
+    vel = 3 * ((1 - u) ** 2 * d0 + 2 * u * (1 - u) * d1 + u ** 2 * d2) / h
+    acc = 6 * ((1 - u) * (d1 - d0) + u * (d2 - d1)) / h ** 2
+    return (np.hypot(vel[:, 0], vel[:, 1]).max(), vel[:, 2].max(), (-vel[:, 2]).max(),
+            np.linalg.norm(acc, axis=1).max())
+
+
+def check(skyc_path, blender_path, mcap_path, export_path):
+    summary = json.load(open(export_path))
+    errors = []
+    frames, config = recorded_frames(mcap_path, summary["episode"])
+    factor = summary["scale_m"] / config["metrics"]["scale_m"]
+    expected = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
+    period = summary["period_ms"] / 1000.0
+
+    z = zipfile.ZipFile(skyc_path)
+    show = json.loads(z.read("show.json"))
+    if show.get("version") != 1:
+        errors.append(f"show.json version {show.get('version')}")
+
+    def resolve(block):
+        if isinstance(block, dict) and "$ref" in block:
+            name = block["$ref"].removeprefix("./").removesuffix("#")
+            return json.loads(z.read(name))
+        return block
+
+    drones = show["swarm"]["drones"]
+    report = {"drones": len(drones), "keypoints": None, "max_position_error_m": 0.0,
+              "speed_xy": 0.0, "speed_z_up": 0.0, "speed_z_down": 0.0, "accel": 0.0,
+              "light_ops": None, "validation": show["settings"]["validation"], "errors": errors}
+    if len(drones) != expected.shape[1]:
+        errors.append(f"{len(drones)} drones, the recording has {expected.shape[1]}")
+        return report
+    for i, drone in enumerate(drones):
+        traj = resolve(drone["settings"]["trajectory"])
+        points = traj["points"]
+        report["keypoints"] = len(points)
+        if len(points) != len(expected):
+            errors.append(f"drone {i}: {len(points)} keypoints, not {len(expected)}")
+            break
+        if traj.get("version") != 1 or points[0][2]:
+            errors.append(f"drone {i}: version or first control list wrong")
+        pos = np.array([p[1] for p in points])
+        err = np.linalg.norm(pos - expected[:, i], axis=1).max()
+        report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
+        times = np.array([p[0] for p in points])
+        if np.abs(times - period * np.arange(len(points))).max() > 1e-6:
+            errors.append(f"drone {i}: keypoint times are not k × {period} s")
+        for k in range(1, len(points)):
+            controls = points[k][2]
+            if len(controls) != 2:
+                errors.append(f"drone {i} point {k}: {len(controls)} control points, not 2")
+                break
+            e = bezier_extremes(pos[k - 1], np.array(controls[0]), np.array(controls[1]),
+                                pos[k], period)
+            for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
+                report[key] = max(report[key], float(v))
+        lights = resolve(drone["settings"]["lights"])
+        report["light_ops"] = light_ops(base64.b64decode(lights["data"]))
+
+    b = zipfile.ZipFile(blender_path)
+    names = sorted(b.namelist())
+    if len(names) != len(drones):
+        errors.append(f"blender.zip has {len(names)} files for {len(drones)} drones")
+    rows = list(csv.reader(io.TextIOWrapper(b.open("drone_0001.csv"), "ascii")))
+    if rows[0][0] != "Time_msec" or len(rows) != len(expected) + 1:
+        errors.append(f"drone_0001.csv: header {rows[0]}, {len(rows) - 1} rows")
+    last = rows[-1]
+    t_ms = int(last[0])
+    xyz = np.array([float(c) for c in last[1:4]])
+    if t_ms != summary["period_ms"] * (len(expected) - 1) or \
+            np.linalg.norm(xyz - expected[-1, 0]) > 1e-3:
+        errors.append(f"drone_0001.csv: last row {last}")
+    return report
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("skyc")
+    parser.add_argument("blender")
+    parser.add_argument("mcap")
+    parser.add_argument("export_json")
+    args = parser.parse_args()
+    try:
+        report = check(args.skyc, args.blender, args.mcap, args.export_json)
+    except Exception as e:  # a malformed archive or recording
+        report = {"errors": [f"{type(e).__name__}: {e}"]}
+    print(json.dumps(report))
+    sys.exit(1 if report["errors"] else 0)
+
+
+if __name__ == "__main__":
+    main()
