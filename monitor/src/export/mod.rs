@@ -11,6 +11,7 @@
 //! time, so they are checked and reported, never fixed silently.
 
 pub mod blender;
+pub mod curve;
 pub mod figure;
 pub mod skyc;
 
@@ -23,7 +24,13 @@ use serde::Serialize;
 use genswarms_common::config::ShowConfig;
 use genswarms_common::nearest::NearestNeighbours;
 
-use crate::report::{nearest_distances, read_recording, reader::ReadError};
+use crate::report::reader::{EpisodeFrames, ReadError, Recording};
+use crate::report::{nearest_distances, read_recording};
+
+pub use curve::{
+    CurveExtremes, Track, curve_extremes, milli, segment_extremes, shortest_period_ms,
+};
+use curve::{norm, sub};
 
 /// Real-show limits (show-formats.md §6, the project's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -108,193 +115,6 @@ pub enum ExportError {
         /// What failed.
         message: String,
     },
-}
-
-/// A flight in show coordinates: one keypoint per recorded frame, a fixed period between them.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Track {
-    /// Positions per keypoint and drone (m, Z up).
-    pub frames: Vec<Vec<[f64; 3]>>,
-    /// Time between keypoints (ms).
-    pub period_ms: u64,
-}
-
-impl Track {
-    /// Number of drones.
-    pub fn drones(&self) -> usize {
-        self.frames.first().map_or(0, Vec::len)
-    }
-
-    /// Time between keypoints (s).
-    pub fn period_s(&self) -> f64 {
-        self.period_ms as f64 / 1000.0
-    }
-
-    /// Time from the first keypoint to the last (s).
-    pub fn duration_s(&self) -> f64 {
-        self.frames.len().saturating_sub(1) as f64 * self.period_s()
-    }
-
-    /// Hermite velocities in metres per frame: central differences, one-sided at the ends.
-    pub fn frame_velocities(&self) -> Vec<Vec<[f64; 3]>> {
-        let n = self.frames.len();
-        (0..n)
-            .map(|k| {
-                let (a, b, div) = match (k.checked_sub(1), (k + 1 < n).then_some(k + 1)) {
-                    (Some(a), Some(b)) => (a, b, 2.0),
-                    (None, Some(b)) => (k, b, 1.0),
-                    (Some(a), None) => (a, k, 1.0),
-                    (None, None) => (k, k, 1.0),
-                };
-                (0..self.drones())
-                    .map(|i| sub(self.frames[b][i], self.frames[a][i]).map(|c| c / div))
-                    .collect()
-            })
-            .collect()
-    }
-
-    /// The cubic Bézier control points (m) of drone `i`'s segment from keypoint `k` to `k + 1`:
-    /// c₁ = P_k + V_k/3 and c₂ = P_{k+1} − V_{k+1}/3 with V per frame (show-formats.md §3.3),
-    /// rounded to the millimetre as the files store them, so that the limits are checked on
-    /// the very curves a show tool plays.
-    pub fn controls(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> ([f64; 3], [f64; 3]) {
-        let c1 = add(self.frames[k][i], v[k][i].map(|c| c / 3.0));
-        let c2 = sub(self.frames[k + 1][i], v[k + 1][i].map(|c| c / 3.0));
-        (c1.map(milli), c2.map(milli))
-    }
-
-    /// Drone `i`'s position halfway along its curve from keypoint `k` to `k + 1`:
-    /// B(½) = (P_k + 3c₁ + 3c₂ + P_{k+1}) / 8.
-    pub fn midpoint(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> [f64; 3] {
-        let (c1, c2) = self.controls(v, k, i);
-        let (p0, p3) = (self.frames[k][i], self.frames[k + 1][i]);
-        [0, 1, 2].map(|j| (p0[j] + 3.0 * c1[j] + 3.0 * c2[j] + p3[j]) / 8.0)
-    }
-}
-
-/// Rounds to whole millimetres (or milliseconds): what the files store.
-pub fn milli(v: f64) -> f64 {
-    (v * 1000.0).round() / 1000.0
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn norm_xy(a: [f64; 3]) -> f64 {
-    a[0].hypot(a[1])
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-/// Largest speeds and acceleration on the played curves, in metres per frame (and per frame²):
-/// they scale with the period h as 1/h and 1/h².
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct CurveExtremes {
-    /// Horizontal speed.
-    pub speed_xy: f64,
-    /// Climbing speed.
-    pub speed_z_up: f64,
-    /// Descending speed.
-    pub speed_z_down: f64,
-    /// Acceleration.
-    pub accel: f64,
-}
-
-/// Points per segment at which the horizontal speed is sampled (the vertical speed's extremes
-/// and the acceleration's, linear in the curve parameter, are found exactly).
-const SPEED_SAMPLES: usize = 16;
-
-/// The extremes of every drone's Hermite curves (per frame), segment by segment.
-pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes> {
-    let mut out = Vec::with_capacity(track.frames.len().saturating_sub(1));
-    for k in 0..track.frames.len().saturating_sub(1) {
-        let mut e = CurveExtremes::default();
-        for i in 0..track.drones() {
-            let p0 = track.frames[k][i];
-            let p3 = track.frames[k + 1][i];
-            let (c1, c2) = track.controls(v, k, i);
-            // B'(u) = 3[(1−u)² d0 + 2u(1−u) d1 + u² d2]
-            let (d0, d1, d2) = (sub(c1, p0), sub(c2, c1), sub(p3, c2));
-            let velocity = |u: f64| -> [f64; 3] {
-                let (a, b, c) = ((1.0 - u) * (1.0 - u), 2.0 * u * (1.0 - u), u * u);
-                [0, 1, 2].map(|j| 3.0 * (a * d0[j] + b * d1[j] + c * d2[j]))
-            };
-            let mut zs = vec![velocity(0.0)[2], velocity(1.0)[2]];
-            // z'(u) is quadratic: its vertex, where its derivative 2[(d1−d0)(1−u) + (d2−d1)u]
-            // vanishes, may lie inside the segment.
-            let (p, q) = (d1[2] - d0[2], d2[2] - d1[2]);
-            if (p - q).abs() > 1e-15 {
-                let u = p / (p - q);
-                if (0.0..=1.0).contains(&u) {
-                    zs.push(velocity(u)[2]);
-                }
-            }
-            for z in zs {
-                e.speed_z_up = e.speed_z_up.max(z);
-                e.speed_z_down = e.speed_z_down.max(-z);
-            }
-            for s in 0..=SPEED_SAMPLES {
-                let u = s as f64 / SPEED_SAMPLES as f64;
-                e.speed_xy = e.speed_xy.max(norm_xy(velocity(u)));
-            }
-            // B''(u) = 6[(1−u)(d1 − d0) + u(d2 − d1)]: linear, so largest at an end.
-            let a0 = sub(d1, d0).map(|c| 6.0 * c);
-            let a1 = sub(d2, d1).map(|c| 6.0 * c);
-            e.accel = e.accel.max(norm(a0)).max(norm(a1));
-        }
-        out.push(e);
-    }
-    out
-}
-
-/// The extremes over all segments.
-pub fn curve_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> CurveExtremes {
-    segment_extremes(track, v)
-        .into_iter()
-        .fold(CurveExtremes::default(), |a, e| a.max(&e))
-}
-
-impl CurveExtremes {
-    /// The larger of each value.
-    pub fn max(&self, o: &Self) -> Self {
-        Self {
-            speed_xy: self.speed_xy.max(o.speed_xy),
-            speed_z_up: self.speed_z_up.max(o.speed_z_up),
-            speed_z_down: self.speed_z_down.max(o.speed_z_down),
-            accel: self.accel.max(o.accel),
-        }
-    }
-
-    /// In SI units at period `h` (s): speeds scale as 1/h, the acceleration as 1/h².
-    pub fn at_period(&self, h: f64) -> Self {
-        Self {
-            speed_xy: self.speed_xy / h,
-            speed_z_up: self.speed_z_up / h,
-            speed_z_down: self.speed_z_down / h,
-            accel: self.accel / (h * h),
-        }
-    }
-}
-
-/// The shortest whole-millisecond period at which curves with extremes `e` keep `limits`.
-pub fn shortest_period_ms(e: &CurveExtremes, limits: &Limits) -> u64 {
-    let h = [
-        e.speed_xy / limits.max_speed_xy,
-        e.speed_z_up / limits.max_speed_z_up,
-        e.speed_z_down / limits.max_speed_z_down,
-        (e.accel / limits.max_accel).sqrt(),
-    ]
-    .into_iter()
-    .fold(0.0f64, f64::max);
-    // A tiny tolerance keeps an exact whole number from rounding up through float noise.
-    ((h * 1000.0 - 1e-9).ceil() as u64).max(1)
 }
 
 /// How bad a failed check is.
@@ -399,8 +219,9 @@ pub struct ExportSummary {
     pub ok: bool,
 }
 
-/// How many frames have some pair closer than `d`, and which (the first few).
-fn frames_below(min_per_frame: &[f64], d: f64) -> (usize, String) {
+/// How many frames have some pair closer than `d`, and which (the first few); `start` names
+/// frame 0.
+fn frames_below(min_per_frame: &[f64], d: f64, start: &str) -> (usize, String) {
     let bad: Vec<usize> = (0..min_per_frame.len())
         .filter(|&k| min_per_frame[k] < d)
         .collect();
@@ -408,15 +229,14 @@ fn frames_below(min_per_frame: &[f64], d: f64) -> (usize, String) {
     if bad.len() > list.len() {
         list.push("…".into());
     }
-    let detail = if bad.is_empty() {
-        String::new()
-    } else {
-        let start = if bad[0] == 0 {
-            "; frame 0 is X_T, the initial cloud"
-        } else {
-            ""
-        };
-        format!("{} frame(s): {}{start}", bad.len(), list.join(", "))
+    let detail = match bad.first() {
+        None => String::new(),
+        Some(0) => format!(
+            "{} frame(s): {}; frame 0 is {start}",
+            bad.len(),
+            list.join(", ")
+        ),
+        Some(_) => format!("{} frame(s): {}", bad.len(), list.join(", ")),
     };
     (bad.len(), detail)
 }
@@ -458,189 +278,73 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
     Ok(())
 }
 
-/// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip` and
-/// `export.json` into `options.out`, reads the `.skyc` back with the format's checker and
-/// compares it with the recording (1 mm at every keypoint).
+/// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip`,
+/// `export.png` and `export.json` into `options.out`, reads the `.skyc` back with the format's
+/// checker and compares it with the recording (1 mm at every keypoint).
 pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
-    let input = |message: String| ExportError::Input {
-        path: path.to_path_buf(),
-        message,
-    };
     let rec = read_recording(path)?;
     let config = ShowConfig::from_toml(
         rec.metadata.get("config_toml").map_or("", String::as_str),
         path,
     )
-    .map_err(|e| input(format!("no usable show config in the metadata ({e})")))?;
-    let episode = match options.episode {
-        None => &rec.episodes[0],
-        Some(e) => rec
-            .episodes
-            .iter()
-            .find(|x| x.episode == e)
-            .ok_or_else(|| {
-                let have: Vec<String> =
-                    rec.episodes.iter().map(|x| x.episode.to_string()).collect();
-                input(format!("no episode {e} (it holds {})", have.join(", ")))
-            })?,
-    };
-    let expected = config.steps as usize + 1;
-    if episode.frames.len() != expected {
-        return Err(input(format!(
-            "episode {} has {} of its {expected} frames{}: only a whole flight is exported",
-            episode.episode,
-            episode.frames.len(),
-            if rec.truncated {
-                " (the recording was cut short)"
-            } else {
-                ""
-            }
-        )));
-    }
+    .map_err(|e| input(path, format!("no usable show config in the metadata ({e})")))?;
+    let episode = whole_episode(path, &rec, &config, options.episode)?;
     let drones = episode.frames[0].len();
-    if drones > skyc::MAX_DRONES {
-        return Err(input(format!(
-            "{drones} drones: a .skyc show holds at most {} (the Skybrush loader's limit)",
-            skyc::MAX_DRONES
-        )));
-    }
-    for (k, f) in episode.frames.iter().enumerate() {
-        if f.len() != drones {
-            return Err(input(format!(
-                "frame {k} has {} of {drones} drones",
-                f.len()
-            )));
-        }
-        if let Some(i) = f.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
-            return Err(input(format!(
-                "drone {i} is not finite at frame {k}: {:?}",
-                f[i]
-            )));
-        }
-    }
 
-    // Scale, then lift: the lowest drone of the whole show at min_altitude_m.
     let recorded_scale = f64::from(config.metrics.scale_m);
     let scale_m = options.scale_m.unwrap_or(recorded_scale);
-    let factor = scale_m / recorded_scale;
     let kappa_m = f64::from(config.metrics.kappa) * scale_m;
-    let mut frames: Vec<Vec<[f64; 3]>> = episode
-        .frames
-        .iter()
-        .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
-        .collect();
-    let lowest = frames
-        .iter()
-        .flatten()
-        .map(|p| p[2])
-        .fold(f64::INFINITY, f64::min);
-    let offset = options.min_altitude_m - lowest;
-    for p in frames.iter_mut().flatten() {
-        p[2] += offset;
-    }
-    // The recording as lifted, for the round trip; the track holds what the files store.
-    let lifted = frames.clone();
-    for p in frames.iter_mut().flatten() {
-        *p = p.map(milli);
-    }
-    let highest = frames
-        .iter()
-        .flatten()
-        .map(|p| p[2])
-        .fold(f64::NEG_INFINITY, f64::max);
-
-    // Time it.
+    let (lifted, offset) = place(
+        &episode.frames,
+        scale_m / recorded_scale,
+        options.min_altitude_m,
+    );
+    // The track holds what the files store: millimetres.
     let mut track = Track {
-        frames,
+        frames: lifted
+            .iter()
+            .map(|f| f.iter().map(|p| p.map(milli)).collect())
+            .collect(),
         period_ms: 1,
     };
+
+    // Time it: the curves' extremes per frame fix the shortest period.
     let velocities = track.frame_velocities();
     let segments = segment_extremes(&track, &velocities);
     let per_frame = segments
         .iter()
         .fold(CurveExtremes::default(), |a, e| a.max(e));
-    let steps = expected as f64 - 1.0;
     track.period_ms = match options.duration_s {
-        Some(d) => ((d * 1000.0 / steps).round() as u64).max(1),
+        Some(d) => ((d * 1000.0 / (track.frames.len() - 1) as f64).round() as u64).max(1),
         None => shortest_period_ms(&per_frame, &options.limits),
     };
     let h = track.period_s();
-    let curve = per_frame.at_period(h);
-
-    // Distances at the keypoints and halfway along each segment's curve; a segment's midpoint
-    // counts towards the frame it starts from.
-    let mut nn = NearestNeighbours::default();
-    let mut d = Vec::new();
-    let mut closest = |points: Vec<[f32; 3]>| {
-        nearest_distances(&mut nn, &points, &mut d);
-        f64::from(d.iter().copied().fold(f32::INFINITY, f32::min))
+    let profile = Profile {
+        time_s: (0..track.frames.len()).map(|k| k as f64 * h).collect(),
+        min_distance_m: closest_pairs(&track, &velocities),
+        altitude_min_m: track.frames.iter().map(|f| lowest(f)).collect(),
+        altitude_max_m: track.frames.iter().map(|f| highest(f)).collect(),
+        segments: segments.iter().map(|e| e.at_period(h)).collect(),
     };
-    let mut min_per_frame = Vec::with_capacity(track.frames.len());
-    for (k, f) in track.frames.iter().enumerate() {
-        let mut m = closest(f.iter().map(|p| p.map(|c| c as f32)).collect());
-        if k + 1 < track.frames.len() {
-            let mid = (0..drones).map(|i| track.midpoint(&velocities, k, i).map(|c| c as f32));
-            m = m.min(closest(mid.collect()));
-        }
-        min_per_frame.push(m);
-    }
-    let mut min_distance_frame = 0;
-    for (k, &m) in min_per_frame.iter().enumerate() {
-        if m < min_per_frame[min_distance_frame] {
-            min_distance_frame = k;
-        }
-    }
-    let min_distance_m = min_per_frame[min_distance_frame];
-
+    let curve = per_frame.at_period(h);
+    let top = track
+        .frames
+        .iter()
+        .map(|f| highest(f))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let start = match &config.start.path {
+        Some(file) => format!("the start positions of {}", file.display()),
+        None => "X_T, the generator's random initial cloud".to_string(),
+    };
     let l = &options.limits;
-    let mut checks = Vec::new();
-    for (name, limit, level) in [
-        ("min distance ≥ κ", kappa_m, Level::Error),
-        (
-            "min distance ≥ warning distance",
-            l.warn_distance_m,
-            Level::Warning,
-        ),
-    ] {
-        let (n, detail) = frames_below(&min_per_frame, limit);
-        checks.push(Check {
-            name,
-            value: min_distance_m,
-            limit,
-            kind: "min",
-            unit: "m",
-            level,
-            ok: n == 0,
-            detail,
-        });
-    }
-    checks.push(at_most("altitude", highest, l.max_altitude_m, "m"));
-    checks.push(at_most(
-        "horizontal speed",
-        curve.speed_xy,
-        l.max_speed_xy,
-        "m/s",
-    ));
-    checks.push(at_most(
-        "climbing speed",
-        curve.speed_z_up,
-        l.max_speed_z_up,
-        "m/s",
-    ));
-    checks.push(at_most(
-        "descending speed",
-        curve.speed_z_down,
-        l.max_speed_z_down,
-        "m/s",
-    ));
-    checks.push(at_most("acceleration", curve.accel, l.max_accel, "m/s²"));
+    let checks = checks(&profile, &curve, top, kappa_m, l, &start);
     let ok = checks.iter().all(|c| c.ok || c.level == Level::Warning);
-
     let notes = vec![
-        "frame 0 is the generator's initial cloud X_T, in the air: a real show needs a take-off \
-         phase from a ground grid to it (show-formats.md §1), which this export does not add"
-            .to_string(),
+        format!(
+            "frame 0 is {start}, in the air: a real show needs a take-off phase from the \
+             ground to it (show-formats.md §1), which this export does not add"
+        ),
         "distances are checked at every keypoint and halfway along every segment; the speeds \
          and the acceleration along the whole curves"
             .to_string(),
@@ -667,25 +371,19 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     })?;
     let blender_path = options.out.join("blender.zip");
     write_zip(&blender_path, |f| blender::write(f, &track).map(drop))?;
-    round_trip(&skyc_path, &lifted, track.period_s())?;
-
-    let profile = Profile {
-        time_s: (0..track.frames.len()).map(|k| k as f64 * h).collect(),
-        min_distance_m: min_per_frame.clone(),
-        altitude_min_m: track
-            .frames
-            .iter()
-            .map(|f| f.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min))
-            .collect(),
-        altitude_max_m: track
-            .frames
-            .iter()
-            .map(|f| f.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max))
-            .collect(),
-        segments: segments.iter().map(|e| e.at_period(h)).collect(),
-    };
+    round_trip(&skyc_path, &lifted, h)?;
     let figure_path = options.out.join("export.png");
     figure::draw(&figure_path, &profile, l, kappa_m, &title)?;
+
+    let (min_distance_frame, min_distance_m) = profile
+        .min_distance_m
+        .iter()
+        .copied()
+        .enumerate()
+        .fold(
+            (0, f64::INFINITY),
+            |b, (k, m)| if m < b.1 { (k, m) } else { b },
+        );
     let json_path = options.out.join("export.json");
     let summary = ExportSummary {
         recording: path.to_path_buf(),
@@ -695,7 +393,7 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         scale_m,
         kappa_m,
         altitude_offset_m: offset,
-        altitude_range_m: [options.min_altitude_m, highest],
+        altitude_range_m: [options.min_altitude_m, top],
         period_ms: track.period_ms,
         duration_s: milli(track.duration_s()),
         auto_timed: options.duration_s.is_none(),
@@ -714,6 +412,180 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         message: e.to_string(),
     })?;
     Ok(summary)
+}
+
+fn input(path: &Path, message: String) -> ExportError {
+    ExportError::Input {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// The episode asked for (default: the first), if it is a whole flight of finite positions
+/// that a `.skyc` can hold.
+fn whole_episode<'a>(
+    path: &Path,
+    rec: &'a Recording,
+    config: &ShowConfig,
+    episode: Option<u64>,
+) -> Result<&'a EpisodeFrames, ExportError> {
+    let ep = match episode {
+        None => &rec.episodes[0],
+        Some(e) => rec
+            .episodes
+            .iter()
+            .find(|x| x.episode == e)
+            .ok_or_else(|| {
+                let have: Vec<String> =
+                    rec.episodes.iter().map(|x| x.episode.to_string()).collect();
+                input(
+                    path,
+                    format!("no episode {e} (it holds {})", have.join(", ")),
+                )
+            })?,
+    };
+    let expected = config.steps as usize + 1;
+    if ep.frames.len() != expected {
+        let cut = if rec.truncated {
+            " (the recording was cut short)"
+        } else {
+            ""
+        };
+        return Err(input(
+            path,
+            format!(
+                "episode {} has {} of its {expected} frames{cut}: only a whole flight is exported",
+                ep.episode,
+                ep.frames.len()
+            ),
+        ));
+    }
+    let drones = ep.frames[0].len();
+    if drones > skyc::MAX_DRONES {
+        return Err(input(
+            path,
+            format!(
+                "{drones} drones: a .skyc show holds at most {} (the Skybrush loader's limit)",
+                skyc::MAX_DRONES
+            ),
+        ));
+    }
+    for (k, f) in ep.frames.iter().enumerate() {
+        if f.len() != drones {
+            return Err(input(
+                path,
+                format!("frame {k} has {} of {drones} drones", f.len()),
+            ));
+        }
+        if let Some(i) = f.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+            return Err(input(
+                path,
+                format!("drone {i} is not finite at frame {k}: {:?}", f[i]),
+            ));
+        }
+    }
+    Ok(ep)
+}
+
+fn lowest(f: &[[f64; 3]]) -> f64 {
+    f.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min)
+}
+
+fn highest(f: &[[f64; 3]]) -> f64 {
+    f.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The recorded frames scaled by `factor` and lifted so that the lowest drone of the whole
+/// show is at `min_altitude_m`; returns them and the height added.
+fn place(frames: &[Vec<[f32; 3]>], factor: f64, min_altitude_m: f64) -> (Vec<Vec<[f64; 3]>>, f64) {
+    let mut out: Vec<Vec<[f64; 3]>> = frames
+        .iter()
+        .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
+        .collect();
+    let offset = min_altitude_m - out.iter().map(|f| lowest(f)).fold(f64::INFINITY, f64::min);
+    for p in out.iter_mut().flatten() {
+        p[2] += offset;
+    }
+    (out, offset)
+}
+
+/// The closest pair per frame, at its keypoint and halfway along the segment that starts there.
+fn closest_pairs(track: &Track, velocities: &[Vec<[f64; 3]>]) -> Vec<f64> {
+    let mut nn = NearestNeighbours::default();
+    let mut d = Vec::new();
+    let mut closest = |points: Vec<[f32; 3]>| {
+        nearest_distances(&mut nn, &points, &mut d);
+        f64::from(d.iter().copied().fold(f32::INFINITY, f32::min))
+    };
+    let mut out = Vec::with_capacity(track.frames.len());
+    for (k, f) in track.frames.iter().enumerate() {
+        let mut m = closest(f.iter().map(|p| p.map(|c| c as f32)).collect());
+        if k + 1 < track.frames.len() {
+            let mid =
+                (0..track.drones()).map(|i| track.midpoint(velocities, k, i).map(|c| c as f32));
+            m = m.min(closest(mid.collect()));
+        }
+        out.push(m);
+    }
+    out
+}
+
+/// Every limit against what was measured; `start` names frame 0 in the distance details.
+fn checks(
+    profile: &Profile,
+    curve: &CurveExtremes,
+    top: f64,
+    kappa_m: f64,
+    l: &Limits,
+    start: &str,
+) -> Vec<Check> {
+    let min = profile
+        .min_distance_m
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let mut checks = Vec::new();
+    for (name, limit, level) in [
+        ("min distance ≥ κ", kappa_m, Level::Error),
+        (
+            "min distance ≥ warning distance",
+            l.warn_distance_m,
+            Level::Warning,
+        ),
+    ] {
+        let (n, detail) = frames_below(&profile.min_distance_m, limit, start);
+        checks.push(Check {
+            name,
+            value: min,
+            limit,
+            kind: "min",
+            unit: "m",
+            level,
+            ok: n == 0,
+            detail,
+        });
+    }
+    checks.push(at_most("altitude", top, l.max_altitude_m, "m"));
+    checks.push(at_most(
+        "horizontal speed",
+        curve.speed_xy,
+        l.max_speed_xy,
+        "m/s",
+    ));
+    checks.push(at_most(
+        "climbing speed",
+        curve.speed_z_up,
+        l.max_speed_z_up,
+        "m/s",
+    ));
+    checks.push(at_most(
+        "descending speed",
+        curve.speed_z_down,
+        l.max_speed_z_down,
+        "m/s",
+    ));
+    checks.push(at_most("acceleration", curve.accel, l.max_accel, "m/s²"));
+    checks
 }
 
 /// Writes a ZIP through a temporary file renamed into place, so a failed export leaves no

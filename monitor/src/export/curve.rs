@@ -1,0 +1,194 @@
+//! The trajectory a show tool plays: one keypoint per recorded frame and cubic Bézier segments
+//! between them from Hermite data (show-formats.md §3.3), their largest speeds and
+//! accelerations, and the shortest frame period that keeps the limits.
+
+use serde::Serialize;
+
+use super::Limits;
+
+/// A flight in show coordinates: one keypoint per recorded frame, a fixed period between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    /// Positions per keypoint and drone (m, Z up).
+    pub frames: Vec<Vec<[f64; 3]>>,
+    /// Time between keypoints (ms).
+    pub period_ms: u64,
+}
+
+impl Track {
+    /// Number of drones.
+    pub fn drones(&self) -> usize {
+        self.frames.first().map_or(0, Vec::len)
+    }
+
+    /// Time between keypoints (s).
+    pub fn period_s(&self) -> f64 {
+        self.period_ms as f64 / 1000.0
+    }
+
+    /// Time from the first keypoint to the last (s).
+    pub fn duration_s(&self) -> f64 {
+        self.frames.len().saturating_sub(1) as f64 * self.period_s()
+    }
+
+    /// Hermite velocities in metres per frame: central differences, one-sided at the ends.
+    pub fn frame_velocities(&self) -> Vec<Vec<[f64; 3]>> {
+        let n = self.frames.len();
+        (0..n)
+            .map(|k| {
+                let (a, b, div) = match (k.checked_sub(1), (k + 1 < n).then_some(k + 1)) {
+                    (Some(a), Some(b)) => (a, b, 2.0),
+                    (None, Some(b)) => (k, b, 1.0),
+                    (Some(a), None) => (a, k, 1.0),
+                    (None, None) => (k, k, 1.0),
+                };
+                (0..self.drones())
+                    .map(|i| sub(self.frames[b][i], self.frames[a][i]).map(|c| c / div))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The cubic Bézier control points (m) of drone `i`'s segment from keypoint `k` to `k + 1`:
+    /// c₁ = P_k + V_k/3 and c₂ = P_{k+1} − V_{k+1}/3 with V per frame (show-formats.md §3.3),
+    /// rounded to the millimetre as the files store them, so that the limits are checked on
+    /// the very curves a show tool plays.
+    pub fn controls(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> ([f64; 3], [f64; 3]) {
+        let c1 = add(self.frames[k][i], v[k][i].map(|c| c / 3.0));
+        let c2 = sub(self.frames[k + 1][i], v[k + 1][i].map(|c| c / 3.0));
+        (c1.map(milli), c2.map(milli))
+    }
+
+    /// Drone `i`'s position halfway along its curve from keypoint `k` to `k + 1`:
+    /// B(½) = (P_k + 3c₁ + 3c₂ + P_{k+1}) / 8.
+    pub fn midpoint(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> [f64; 3] {
+        let (c1, c2) = self.controls(v, k, i);
+        let (p0, p3) = (self.frames[k][i], self.frames[k + 1][i]);
+        [0, 1, 2].map(|j| (p0[j] + 3.0 * c1[j] + 3.0 * c2[j] + p3[j]) / 8.0)
+    }
+}
+
+/// Rounds to whole millimetres (or milliseconds): what the files store.
+pub fn milli(v: f64) -> f64 {
+    (v * 1000.0).round() / 1000.0
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+pub(crate) fn norm_xy(a: [f64; 3]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+pub(crate) fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Largest speeds and acceleration on the played curves, in metres per frame (and per frame²):
+/// they scale with the period h as 1/h and 1/h².
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct CurveExtremes {
+    /// Horizontal speed.
+    pub speed_xy: f64,
+    /// Climbing speed.
+    pub speed_z_up: f64,
+    /// Descending speed.
+    pub speed_z_down: f64,
+    /// Acceleration.
+    pub accel: f64,
+}
+
+/// Points per segment at which the horizontal speed is sampled (the vertical speed's extremes
+/// and the acceleration's, linear in the curve parameter, are found exactly).
+const SPEED_SAMPLES: usize = 16;
+
+/// The extremes of every drone's Hermite curves (per frame), segment by segment.
+pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes> {
+    let mut out = Vec::with_capacity(track.frames.len().saturating_sub(1));
+    for k in 0..track.frames.len().saturating_sub(1) {
+        let mut e = CurveExtremes::default();
+        for i in 0..track.drones() {
+            let p0 = track.frames[k][i];
+            let p3 = track.frames[k + 1][i];
+            let (c1, c2) = track.controls(v, k, i);
+            // B'(u) = 3[(1−u)² d0 + 2u(1−u) d1 + u² d2]
+            let (d0, d1, d2) = (sub(c1, p0), sub(c2, c1), sub(p3, c2));
+            let velocity = |u: f64| -> [f64; 3] {
+                let (a, b, c) = ((1.0 - u) * (1.0 - u), 2.0 * u * (1.0 - u), u * u);
+                [0, 1, 2].map(|j| 3.0 * (a * d0[j] + b * d1[j] + c * d2[j]))
+            };
+            let mut zs = vec![velocity(0.0)[2], velocity(1.0)[2]];
+            // z'(u) is quadratic: its vertex, where its derivative 2[(d1−d0)(1−u) + (d2−d1)u]
+            // vanishes, may lie inside the segment.
+            let (p, q) = (d1[2] - d0[2], d2[2] - d1[2]);
+            if (p - q).abs() > 1e-15 {
+                let u = p / (p - q);
+                if (0.0..=1.0).contains(&u) {
+                    zs.push(velocity(u)[2]);
+                }
+            }
+            for z in zs {
+                e.speed_z_up = e.speed_z_up.max(z);
+                e.speed_z_down = e.speed_z_down.max(-z);
+            }
+            for s in 0..=SPEED_SAMPLES {
+                let u = s as f64 / SPEED_SAMPLES as f64;
+                e.speed_xy = e.speed_xy.max(norm_xy(velocity(u)));
+            }
+            // B''(u) = 6[(1−u)(d1 − d0) + u(d2 − d1)]: linear, so largest at an end.
+            let a0 = sub(d1, d0).map(|c| 6.0 * c);
+            let a1 = sub(d2, d1).map(|c| 6.0 * c);
+            e.accel = e.accel.max(norm(a0)).max(norm(a1));
+        }
+        out.push(e);
+    }
+    out
+}
+
+/// The extremes over all segments.
+pub fn curve_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> CurveExtremes {
+    segment_extremes(track, v)
+        .into_iter()
+        .fold(CurveExtremes::default(), |a, e| a.max(&e))
+}
+
+impl CurveExtremes {
+    /// The larger of each value.
+    pub fn max(&self, o: &Self) -> Self {
+        Self {
+            speed_xy: self.speed_xy.max(o.speed_xy),
+            speed_z_up: self.speed_z_up.max(o.speed_z_up),
+            speed_z_down: self.speed_z_down.max(o.speed_z_down),
+            accel: self.accel.max(o.accel),
+        }
+    }
+
+    /// In SI units at period `h` (s): speeds scale as 1/h, the acceleration as 1/h².
+    pub fn at_period(&self, h: f64) -> Self {
+        Self {
+            speed_xy: self.speed_xy / h,
+            speed_z_up: self.speed_z_up / h,
+            speed_z_down: self.speed_z_down / h,
+            accel: self.accel / (h * h),
+        }
+    }
+}
+
+/// The shortest whole-millisecond period at which curves with extremes `e` keep `limits`.
+pub fn shortest_period_ms(e: &CurveExtremes, limits: &Limits) -> u64 {
+    let h = [
+        e.speed_xy / limits.max_speed_xy,
+        e.speed_z_up / limits.max_speed_z_up,
+        e.speed_z_down / limits.max_speed_z_down,
+        (e.accel / limits.max_accel).sqrt(),
+    ]
+    .into_iter()
+    .fold(0.0f64, f64::max);
+    // A tiny tolerance keeps an exact whole number from rounding up through float noise.
+    ((h * 1000.0 - 1e-9).ceil() as u64).max(1)
+}
