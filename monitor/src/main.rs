@@ -112,6 +112,11 @@ enum Cmd {
         /// error)
         #[arg(long, value_name = "M", default_value_t = Limits::default().warn_distance_m)]
         warn_distance: f64,
+        /// Also write Crazyswarm2 polynomial trajectories (crazyswarm.zip: one CSV of
+        /// 7th-degree pieces per drone, position, velocity and acceleration continuous); for
+        /// indoor Crazyflies, use a small --scale
+        #[arg(long)]
+        crazyswarm: bool,
         /// Output folder
         #[arg(long, value_name = "DIR", default_value = "out/export")]
         out: PathBuf,
@@ -134,6 +139,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         max_speed_z_down,
         max_accel,
         warn_distance,
+        crazyswarm,
         out,
         json,
     }) = args.command
@@ -151,6 +157,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
                 max_accel,
                 warn_distance_m: warn_distance,
             },
+            crazyswarm,
             out,
         };
         let summary = export::export(&run, &options).map_err(genswarms_monitor::Error::from)?;

@@ -84,16 +84,57 @@ def light_ops(code):
 
 
 def bezier_extremes(p0, c1, c2, p3, h, samples=256):
-    """Largest horizontal speed, climb, descent (m/s) and acceleration (m/s²) on a segment."""
-    u = np.linspace(0.0, 1.0, samples)[:, None]
-    d0, d1, d2 = c1 - p0, c2 - c1, p3 - c2
+    """Largest horizontal speed, climb, descent (m/s) and acceleration (m/s²) over segments
+    given as [segment, axis] arrays."""
+    u = np.linspace(0.0, 1.0, samples)[None, :, None]      # [1, sample, 1]
+    d0, d1, d2 = [d[:, None, :] for d in (c1 - p0, c2 - c1, p3 - c2)]
     vel = 3 * ((1 - u) ** 2 * d0 + 2 * u * (1 - u) * d1 + u ** 2 * d2) / h
     acc = 6 * ((1 - u) * (d1 - d0) + u * (d2 - d1)) / h ** 2
-    return (np.hypot(vel[:, 0], vel[:, 1]).max(), vel[:, 2].max(), (-vel[:, 2]).max(),
-            np.linalg.norm(acc, axis=1).max())
+    return (np.hypot(vel[..., 0], vel[..., 1]).max(), vel[..., 2].max(), (-vel[..., 2]).max(),
+            np.linalg.norm(acc, axis=-1).max())
 
 
-def check(skyc_path, blender_path, mcap_path, export_path):
+def check_crazyswarm(path, expected, period, report, errors):
+    """Evaluates every piece of every drone: its ends against the keypoints (and the next
+    piece's start), speeds and accelerations at 256 points a piece."""
+    z = zipfile.ZipFile(path)
+    names = sorted(z.namelist())
+    if len(names) != expected.shape[1]:
+        errors.append(f"crazyswarm.zip has {len(names)} files for {expected.shape[1]} drones")
+        return
+    s = np.linspace(0.0, 1.0, 256)
+    powers = np.arange(8)
+    worst = {"speed_xy": 0.0, "speed_z_up": 0.0, "speed_z_down": 0.0, "accel": 0.0, "error_m": 0.0}
+    for i, name in enumerate(names):
+        rows = list(csv.reader(io.TextIOWrapper(z.open(name), "ascii")))
+        if len(rows[0]) != 33 or rows[0][0] != "Duration" or rows[0][1] != "x^0":
+            errors.append(f"{name}: header {rows[0][:3]}…")
+            return
+        pieces = np.array(rows[1:], dtype=float)
+        if len(pieces) != len(expected) - 1 or np.abs(pieces[:, 0] - period).max() > 1e-9:
+            errors.append(f"{name}: {len(pieces)} pieces, durations {set(pieces[:, 0])}")
+            return
+        coef = pieces[:, 1:25].reshape(-1, 3, 8)           # [piece, axis, power]
+        t = s[:, None] * period                            # [sample, 1]
+        tp = t ** powers                                   # t^p
+        dtp = powers * t ** np.maximum(powers - 1, 0)      # d/dt t^p
+        ddtp = powers * (powers - 1) * t ** np.maximum(powers - 2, 0)
+        pos = np.einsum("kap,sp->ksa", coef, tp)           # [piece, sample, axis]
+        vel = np.einsum("kap,sp->ksa", coef, dtp)
+        acc = np.einsum("kap,sp->ksa", coef, ddtp)
+        ends = np.concatenate([pos[:, 0], pos[-1:, -1]])   # p(0) of each piece, p(T) of the last
+        joins = pos[:-1, -1] - pos[1:, 0]                  # each piece's end against the next's start
+        err = max(np.linalg.norm(ends - expected[:, i], axis=1).max(),
+                  np.linalg.norm(joins, axis=1).max(initial=0.0))
+        worst["error_m"] = max(worst["error_m"], float(err))
+        worst["speed_xy"] = max(worst["speed_xy"], float(np.hypot(vel[..., 0], vel[..., 1]).max()))
+        worst["speed_z_up"] = max(worst["speed_z_up"], float(vel[..., 2].max()))
+        worst["speed_z_down"] = max(worst["speed_z_down"], float((-vel[..., 2]).max()))
+        worst["accel"] = max(worst["accel"], float(np.linalg.norm(acc, axis=-1).max()))
+    report["crazyswarm"] = worst
+
+
+def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None):
     summary = json.load(open(export_path))
     errors = []
     frames, config = recorded_frames(mcap_path, summary["episode"])
@@ -134,15 +175,14 @@ def check(skyc_path, blender_path, mcap_path, export_path):
         times = np.array([p[0] for p in points])
         if np.abs(times - period * np.arange(len(points))).max() > 1e-6:
             errors.append(f"drone {i}: keypoint times are not k × {period} s")
-        for k in range(1, len(points)):
-            controls = points[k][2]
-            if len(controls) != 2:
-                errors.append(f"drone {i} point {k}: {len(controls)} control points, not 2")
-                break
-            e = bezier_extremes(pos[k - 1], np.array(controls[0]), np.array(controls[1]),
-                                pos[k], period)
-            for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
-                report[key] = max(report[key], float(v))
+        controls = [p[2] for p in points[1:]]
+        if any(len(c) != 2 for c in controls):
+            errors.append(f"drone {i}: a segment without two control points")
+            break
+        c = np.array(controls, dtype=float)                # [segment, 2, axis]
+        e = bezier_extremes(pos[:-1], c[:, 0], c[:, 1], pos[1:], period)
+        for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
+            report[key] = max(report[key], float(v))
         lights = resolve(drone["settings"]["lights"])
         report["light_ops"] = light_ops(base64.b64decode(lights["data"]))
 
@@ -159,6 +199,8 @@ def check(skyc_path, blender_path, mcap_path, export_path):
     if t_ms != summary["period_ms"] * (len(expected) - 1) or \
             np.linalg.norm(xyz - expected[-1, 0]) > 1e-3:
         errors.append(f"drone_0001.csv: last row {last}")
+    if crazyswarm_path:
+        check_crazyswarm(crazyswarm_path, expected, period, report, errors)
     return report
 
 
@@ -168,9 +210,10 @@ def main():
     parser.add_argument("blender")
     parser.add_argument("mcap")
     parser.add_argument("export_json")
+    parser.add_argument("--crazyswarm", help="crazyswarm.zip, when the export wrote one")
     args = parser.parse_args()
     try:
-        report = check(args.skyc, args.blender, args.mcap, args.export_json)
+        report = check(args.skyc, args.blender, args.mcap, args.export_json, args.crazyswarm)
     except Exception as e:  # a malformed archive or recording
         report = {"errors": [f"{type(e).__name__}: {e}"]}
     print(json.dumps(report))

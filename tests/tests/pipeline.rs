@@ -172,6 +172,8 @@ fn python_export_check(s: &Show, out: &std::path::Path) -> serde_json::Value {
         .arg(out.join("blender.zip"))
         .arg(s.run.path("out/show.mcap"))
         .arg(out.join("export.json"))
+        .arg("--crazyswarm")
+        .arg(out.join("crazyswarm.zip"))
         .output()
         .expect("running check_skyc.py");
     let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
@@ -185,7 +187,7 @@ fn python_export_check(s: &Show, out: &std::path::Path) -> serde_json::Value {
 }
 
 #[test]
-fn monitor_export_writes_a_show_that_an_independent_reader_measures_within_the_limits() {
+fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_the_limits() {
     let s = show();
     let rec = s.run.path("out/show.mcap");
     let export = |name: &str, extra: &[&str]| {
@@ -196,7 +198,7 @@ fn monitor_export_writes_a_show_that_an_independent_reader_measures_within_the_l
     };
 
     // At a 20 m scale the show stays under 150 m; the shortest timing keeps every speed limit.
-    let (done, out) = export("export", &["--scale", "20"]);
+    let (done, out) = export("export", &["--scale", "20", "--crazyswarm"]);
     let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
     let ok = summary["ok"].as_bool().unwrap();
     done.assert_code(if ok { 0 } else { 1 });
@@ -238,19 +240,26 @@ fn monitor_export_writes_a_show_that_an_independent_reader_measures_within_the_l
     assert_eq!(py["keypoints"], 101);
     assert_eq!(py["light_ops"], 1);
     assert!(py["max_position_error_m"].as_f64().unwrap() < 1e-3, "{py}");
+    // The export's extremes cover both the Bézier curves and the Crazyswarm pieces (the
+    // latter measured on the first 64 drones by the Python check, 256 points a piece).
+    let cs = &py["crazyswarm"];
+    assert!(cs["error_m"].as_f64().unwrap() < 1e-3, "{cs}");
     for (key, limit) in [
         ("speed_xy", 10.0),
         ("speed_z_up", 2.0),
         ("speed_z_down", 2.0),
         ("accel", 4.0),
     ] {
-        let v = py[key].as_f64().unwrap();
+        let bezier = py[key].as_f64().unwrap();
+        let pieces = cs[key].as_f64().unwrap();
         let ours = summary["curve"][key].as_f64().unwrap();
-        // Python samples 256 points a segment; the export finds z and the acceleration exactly.
-        assert!(v <= limit * 1.001, "{key}: {v} > {limit}");
+        for v in [bezier, pieces] {
+            assert!(v <= limit * 1.001, "{key}: {v} > {limit}");
+            assert!(v <= ours * 1.01, "{key}: {v} above the export's {ours}");
+        }
         assert!(
-            (v - ours).abs() <= 0.01 * ours.max(1e-9),
-            "{key}: {v} vs {ours}"
+            bezier.max(pieces) >= ours * 0.95,
+            "{key}: {bezier}, {pieces} vs {ours}"
         );
     }
 

@@ -11,6 +11,7 @@
 //! time, so they are checked and reported, never fixed silently.
 
 pub mod blender;
+pub mod crazyswarm;
 pub mod curve;
 pub mod figure;
 pub mod skyc;
@@ -76,6 +77,9 @@ pub struct ExportOptions {
     pub duration_s: Option<f64>,
     /// The limits checked.
     pub limits: Limits,
+    /// Also write Crazyswarm2 polynomial trajectories (`crazyswarm.zip`); their pieces then
+    /// time and are checked with the Bézier curves.
+    pub crazyswarm: bool,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -279,7 +283,7 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 }
 
 /// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip`,
-/// `export.png` and `export.json` into `options.out`, reads the `.skyc` back with the format's
+/// `export.png`, `export.json` (and `crazyswarm.zip`) into `options.out`, reads the `.skyc` back with the format's
 /// checker and compares it with the recording (1 mm at every keypoint).
 pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
@@ -311,7 +315,16 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
 
     // Time it: the curves' extremes per frame fix the shortest period.
     let velocities = track.frame_velocities();
-    let segments = segment_extremes(&track, &velocities);
+    let mut segments = segment_extremes(&track, &velocities);
+    let accelerations = options
+        .crazyswarm
+        .then(|| crazyswarm::frame_accelerations(&track));
+    if let Some(a) = &accelerations {
+        let pieces = crazyswarm::segment_extremes(&track, &velocities, a);
+        for (e, p) in segments.iter_mut().zip(&pieces) {
+            *e = e.max(p);
+        }
+    }
     let per_frame = segments
         .iter()
         .fold(CurveExtremes::default(), |a, e| a.max(e));
@@ -345,9 +358,15 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
             "frame 0 is {start}, in the air: a real show needs a take-off phase from the \
              ground to it (show-formats.md §1), which this export does not add"
         ),
-        "distances are checked at every keypoint and halfway along every segment; the speeds \
-         and the acceleration along the whole curves"
-            .to_string(),
+        format!(
+            "distances are checked at every keypoint and halfway along every segment; the speeds \
+             and the acceleration along the whole {}",
+            if options.crazyswarm {
+                "Bézier curves and Crazyswarm pieces"
+            } else {
+                "curves"
+            }
+        ),
         format!(
             "the scale is {scale_m:.3} m per model unit, so κ is {kappa_m:.2} m; a smaller \
              --scale lowers the altitude and shrinks κ"
@@ -371,6 +390,14 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     })?;
     let blender_path = options.out.join("blender.zip");
     write_zip(&blender_path, |f| blender::write(f, &track).map(drop))?;
+    let mut files = vec![skyc_path.clone(), blender_path];
+    if let Some(a) = &accelerations {
+        let path = options.out.join("crazyswarm.zip");
+        write_zip(&path, |f| {
+            crazyswarm::write(f, &track, &velocities, a).map(drop)
+        })?;
+        files.push(path);
+    }
     round_trip(&skyc_path, &lifted, h)?;
     let figure_path = options.out.join("export.png");
     figure::draw(&figure_path, &profile, l, kappa_m, &title)?;
@@ -403,7 +430,10 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         checks,
         profile,
         notes,
-        files: vec![skyc_path, blender_path, figure_path, json_path.clone()],
+        files: {
+            files.extend([figure_path, json_path.clone()]);
+            files
+        },
         ok,
     };
     let text = serde_json::to_string_pretty(&summary).expect("the summary serialises");
