@@ -66,7 +66,9 @@ impl genswarms_common::cli::Classify for Error {
             ),
             Error::Export(e) => !matches!(
                 e,
-                export::ExportError::Output { .. } | export::ExportError::Figure(_)
+                export::ExportError::Output { .. }
+                    | export::ExportError::Figure(_)
+                    | export::ExportError::Takeoff(_)
             ),
             _ => false,
         }

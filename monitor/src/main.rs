@@ -75,7 +75,8 @@ enum Cmd {
     /// distance) and the altitude limit are checked and reported, never fixed silently: a
     /// smaller --scale lowers the show and shrinks κ with it. Exits 1 when an error-level check
     /// fails (the files are still written, for inspection). Frame 0 is the generator's random
-    /// cloud in the air: the export adds no take-off.
+    /// cloud in the air, with pairs closer than κ: --takeoff starts the show on the ground
+    /// instead.
     Export {
         /// The recording (show.mcap)
         #[arg(value_name = "RUN.mcap")]
@@ -117,6 +118,14 @@ enum Cmd {
         /// indoor Crazyflies, use a small --scale
         #[arg(long)]
         crazyswarm: bool,
+        /// Start the show on the ground: a square grid of drones at altitude 0 takes off with
+        /// ORCA-3D (drones kept κ apart, braking to a stop) to the first recorded frame
+        /// without pairs closer than κ, where the recorded show goes on
+        #[arg(long)]
+        takeoff: bool,
+        /// Ground grid spacing of --takeoff (m)
+        #[arg(long, value_name = "M", default_value_t = 3.0)]
+        takeoff_spacing: f64,
         /// Output folder
         #[arg(long, value_name = "DIR", default_value = "out/export")]
         out: PathBuf,
@@ -140,6 +149,8 @@ fn run(args: Args) -> anyhow::Result<u8> {
         max_accel,
         warn_distance,
         crazyswarm,
+        takeoff,
+        takeoff_spacing,
         out,
         json,
     }) = args.command
@@ -158,6 +169,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
                 warn_distance_m: warn_distance,
             },
             crazyswarm,
+            takeoff_spacing_m: takeoff.then_some(takeoff_spacing),
             out,
         };
         let summary = export::export(&run, &options).map_err(genswarms_monitor::Error::from)?;

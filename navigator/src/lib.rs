@@ -5,7 +5,8 @@
 //! - [`swarm`]: the struct-of-arrays state, laid out as it travels;
 //! - [`intake`]: the one place non-finite field values are caught;
 //! - [`avoidance`]: the stage between the field and the integrator;
-//! - [`node`]: the lockstep iceoryx2 loop that drives episodes.
+//! - [`node`]: the lockstep iceoryx2 loop that drives episodes;
+//! - [`fly`], [`takeoff`]: ORCA-3D flights without a generator (formation flight, take-off).
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -22,6 +23,7 @@ pub mod node;
 pub mod orca;
 pub mod step;
 pub mod swarm;
+pub mod takeoff;
 
 /// Errors of the navigator library.
 #[derive(Debug, thiserror::Error)]

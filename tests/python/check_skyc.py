@@ -4,8 +4,10 @@
 Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` and the Blender
 CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
-export.json says), keypoint times, control lists, the light programs' opcodes, and the speeds
-and accelerations along the cubic Bézier segments, sampled densely. Prints a JSON report:
+export.json says; with a take-off, the keypoints before the recorded show start on the
+ground), keypoint times, control lists, the light programs' opcodes, the speeds and
+accelerations along the cubic Bézier segments, sampled densely, and with --crazyswarm every
+polynomial piece. Prints a JSON report:
 
     {"drones": 2048, "keypoints": 101, "max_position_error_m": 0.0004, "speed_xy": 2.0, ...,
      "errors": []}
@@ -95,8 +97,8 @@ def bezier_extremes(p0, c1, c2, p3, h, samples=256):
 
 
 def check_crazyswarm(path, expected, period, report, errors):
-    """Evaluates every piece of every drone: its ends against the keypoints (and the next
-    piece's start), speeds and accelerations at 256 points a piece."""
+    """Evaluates every piece of every drone: its ends against the .skyc keypoints `expected`
+    (and the next piece's start), speeds and accelerations at 256 points a piece."""
     z = zipfile.ZipFile(path)
     names = sorted(z.namelist())
     if len(names) != expected.shape[1]:
@@ -139,8 +141,13 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     errors = []
     frames, config = recorded_frames(mcap_path, summary["episode"])
     factor = summary["scale_m"] / config["metrics"]["scale_m"]
-    expected = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
+    recorded = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
     period = summary["period_ms"] / 1000.0
+    # With a take-off, keypoint `lead` is recorded frame `first` and the ones before it fly
+    # up from the ground grid.
+    takeoff = summary.get("takeoff")
+    lead, first = (takeoff["keypoints"] - 1, takeoff["replaced_frames"]) if takeoff else (0, 0)
+    keypoints = lead + len(recorded) - first
 
     z = zipfile.ZipFile(skyc_path)
     show = json.loads(z.read("show.json"))
@@ -156,21 +163,24 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     drones = show["swarm"]["drones"]
     report = {"drones": len(drones), "keypoints": None, "max_position_error_m": 0.0,
               "speed_xy": 0.0, "speed_z_up": 0.0, "speed_z_down": 0.0, "accel": 0.0,
-              "light_ops": None, "validation": show["settings"]["validation"], "errors": errors}
-    if len(drones) != expected.shape[1]:
-        errors.append(f"{len(drones)} drones, the recording has {expected.shape[1]}")
+              "ground_spacing_m": None, "light_ops": None,
+              "validation": show["settings"]["validation"], "errors": errors}
+    if len(drones) != recorded.shape[1]:
+        errors.append(f"{len(drones)} drones, the recording has {recorded.shape[1]}")
         return report
+    played = np.zeros((keypoints, len(drones), 3))
     for i, drone in enumerate(drones):
         traj = resolve(drone["settings"]["trajectory"])
         points = traj["points"]
         report["keypoints"] = len(points)
-        if len(points) != len(expected):
-            errors.append(f"drone {i}: {len(points)} keypoints, not {len(expected)}")
-            break
+        if len(points) != keypoints:
+            errors.append(f"drone {i}: {len(points)} keypoints, not {keypoints}")
+            return report
         if traj.get("version") != 1 or points[0][2]:
             errors.append(f"drone {i}: version or first control list wrong")
         pos = np.array([p[1] for p in points])
-        err = np.linalg.norm(pos - expected[:, i], axis=1).max()
+        played[:, i] = pos
+        err = np.linalg.norm(pos[lead:] - recorded[first:, i], axis=1).max()
         report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
         times = np.array([p[0] for p in points])
         if np.abs(times - period * np.arange(len(points))).max() > 1e-6:
@@ -185,22 +195,29 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             report[key] = max(report[key], float(v))
         lights = resolve(drone["settings"]["lights"])
         report["light_ops"] = light_ops(base64.b64decode(lights["data"]))
+    if takeoff:
+        ground = played[0]
+        if np.abs(ground[:, 2]).max() > 1e-3:
+            errors.append("the take-off does not start on the ground (z = 0)")
+        gap = np.linalg.norm(ground[:, None] - ground[None], axis=-1)
+        np.fill_diagonal(gap, np.inf)
+        report["ground_spacing_m"] = float(gap.min())
 
     b = zipfile.ZipFile(blender_path)
     names = sorted(b.namelist())
     if len(names) != len(drones):
         errors.append(f"blender.zip has {len(names)} files for {len(drones)} drones")
     rows = list(csv.reader(io.TextIOWrapper(b.open("drone_0001.csv"), "ascii")))
-    if rows[0][0] != "Time_msec" or len(rows) != len(expected) + 1:
+    if rows[0][0] != "Time_msec" or len(rows) != keypoints + 1:
         errors.append(f"drone_0001.csv: header {rows[0]}, {len(rows) - 1} rows")
     last = rows[-1]
     t_ms = int(last[0])
     xyz = np.array([float(c) for c in last[1:4]])
-    if t_ms != summary["period_ms"] * (len(expected) - 1) or \
-            np.linalg.norm(xyz - expected[-1, 0]) > 1e-3:
+    if t_ms != summary["period_ms"] * (keypoints - 1) or \
+            np.linalg.norm(xyz - recorded[-1, 0]) > 1e-3:
         errors.append(f"drone_0001.csv: last row {last}")
     if crazyswarm_path:
-        check_crazyswarm(crazyswarm_path, expected, period, report, errors)
+        check_crazyswarm(crazyswarm_path, played, period, report, errors)
     return report
 
 

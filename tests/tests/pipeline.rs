@@ -198,50 +198,77 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     };
 
     // At a 20 m scale the show stays under 150 m; the shortest timing keeps every speed limit.
-    let (done, out) = export("export", &["--scale", "20", "--crazyswarm"]);
+    let (done, out) = export("export", &["--scale", "20"]);
     let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
     let ok = summary["ok"].as_bool().unwrap();
     done.assert_code(if ok { 0 } else { 1 });
     assert_eq!(summary["drones"], 2048);
     assert_eq!(summary["keypoints"], 101);
     assert_eq!(summary["auto_timed"], true);
-    let checks = summary["checks"].as_array().unwrap();
-    let check = |name: &str| checks.iter().find(|c| c["name"] == name).unwrap().clone();
-    for name in [
+    let check = |summary: &serde_json::Value, name: &str| {
+        let checks = summary["checks"].as_array().unwrap();
+        checks.iter().find(|c| c["name"] == name).unwrap().clone()
+    };
+    let limits = [
         "altitude",
         "horizontal speed",
         "climbing speed",
         "descending speed",
         "acceleration",
-    ] {
-        assert_eq!(check(name)["ok"], true, "{name}: {}", check(name));
+    ];
+    for name in limits {
+        let c = check(&summary, name);
+        assert_eq!(c["ok"], true, "{name}: {c}");
     }
     // Only X_T (frame 0) may hold pairs closer than κ: ORCA separates them from tick 1 on.
-    let kappa = check("min distance ≥ κ");
+    let kappa = check(&summary, "min distance ≥ κ");
     assert_eq!(kappa["ok"], ok);
     if !ok {
+        let detail = kappa["detail"].as_str().unwrap();
         assert!(
-            kappa["detail"]
-                .as_str()
-                .unwrap()
-                .starts_with("1 frame(s): 0"),
+            detail.starts_with("1 frame(s): 0; frame 0 is X_T"),
             "{kappa}"
         );
     }
     assert!((summary["altitude_range_m"][0].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    assert!(summary["takeoff"].is_null());
     assert_eq!(
         summary["profile"]["segments"].as_array().unwrap().len(),
         100
     );
     let png = std::fs::read(out.join("export.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+
+    // With a take-off from the ground every check holds (3 m is only a warning at this
+    // scale, whose κ is 1.2 m), and the independent reader measures the same.
+    let (done, out) = export(
+        "export-takeoff",
+        &["--scale", "20", "--takeoff", "--crazyswarm"],
+    );
+    done.assert_code(0);
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    assert_eq!(summary["ok"], true);
+    for name in limits.into_iter().chain(["min distance ≥ κ"]) {
+        let c = check(&summary, name);
+        assert_eq!(c["ok"], true, "{name}: {c}");
+    }
+    let takeoff = &summary["takeoff"];
+    let lead = takeoff["keypoints"].as_u64().unwrap() - 1;
+    let first = takeoff["replaced_frames"].as_u64().unwrap();
+    assert!(lead > 20, "{takeoff}");
+    assert_eq!(summary["keypoints"].as_u64().unwrap(), lead + 101 - first);
+    assert_eq!(summary["altitude_range_m"][0], 0.0);
     let py = python_export_check(s, &out);
     assert_eq!(py["drones"], 2048);
-    assert_eq!(py["keypoints"], 101);
+    assert_eq!(py["keypoints"], summary["keypoints"]);
     assert_eq!(py["light_ops"], 1);
+    assert!(
+        (py["ground_spacing_m"].as_f64().unwrap() - 3.0).abs() < 1e-3,
+        "{py}"
+    );
     assert!(py["max_position_error_m"].as_f64().unwrap() < 1e-3, "{py}");
-    // The export's extremes cover both the Bézier curves and the Crazyswarm pieces (the
-    // latter measured on the first 64 drones by the Python check, 256 points a piece).
+    // The export's extremes cover both the Bézier curves and the Crazyswarm pieces, which
+    // the Python check samples at 256 points a segment.
     let cs = &py["crazyswarm"];
     assert!(cs["error_m"].as_f64().unwrap() < 1e-3, "{cs}");
     for (key, limit) in [

@@ -24,6 +24,7 @@ use serde::Serialize;
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::nearest::NearestNeighbours;
+use genswarms_navigator::takeoff::{self, TakeoffOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
 use crate::report::{nearest_distances, read_recording};
@@ -80,6 +81,9 @@ pub struct ExportOptions {
     /// Also write Crazyswarm2 polynomial trajectories (`crazyswarm.zip`); their pieces then
     /// time and are checked with the Bézier curves.
     pub crazyswarm: bool,
+    /// Start on a ground grid of this spacing (m) and take off to the first recorded frame
+    /// without pairs closer than κ.
+    pub takeoff_spacing_m: Option<f64>,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -108,6 +112,9 @@ pub enum ExportError {
         /// The rule.
         expected: &'static str,
     },
+    /// The take-off could not reach the formation.
+    #[error("take-off: {0}")]
+    Takeoff(String),
     /// The figure could not be drawn.
     #[error(transparent)]
     Figure(#[from] crate::figures::FigureError),
@@ -180,6 +187,20 @@ pub struct Profile {
     pub segments: Vec<CurveExtremes>,
 }
 
+/// The take-off put before the recorded show.
+#[derive(Debug, Clone, Serialize)]
+pub struct TakeoffSummary {
+    /// Its keypoints, the ground grid first and the formation last (keypoint 0 of the show
+    /// files up to this one).
+    pub keypoints: usize,
+    /// Recorded frames before the formation it flies to, which are not flown.
+    pub replaced_frames: usize,
+    /// Ground grid spacing (m).
+    pub spacing_m: f64,
+    /// Its duration (s).
+    pub duration_s: f64,
+}
+
 /// What an export wrote and measured (`export.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct ExportSummary {
@@ -213,6 +234,8 @@ pub struct ExportSummary {
     pub min_distance_frame: usize,
     /// Every limit, measured.
     pub checks: Vec<Check>,
+    /// The take-off, when one was added.
+    pub takeoff: Option<TakeoffSummary>,
     /// The same over show time.
     pub profile: Profile,
     /// What the files do not cover.
@@ -223,11 +246,14 @@ pub struct ExportSummary {
     pub ok: bool,
 }
 
+/// The files store millimetres, so a distance within a millimetre of its limit is at it.
+const RESOLUTION_M: f64 = 1e-3;
+
 /// How many frames have some pair closer than `d`, and which (the first few); `start` names
 /// frame 0.
 fn frames_below(min_per_frame: &[f64], d: f64, start: &str) -> (usize, String) {
     let bad: Vec<usize> = (0..min_per_frame.len())
-        .filter(|&k| min_per_frame[k] < d)
+        .filter(|&k| min_per_frame[k] < d - RESOLUTION_M)
         .collect();
     let mut list: Vec<String> = bad.iter().take(8).map(usize::to_string).collect();
     if bad.len() > list.len() {
@@ -272,6 +298,9 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
     if let Some(d) = o.duration_s {
         positive("--duration", d)?;
     }
+    if let Some(s) = o.takeoff_spacing_m {
+        positive("--takeoff-spacing", s)?;
+    }
     if !(o.min_altitude_m.is_finite() && o.min_altitude_m >= 0.0) {
         return Err(ExportError::Option {
             option: "--min-altitude",
@@ -312,27 +341,54 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
             .collect(),
         period_ms: 1,
     };
-
-    // Time it: the curves' extremes per frame fix the shortest period.
-    let velocities = track.frame_velocities();
-    let mut segments = segment_extremes(&track, &velocities);
-    let accelerations = options
-        .crazyswarm
-        .then(|| crazyswarm::frame_accelerations(&track));
-    if let Some(a) = &accelerations {
-        let pieces = crazyswarm::segment_extremes(&track, &velocities, a);
-        for (e, p) in segments.iter_mut().zip(&pieces) {
-            *e = e.max(p);
-        }
+    let mut lifted = lifted;
+    let l = &options.limits;
+    let mut timing = Timing::of(&mut track, options);
+    let mut takeoff = None;
+    if let Some(spacing_m) = options.takeoff_spacing_m {
+        let first = first_clear_frame(&track, kappa_m).ok_or_else(|| {
+            input(
+                path,
+                format!(
+                    "no frame of episode {} is free of pairs closer than κ = {kappa_m:.2} m: \
+                     there is no formation to take off to",
+                    episode.episode
+                ),
+            )
+        })?;
+        let flight = fly_takeoff(
+            &track.frames[first],
+            spacing_m,
+            kappa_m,
+            track.period_s(),
+            l,
+        )?;
+        let keypoints = flight.len();
+        // The take-off ends exactly on frame `first`, where the recorded show goes on.
+        let show = track.frames.split_off(first);
+        track.frames = flight;
+        track.frames.extend(show.into_iter().skip(1));
+        let show = lifted.split_off(first);
+        lifted = track.frames[..keypoints].to_vec();
+        lifted.extend(show.into_iter().skip(1));
+        timing = Timing::of(&mut track, options);
+        takeoff = Some(TakeoffSummary {
+            keypoints,
+            replaced_frames: first,
+            spacing_m,
+            duration_s: milli((keypoints - 1) as f64 * track.period_s()),
+        });
     }
+
+    let h = track.period_s();
+    let Timing {
+        velocities,
+        accelerations,
+        segments,
+    } = timing;
     let per_frame = segments
         .iter()
         .fold(CurveExtremes::default(), |a, e| a.max(e));
-    track.period_ms = match options.duration_s {
-        Some(d) => ((d * 1000.0 / (track.frames.len() - 1) as f64).round() as u64).max(1),
-        None => shortest_period_ms(&per_frame, &options.limits),
-    };
-    let h = track.period_s();
     let profile = Profile {
         time_s: (0..track.frames.len()).map(|k| k as f64 * h).collect(),
         min_distance_m: closest_pairs(&track, &velocities),
@@ -346,18 +402,27 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         .iter()
         .map(|f| highest(f))
         .fold(f64::NEG_INFINITY, f64::max);
-    let start = match &config.start.path {
-        Some(file) => format!("the start positions of {}", file.display()),
-        None => "X_T, the generator's random initial cloud".to_string(),
+    let start = match (&takeoff, &config.start.path) {
+        (Some(_), _) => "the ground grid".to_string(),
+        (None, Some(file)) => format!("the start positions of {}", file.display()),
+        (None, None) => "X_T, the generator's random initial cloud".to_string(),
     };
-    let l = &options.limits;
     let checks = checks(&profile, &curve, top, kappa_m, l, &start);
     let ok = checks.iter().all(|c| c.ok || c.level == Level::Warning);
-    let notes = vec![
-        format!(
-            "frame 0 is {start}, in the air: a real show needs a take-off phase from the \
-             ground to it (show-formats.md §1), which this export does not add"
+    let first_note = match &takeoff {
+        Some(t) => format!(
+            "the show starts on a ground grid ({:.1} m spacing) and takes off with ORCA-3D \
+             (drones kept κ apart) in {:.1} s to recorded frame {}, the first without pairs \
+             closer than κ; the recorded frames before it are not flown",
+            t.spacing_m, t.duration_s, t.replaced_frames
         ),
+        None => format!(
+            "frame 0 is {start}, in the air: a real show needs a take-off phase from the \
+             ground to it (show-formats.md §1); --takeoff adds one"
+        ),
+    };
+    let notes = vec![
+        first_note,
         format!(
             "distances are checked at every keypoint and halfway along every segment; the speeds \
              and the acceleration along the whole {}",
@@ -420,7 +485,14 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         scale_m,
         kappa_m,
         altitude_offset_m: offset,
-        altitude_range_m: [options.min_altitude_m, top],
+        altitude_range_m: [
+            profile
+                .altitude_min_m
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            top,
+        ],
         period_ms: track.period_ms,
         duration_s: milli(track.duration_s()),
         auto_timed: options.duration_s.is_none(),
@@ -428,6 +500,7 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         min_distance_m,
         min_distance_frame,
         checks,
+        takeoff,
         profile,
         notes,
         files: {
@@ -442,6 +515,112 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         message: e.to_string(),
     })?;
     Ok(summary)
+}
+
+/// The played curves of a track and its period: Hermite velocities, the Crazyswarm pieces'
+/// accelerations (when asked), each segment's extremes per frame; the period is the shortest
+/// that keeps the limits, or `--duration`'s.
+struct Timing {
+    velocities: Vec<Vec<[f64; 3]>>,
+    accelerations: Option<Vec<Vec<[f64; 3]>>>,
+    segments: Vec<CurveExtremes>,
+}
+
+impl Timing {
+    fn of(track: &mut Track, options: &ExportOptions) -> Self {
+        let velocities = track.frame_velocities();
+        let mut segments = segment_extremes(track, &velocities);
+        let accelerations = options
+            .crazyswarm
+            .then(|| crazyswarm::frame_accelerations(track));
+        if let Some(a) = &accelerations {
+            let pieces = crazyswarm::segment_extremes(track, &velocities, a);
+            for (e, p) in segments.iter_mut().zip(&pieces) {
+                *e = e.max(p);
+            }
+        }
+        let per_frame = segments
+            .iter()
+            .fold(CurveExtremes::default(), |a, e| a.max(e));
+        track.period_ms = match options.duration_s {
+            Some(d) => ((d * 1000.0 / (track.frames.len() - 1) as f64).round() as u64).max(1),
+            None => shortest_period_ms(&per_frame, &options.limits),
+        };
+        Self {
+            velocities,
+            accelerations,
+            segments,
+        }
+    }
+}
+
+/// The first frame whose closest pair (at the keypoint) is at least `kappa_m` apart.
+fn first_clear_frame(track: &Track, kappa_m: f64) -> Option<usize> {
+    let mut nn = NearestNeighbours::default();
+    let mut d = Vec::new();
+    track.frames.iter().position(|f| {
+        let points: Vec<[f32; 3]> = f.iter().map(|p| p.map(|c| c as f32)).collect();
+        nearest_distances(&mut nn, &points, &mut d);
+        d.iter().all(|&x| f64::from(x) >= kappa_m)
+    })
+}
+
+/// Share of the acceleration limit the take-off's preferred velocities use; ORCA's
+/// corrections take the rest.
+const TAKEOFF_ACCEL_SHARE: f64 = 0.5;
+
+/// A take-off from a ground grid at altitude 0 to `goals`, one step per `dt`, keeping drones
+/// κ apart, at the slowest vertical or horizontal speed limit; millimetre keypoints, the goals
+/// last.
+fn fly_takeoff(
+    goals: &[[f64; 3]],
+    spacing_m: f64,
+    kappa_m: f64,
+    dt: f64,
+    l: &Limits,
+) -> Result<Vec<Vec<[f64; 3]>>, ExportError> {
+    let max_speed = l.max_speed_xy.min(l.max_speed_z_up).min(l.max_speed_z_down);
+    let top = goals.iter().map(|p| p[2]).fold(0.0f64, f64::max);
+    // ORCA lets a pair in contact come slightly closer than 2·radius, and its corrections
+    // change velocities faster than the preferred velocities do: keep margins on both. The
+    // drones are kept 15 % beyond κ, or at the warning distance, but no farther apart than
+    // the goals' closest pair (at least κ) or the ground grid allow.
+    let mut nn = NearestNeighbours::default();
+    let mut d = Vec::new();
+    let goals32: Vec<[f32; 3]> = goals.iter().map(|p| p.map(|c| c as f32)).collect();
+    nearest_distances(&mut nn, &goals32, &mut d);
+    let closest = f64::from(d.iter().copied().fold(f32::INFINITY, f32::min));
+    let o = TakeoffOptions {
+        spacing_m: spacing_m as f32,
+        ground_z: 0.0,
+        radius_m: ((1.15 * kappa_m)
+            .max(l.warn_distance_m)
+            .min(0.99 * closest)
+            .min(0.99 * spacing_m)
+            / 2.0) as f32,
+        max_speed: max_speed as f32,
+        max_accel: (TAKEOFF_ACCEL_SHARE * l.max_accel) as f32,
+        dt: dt as f32,
+        // Ten times the straight climb, and at least ten minutes.
+        max_steps: ((10.0 * top / max_speed).max(600.0) / dt).ceil() as usize,
+        threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let flight = takeoff::plan(&goals32, &o);
+    if !flight.arrived {
+        return Err(ExportError::Takeoff(format!(
+            "{} of {} drones had not reached the formation after {} steps of {dt:.3} s",
+            flight.stragglers,
+            goals.len(),
+            o.max_steps
+        )));
+    }
+    let mut frames: Vec<Vec<[f64; 3]>> = flight
+        .frames
+        .iter()
+        .map(|f| f.iter().map(|p| p.map(|c| milli(f64::from(c)))).collect())
+        .collect();
+    *frames.last_mut().expect("a flight has frames") = goals.to_vec();
+    Ok(frames)
 }
 
 fn input(path: &Path, message: String) -> ExportError {
