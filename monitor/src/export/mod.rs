@@ -356,13 +356,10 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
                 ),
             )
         })?;
-        let flight = fly_takeoff(
-            &track.frames[first],
-            spacing_m,
-            kappa_m,
-            track.period_s(),
-            l,
-        )?;
+        // The flight steps at the show's period (at least 0.1 s, so that a short --duration
+        // does not make it crawl).
+        let dt = track.period_s().max(0.1);
+        let flight = fly_takeoff(&track.frames[first], spacing_m, kappa_m, dt, l)?;
         let keypoints = flight.len();
         // The take-off ends exactly on frame `first`, where the recorded show goes on.
         let show = track.frames.split_off(first);
