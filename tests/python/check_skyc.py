@@ -195,6 +195,10 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             report[key] = max(report[key], float(v))
         lights = resolve(drone["settings"]["lights"])
         report["light_ops"] = light_ops(base64.b64decode(lights["data"]))
+    segments = show["meta"]["segments"]
+    if abs(segments["show"][1] - summary["duration_s"]) > 1e-3 or \
+            (takeoff and abs(segments["takeoff"][1] - takeoff["duration_s"]) > 1e-3):
+        errors.append(f"meta.segments {segments} do not match the export")
     if takeoff:
         ground = played[0]
         if np.abs(ground[:, 2]).max() > 1e-3:

@@ -448,7 +448,8 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     );
     let skyc_path = options.out.join("show.skyc");
     write_zip(&skyc_path, |f| {
-        skyc::write(f, &track, &velocities, l, &title).map(drop)
+        let takeoff_s = takeoff.as_ref().map(|t| t.duration_s);
+        skyc::write(f, &track, &velocities, l, &title, takeoff_s).map(drop)
     })?;
     let blender_path = options.out.join("blender.zip");
     write_zip(&blender_path, |f| blender::write(f, &track).map(drop))?;

@@ -126,13 +126,15 @@ fn trajectory(track: &Track, velocities: &[Vec<[f64; 3]>], i: usize) -> Value {
 }
 
 /// Writes `track` as a `.skyc` archive to `w`: every drone white for the whole show, the
-/// limits in `settings.validation`.
+/// limits in `settings.validation`, and `meta.segments` with the take-off, when the first
+/// `takeoff_s` seconds are one.
 pub fn write<W: Write + Seek>(
     w: W,
     track: &Track,
     velocities: &[Vec<[f64; 3]>],
     limits: &Limits,
     title: &str,
+    takeoff_s: Option<f64>,
 ) -> zip::result::ZipResult<W> {
     let mut zip = zip::ZipWriter::new(w);
     let options = zip::write::SimpleFileOptions::default()
@@ -160,12 +162,16 @@ pub fn write<W: Write + Seek>(
             },
         }));
     }
+    let end = milli(track.duration_s());
     let show = json!({
         "version": VERSION,
         "environment": {"type": "outdoor"},
         "meta": {
             "title": title,
-            "segments": {"show": [0.0, milli(track.duration_s())]},
+            "segments": match takeoff_s {
+                Some(t) => json!({"takeoff": [0.0, milli(t)], "show": [milli(t), end]}),
+                None => json!({"show": [0.0, end]}),
+            },
         },
         "settings": {
             "validation": {

@@ -67,7 +67,7 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
     t.period_ms = 250;
     let v = t.frame_velocities();
     let limits = Limits::default();
-    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &limits, "test")
+    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &limits, "test", None)
         .unwrap()
         .into_inner();
     let c = skyc::check(Cursor::new(&bytes)).unwrap();
@@ -121,9 +121,16 @@ fn the_checker_refuses_what_the_loaders_refuse() {
     let mut t = straight(4, 0.3, 0.1);
     t.period_ms = 100;
     let v = t.frame_velocities();
-    let good = skyc::write(Cursor::new(Vec::new()), &t, &v, &Limits::default(), "t")
-        .unwrap()
-        .into_inner();
+    let good = skyc::write(
+        Cursor::new(Vec::new()),
+        &t,
+        &v,
+        &Limits::default(),
+        "t",
+        Some(0.1),
+    )
+    .unwrap()
+    .into_inner();
     let traj = "drones/drone_0001/trajectory.json";
     let cases: Vec<(Vec<u8>, &str)> = vec![
         (
