@@ -113,13 +113,13 @@ enum Cmd {
         /// error)
         #[arg(long, value_name = "M", default_value_t = Limits::default().warn_distance_m)]
         warn_distance: f64,
-        /// Also write Crazyswarm2 polynomial trajectories (crazyswarm.zip: one CSV of
-        /// 7th-degree pieces per drone, position, velocity and acceleration continuous); for
-        /// indoor Crazyflies, use a small --scale
+        /// Also write Crazyswarm2 polynomial trajectories (crazyswarm.zip: one CSV per drone
+        /// in the 7th-degree format, one quintic piece per frame interval, position, velocity
+        /// and acceleration continuous); for indoor Crazyflies, use a small --scale
         #[arg(long)]
         crazyswarm: bool,
         /// Start the show on the ground: a square grid of drones at altitude 0 takes off with
-        /// ORCA-3D (drones kept κ apart, braking to a stop) to the first recorded frame
+        /// ORCA-3D (drones kept at least κ apart, braking to a stop) to the first recorded frame
         /// without pairs closer than κ, where the recorded show goes on
         #[arg(long)]
         takeoff: bool,
