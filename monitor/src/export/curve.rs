@@ -152,12 +152,15 @@ pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes
 
 /// The extremes over all segments.
 pub fn curve_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> CurveExtremes {
-    segment_extremes(track, v)
-        .into_iter()
-        .fold(CurveExtremes::default(), |a, e| a.max(&e))
+    CurveExtremes::max_of(&segment_extremes(track, v))
 }
 
 impl CurveExtremes {
+    /// The largest of each value over `all`.
+    pub fn max_of<'a>(all: impl IntoIterator<Item = &'a Self>) -> Self {
+        all.into_iter().fold(Self::default(), |a, e| a.max(e))
+    }
+
     /// The larger of each value.
     pub fn max(&self, o: &Self) -> Self {
         Self {

@@ -312,8 +312,8 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 }
 
 /// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip`,
-/// `export.png`, `export.json` (and `crazyswarm.zip`) into `options.out`, reads the `.skyc` back with the format's
-/// checker and compares it with the recording (1 mm at every keypoint).
+/// `export.png`, `export.json` (and `crazyswarm.zip`) into `options.out`, reads the `.skyc`
+/// back with the format's checker and compares it with the recording (1 mm at every keypoint).
 pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
     let rec = read_recording(path)?;
@@ -346,7 +346,7 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     let mut timing = Timing::of(&mut track, options);
     let mut takeoff = None;
     if let Some(spacing_m) = options.takeoff_spacing_m {
-        let first = first_clear_frame(&track, kappa_m).ok_or_else(|| {
+        let (first, closest) = first_clear_frame(&track, kappa_m).ok_or_else(|| {
             input(
                 path,
                 format!(
@@ -359,7 +359,7 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         // The flight steps at the show's period (at least 0.1 s, so that a short --duration
         // does not make it crawl).
         let dt = track.period_s().max(0.1);
-        let flight = fly_takeoff(&track.frames[first], spacing_m, kappa_m, dt, l)?;
+        let flight = fly_takeoff(&track.frames[first], closest, spacing_m, kappa_m, dt, l)?;
         let keypoints = flight.len();
         // The take-off ends exactly on frame `first`, where the recorded show goes on.
         let show = track.frames.split_off(first);
@@ -383,9 +383,6 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         accelerations,
         segments,
     } = timing;
-    let per_frame = segments
-        .iter()
-        .fold(CurveExtremes::default(), |a, e| a.max(e));
     let profile = Profile {
         time_s: (0..track.frames.len()).map(|k| k as f64 * h).collect(),
         min_distance_m: closest_pairs(&track, &velocities),
@@ -393,11 +390,11 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         altitude_max_m: track.frames.iter().map(|f| highest(f)).collect(),
         segments: segments.iter().map(|e| e.at_period(h)).collect(),
     };
-    let curve = per_frame.at_period(h);
-    let top = track
-        .frames
+    let curve = CurveExtremes::max_of(&segments).at_period(h);
+    let top = profile
+        .altitude_max_m
         .iter()
-        .map(|f| highest(f))
+        .copied()
         .fold(f64::NEG_INFINITY, f64::max);
     let start = match (&takeoff, &config.start.path) {
         (Some(_), _) => "the ground grid".to_string(),
@@ -537,12 +534,9 @@ impl Timing {
                 *e = e.max(p);
             }
         }
-        let per_frame = segments
-            .iter()
-            .fold(CurveExtremes::default(), |a, e| a.max(e));
         track.period_ms = match options.duration_s {
             Some(d) => ((d * 1000.0 / (track.frames.len() - 1) as f64).round() as u64).max(1),
-            None => shortest_period_ms(&per_frame, &options.limits),
+            None => shortest_period_ms(&CurveExtremes::max_of(&segments), &options.limits),
         };
         Self {
             velocities,
@@ -552,14 +546,25 @@ impl Timing {
     }
 }
 
-/// The first frame whose closest pair (at the keypoint) is at least `kappa_m` apart.
-fn first_clear_frame(track: &Track, kappa_m: f64) -> Option<usize> {
+/// The distance of `points`' closest pair (m), reusing `nn` and `d` between calls.
+fn closest_pair(
+    nn: &mut NearestNeighbours,
+    d: &mut Vec<f32>,
+    points: impl Iterator<Item = [f64; 3]>,
+) -> f64 {
+    let points: Vec<[f32; 3]> = points.map(|p| p.map(|c| c as f32)).collect();
+    nearest_distances(nn, &points, d);
+    f64::from(d.iter().copied().fold(f32::INFINITY, f32::min))
+}
+
+/// The first frame whose closest pair (at the keypoint) is at least `kappa_m` apart, and
+/// that pair's distance.
+fn first_clear_frame(track: &Track, kappa_m: f64) -> Option<(usize, f64)> {
     let mut nn = NearestNeighbours::default();
     let mut d = Vec::new();
-    track.frames.iter().position(|f| {
-        let points: Vec<[f32; 3]> = f.iter().map(|p| p.map(|c| c as f32)).collect();
-        nearest_distances(&mut nn, &points, &mut d);
-        d.iter().all(|&x| f64::from(x) >= kappa_m)
+    track.frames.iter().enumerate().find_map(|(k, f)| {
+        let closest = closest_pair(&mut nn, &mut d, f.iter().copied());
+        (closest >= kappa_m).then_some((k, closest))
     })
 }
 
@@ -567,11 +572,12 @@ fn first_clear_frame(track: &Track, kappa_m: f64) -> Option<usize> {
 /// corrections take the rest.
 const TAKEOFF_ACCEL_SHARE: f64 = 0.5;
 
-/// A take-off from a ground grid at altitude 0 to `goals`, one step per `dt`, keeping drones
-/// κ apart, at the slowest vertical or horizontal speed limit; millimetre keypoints, the goals
-/// last.
+/// A take-off from a ground grid at altitude 0 to `goals` (whose closest pair is `closest`
+/// apart), one step per `dt`, keeping drones κ apart, at the slowest vertical or horizontal
+/// speed limit; millimetre keypoints, the goals last.
 fn fly_takeoff(
     goals: &[[f64; 3]],
+    closest: f64,
     spacing_m: f64,
     kappa_m: f64,
     dt: f64,
@@ -583,11 +589,6 @@ fn fly_takeoff(
     // change velocities faster than the preferred velocities do: keep margins on both. The
     // drones are kept 15 % beyond κ, or at the warning distance, but no farther apart than
     // the goals' closest pair (at least κ) or the ground grid allow.
-    let mut nn = NearestNeighbours::default();
-    let mut d = Vec::new();
-    let goals32: Vec<[f32; 3]> = goals.iter().map(|p| p.map(|c| c as f32)).collect();
-    nearest_distances(&mut nn, &goals32, &mut d);
-    let closest = f64::from(d.iter().copied().fold(f32::INFINITY, f32::min));
     let o = TakeoffOptions {
         spacing_m: spacing_m as f32,
         ground_z: 0.0,
@@ -603,6 +604,7 @@ fn fly_takeoff(
         max_steps: ((10.0 * top / max_speed).max(600.0) / dt).ceil() as usize,
         threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
+    let goals32: Vec<[f32; 3]> = goals.iter().map(|p| p.map(|c| c as f32)).collect();
     let flight = takeoff::plan(&goals32, &o);
     if !flight.arrived {
         return Err(ExportError::Takeoff(format!(
@@ -720,17 +722,12 @@ fn place(frames: &[Vec<[f32; 3]>], factor: f64, min_altitude_m: f64) -> (Vec<Vec
 fn closest_pairs(track: &Track, velocities: &[Vec<[f64; 3]>]) -> Vec<f64> {
     let mut nn = NearestNeighbours::default();
     let mut d = Vec::new();
-    let mut closest = |points: Vec<[f32; 3]>| {
-        nearest_distances(&mut nn, &points, &mut d);
-        f64::from(d.iter().copied().fold(f32::INFINITY, f32::min))
-    };
     let mut out = Vec::with_capacity(track.frames.len());
     for (k, f) in track.frames.iter().enumerate() {
-        let mut m = closest(f.iter().map(|p| p.map(|c| c as f32)).collect());
+        let mut m = closest_pair(&mut nn, &mut d, f.iter().copied());
         if k + 1 < track.frames.len() {
-            let mid =
-                (0..track.drones()).map(|i| track.midpoint(velocities, k, i).map(|c| c as f32));
-            m = m.min(closest(mid.collect()));
+            let mid = (0..track.drones()).map(|i| track.midpoint(velocities, k, i));
+            m = m.min(closest_pair(&mut nn, &mut d, mid));
         }
         out.push(m);
     }
