@@ -68,7 +68,7 @@ impl genswarms_common::cli::Classify for Error {
                 e,
                 export::ExportError::Output { .. }
                     | export::ExportError::Figure(_)
-                    | export::ExportError::Takeoff(_)
+                    | export::ExportError::Flight { .. }
             ),
             _ => false,
         }

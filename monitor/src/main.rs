@@ -76,7 +76,8 @@ enum Cmd {
     /// smaller --scale lowers the show and shrinks κ with it. Exits 1 when an error-level check
     /// fails (the files are still written, for inspection). Frame 0 is the generator's random
     /// cloud in the air, with pairs closer than κ: --takeoff starts the show on the ground
-    /// instead.
+    /// instead, and --landing ends it there. The take-off, the recorded frames and the landing
+    /// are each timed at their own period.
     Export {
         /// The recording (show.mcap)
         #[arg(value_name = "RUN.mcap")]
@@ -91,7 +92,8 @@ enum Cmd {
         /// Altitude of the lowest drone over the whole show (m)
         #[arg(long, value_name = "M", default_value_t = 2.0)]
         min_altitude: f64,
-        /// Show duration (s); default: the shortest that keeps the limits
+        /// Show duration (s), take-off and landing included, all at one period; default: each
+        /// phase at the shortest period that keeps the limits
         #[arg(long, value_name = "S")]
         duration: Option<f64>,
         /// Highest altitude allowed (m)
@@ -123,9 +125,25 @@ enum Cmd {
         /// without pairs closer than κ, where the recorded show goes on
         #[arg(long)]
         takeoff: bool,
-        /// Ground grid spacing of --takeoff (m)
-        #[arg(long, value_name = "M", default_value_t = 3.0)]
-        takeoff_spacing: f64,
+        /// End the show on the ground: from the last recorded frame without pairs closer than
+        /// κ, the swarm lands with ORCA-3D (drones kept at least κ apart, touching down at
+        /// rest) on a square grid at altitude 0, the take-off's grid with --takeoff. Landing
+        /// straight down from a 3D formation would bring drones onto the ones below them
+        #[arg(long)]
+        landing: bool,
+        /// Spacing of the ground grid of --takeoff and --landing (m)
+        #[arg(
+            long,
+            value_name = "M",
+            default_value_t = 3.0,
+            alias = "takeoff-spacing"
+        )]
+        ground_spacing: f64,
+        /// Height above the ground at which --takeoff and --landing line the drones up on the
+        /// grid (m): they climb and descend straight between it and the ground, so that no
+        /// avoidance manoeuvre reaches the ground
+        #[arg(long, value_name = "M", default_value_t = 5.0)]
+        hover_height: f64,
         /// Output folder
         #[arg(long, value_name = "DIR", default_value = "out/export")]
         out: PathBuf,
@@ -150,7 +168,9 @@ fn run(args: Args) -> anyhow::Result<u8> {
         warn_distance,
         crazyswarm,
         takeoff,
-        takeoff_spacing,
+        landing,
+        ground_spacing,
+        hover_height,
         out,
         json,
     }) = args.command
@@ -169,7 +189,10 @@ fn run(args: Args) -> anyhow::Result<u8> {
                 warn_distance_m: warn_distance,
             },
             crazyswarm,
-            takeoff_spacing_m: takeoff.then_some(takeoff_spacing),
+            takeoff,
+            landing,
+            ground_spacing_m: ground_spacing,
+            hover_m: hover_height,
             out,
         };
         let summary = export::export(&run, &options).map_err(genswarms_monitor::Error::from)?;

@@ -6,7 +6,8 @@
 //! - [`intake`]: the one place non-finite field values are caught;
 //! - [`avoidance`]: the stage between the field and the integrator;
 //! - [`node`]: the lockstep iceoryx2 loop that drives episodes;
-//! - [`fly`], [`takeoff`]: ORCA-3D flights without a generator (formation flight, take-off).
+//! - [`fly`], [`ground`]: ORCA-3D flights without a generator (formation flight, take-off and
+//!   landing).
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -18,12 +19,12 @@
 
 pub mod avoidance;
 pub mod fly;
+pub mod ground;
 pub mod intake;
 pub mod node;
 pub mod orca;
 pub mod step;
 pub mod swarm;
-pub mod takeoff;
 
 /// Errors of the navigator library.
 #[derive(Debug, thiserror::Error)]

@@ -5,7 +5,8 @@ Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` a
 CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
 export.json says; with a take-off, the keypoints before the recorded show start on the
-ground), keypoint times, control lists, the light programs' opcodes, the speeds and
+ground, and with a landing the ones after it end there), keypoint times (each phase at its own
+period), control lists, the light programs' opcodes, the speeds and
 accelerations along the cubic Bézier segments, sampled densely, and with --crazyswarm every
 polynomial piece. Prints a JSON report:
 
@@ -87,8 +88,9 @@ def light_ops(code):
 
 def bezier_extremes(p0, c1, c2, p3, h, samples=256):
     """Largest horizontal speed, climb, descent (m/s) and acceleration (m/s²) over segments
-    given as [segment, axis] arrays."""
+    given as [segment, axis] arrays, of durations h [segment] (s)."""
     u = np.linspace(0.0, 1.0, samples)[None, :, None]      # [1, sample, 1]
+    h = h[:, None, None]                                   # [segment, 1, 1]
     d0, d1, d2 = [d[:, None, :] for d in (c1 - p0, c2 - c1, p3 - c2)]
     vel = 3 * ((1 - u) ** 2 * d0 + 2 * u * (1 - u) * d1 + u ** 2 * d2) / h
     acc = 6 * ((1 - u) * (d1 - d0) + u * (d2 - d1)) / h ** 2
@@ -96,7 +98,7 @@ def bezier_extremes(p0, c1, c2, p3, h, samples=256):
             np.linalg.norm(acc, axis=-1).max())
 
 
-def check_crazyswarm(path, expected, period, report, errors):
+def check_crazyswarm(path, expected, durations, report, errors):
     """Evaluates every piece of every drone: its ends against the .skyc keypoints `expected`
     (and the next piece's start), speeds and accelerations at 256 points a piece."""
     z = zipfile.ZipFile(path)
@@ -113,17 +115,17 @@ def check_crazyswarm(path, expected, period, report, errors):
             errors.append(f"{name}: header {rows[0][:3]}…")
             return
         pieces = np.array(rows[1:], dtype=float)
-        if len(pieces) != len(expected) - 1 or np.abs(pieces[:, 0] - period).max() > 1e-9:
+        if len(pieces) != len(expected) - 1 or np.abs(pieces[:, 0] - durations).max() > 1e-9:
             errors.append(f"{name}: {len(pieces)} pieces, durations {set(pieces[:, 0])}")
             return
         coef = pieces[:, 1:25].reshape(-1, 3, 8)           # [piece, axis, power]
-        t = s[:, None] * period                            # [sample, 1]
+        t = (s[None, :] * durations[:, None])[..., None]   # [piece, sample, 1]
         tp = t ** powers                                   # t^p
         dtp = powers * t ** np.maximum(powers - 1, 0)      # d/dt t^p
         ddtp = powers * (powers - 1) * t ** np.maximum(powers - 2, 0)
-        pos = np.einsum("kap,sp->ksa", coef, tp)           # [piece, sample, axis]
-        vel = np.einsum("kap,sp->ksa", coef, dtp)
-        acc = np.einsum("kap,sp->ksa", coef, ddtp)
+        pos = np.einsum("kap,ksp->ksa", coef, tp)          # [piece, sample, axis]
+        vel = np.einsum("kap,ksp->ksa", coef, dtp)
+        acc = np.einsum("kap,ksp->ksa", coef, ddtp)
         ends = np.concatenate([pos[:, 0], pos[-1:, -1]])   # p(0) of each piece, p(T) of the last
         joins = pos[:-1, -1] - pos[1:, 0]                  # each piece's end against the next's start
         err = max(np.linalg.norm(ends - expected[:, i], axis=1).max(),
@@ -142,12 +144,22 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     frames, config = recorded_frames(mcap_path, summary["episode"])
     factor = summary["scale_m"] / config["metrics"]["scale_m"]
     recorded = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
-    period = summary["period_ms"] / 1000.0
     # With a take-off, keypoint `lead` is recorded frame `first` and the ones before it fly
-    # up from the ground grid.
-    takeoff = summary.get("takeoff")
+    # up from the ground grid; with a landing, recorded frame `last` is followed by the
+    # keypoints that fly down to it.
+    takeoff, landing = summary.get("takeoff"), summary.get("landing")
     lead, first = (takeoff["keypoints"] - 1, takeoff["replaced_frames"]) if takeoff else (0, 0)
-    keypoints = lead + len(recorded) - first
+    last = len(recorded) - 1 - (landing["replaced_frames"] if landing else 0)
+    shown = last - first + 1
+    keypoints = lead + shown + (landing["keypoints"] - 1 if landing else 0)
+    # Segment durations (s) from the phases' periods.
+    durations = np.zeros(keypoints - 1)
+    for phase in summary["phases"]:
+        a, b = phase["keypoints"]
+        durations[a:b] = phase["period_ms"] / 1000.0
+    if (durations <= 0).any():
+        errors.append(f"the phases {summary['phases']} do not cover the {keypoints} keypoints")
+    expected_times = np.concatenate([[0.0], np.cumsum(durations)])
 
     z = zipfile.ZipFile(skyc_path)
     show = json.loads(z.read("show.json"))
@@ -180,32 +192,42 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             errors.append(f"drone {i}: version or first control list wrong")
         pos = np.array([p[1] for p in points])
         played[:, i] = pos
-        err = np.linalg.norm(pos[lead:] - recorded[first:, i], axis=1).max()
+        err = np.linalg.norm(pos[lead:lead + shown] - recorded[first:last + 1, i], axis=1).max()
         report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
         times = np.array([p[0] for p in points])
-        if np.abs(times - period * np.arange(len(points))).max() > 1e-6:
-            errors.append(f"drone {i}: keypoint times are not k × {period} s")
+        if np.abs(times - expected_times).max() > 1e-6:
+            errors.append(f"drone {i}: keypoint times are not the phases' periods")
         controls = [p[2] for p in points[1:]]
         if any(len(c) != 2 for c in controls):
             errors.append(f"drone {i}: a segment without two control points")
             break
         c = np.array(controls, dtype=float)                # [segment, 2, axis]
-        e = bezier_extremes(pos[:-1], c[:, 0], c[:, 1], pos[1:], period)
+        e = bezier_extremes(pos[:-1], c[:, 0], c[:, 1], pos[1:], durations)
         for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
             report[key] = max(report[key], float(v))
         lights = resolve(drone["settings"]["lights"])
         report["light_ops"] = light_ops(base64.b64decode(lights["data"]))
     segments = show["meta"]["segments"]
-    if abs(segments["show"][1] - summary["duration_s"]) > 1e-3 or \
-            (takeoff and abs(segments["takeoff"][1] - takeoff["duration_s"]) > 1e-3):
-        errors.append(f"meta.segments {segments} do not match the export")
-    if takeoff:
-        ground = played[0]
-        if np.abs(ground[:, 2]).max() > 1e-3:
-            errors.append("the take-off does not start on the ground (z = 0)")
-        gap = np.linalg.norm(ground[:, None] - ground[None], axis=-1)
-        np.fill_diagonal(gap, np.inf)
-        report["ground_spacing_m"] = float(gap.min())
+    for phase in summary["phases"]:
+        a, b = phase["keypoints"]
+        span = segments.get(phase["name"])
+        if span is None or abs(span[0] - expected_times[a]) > 1e-3 or \
+                abs(span[1] - expected_times[b]) > 1e-3:
+            errors.append(f"meta.segments {segments} do not match the phase {phase}")
+    if abs(expected_times[-1] - summary["duration_s"]) > 1e-3:
+        errors.append(f"the keypoints last {expected_times[-1]} s, not {summary['duration_s']}")
+    spacing = []
+    for flight, at, what in ((takeoff, 0, "start"), (landing, -1, "end")):
+        if flight:
+            ground = played[at]
+            if np.abs(ground[:, 2]).max() > 1e-3:
+                errors.append(f"the show does not {what} on the ground (z = 0)")
+            gap = np.linalg.norm(ground[:, None] - ground[None], axis=-1)
+            np.fill_diagonal(gap, np.inf)
+            spacing.append(float(gap.min()))
+    if spacing:
+        report["ground_spacing_m"] = min(spacing)
+    report["lowest_m"] = float(played[..., 2].min())
 
     b = zipfile.ZipFile(blender_path)
     names = sorted(b.namelist())
@@ -214,14 +236,13 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     rows = list(csv.reader(io.TextIOWrapper(b.open("drone_0001.csv"), "ascii")))
     if rows[0][0] != "Time_msec" or len(rows) != keypoints + 1:
         errors.append(f"drone_0001.csv: header {rows[0]}, {len(rows) - 1} rows")
-    last = rows[-1]
-    t_ms = int(last[0])
-    xyz = np.array([float(c) for c in last[1:4]])
-    if t_ms != summary["period_ms"] * (keypoints - 1) or \
-            np.linalg.norm(xyz - recorded[-1, 0]) > 1e-3:
-        errors.append(f"drone_0001.csv: last row {last}")
+    final_row = rows[-1]
+    t_ms = int(final_row[0])
+    xyz = np.array([float(c) for c in final_row[1:4]])
+    if abs(t_ms - 1000 * expected_times[-1]) > 0.5 or np.linalg.norm(xyz - played[-1, 0]) > 1e-3:
+        errors.append(f"drone_0001.csv: last row {final_row}")
     if crazyswarm_path:
-        check_crazyswarm(crazyswarm_path, played, period, report, errors)
+        check_crazyswarm(crazyswarm_path, played, durations, report, errors)
     return report
 
 

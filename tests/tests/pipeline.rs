@@ -211,6 +211,7 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     };
     let limits = [
         "altitude",
+        "lowest altitude ≥ ground",
         "horizontal speed",
         "climbing speed",
         "descending speed",
@@ -231,7 +232,8 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
         );
     }
     assert!((summary["altitude_range_m"][0].as_f64().unwrap() - 2.0).abs() < 1e-9);
-    assert!(summary["takeoff"].is_null());
+    assert!(summary["takeoff"].is_null() && summary["landing"].is_null());
+    assert_eq!(summary["phases"].as_array().unwrap().len(), 1);
     assert_eq!(
         summary["profile"]["segments"].as_array().unwrap().len(),
         100
@@ -239,11 +241,12 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     let png = std::fs::read(out.join("export.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 
-    // With a take-off from the ground every check holds (3 m is only a warning at this
-    // scale, whose κ is 1.2 m), and the independent reader measures the same.
+    // With a take-off from the ground and a landing back on it every check holds (3 m is
+    // only a warning at this scale, whose κ is 1.2 m), and the independent reader measures the
+    // same.
     let (done, out) = export(
         "export-takeoff",
-        &["--scale", "20", "--takeoff", "--crazyswarm"],
+        &["--scale", "20", "--takeoff", "--landing", "--crazyswarm"],
     );
     done.assert_code(0);
     let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
@@ -256,8 +259,31 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     let lead = takeoff["keypoints"].as_u64().unwrap() - 1;
     let first = takeoff["replaced_frames"].as_u64().unwrap();
     assert!(lead > 20, "{takeoff}");
-    assert_eq!(summary["keypoints"].as_u64().unwrap(), lead + 101 - first);
+    let landing = &summary["landing"];
+    let tail = landing["keypoints"].as_u64().unwrap() - 1;
+    let last = 100 - landing["replaced_frames"].as_u64().unwrap();
+    assert!(tail > 20, "{landing}");
+    assert_eq!(
+        summary["keypoints"].as_u64().unwrap(),
+        lead + (last - first + 1) + tail
+    );
     assert_eq!(summary["altitude_range_m"][0], 0.0);
+    // Three phases, end to end, each at its own period; the show's is `period_ms`.
+    let phases = summary["phases"].as_array().unwrap();
+    let names: Vec<&str> = phases.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["takeoff", "show", "landing"]);
+    let mut end = (0, 0.0);
+    for p in phases {
+        assert_eq!(p["keypoints"][0].as_u64().unwrap(), end.0, "{p}");
+        assert!((p["start_s"].as_f64().unwrap() - end.1).abs() < 1e-6, "{p}");
+        end = (
+            p["keypoints"][1].as_u64().unwrap(),
+            end.1 + p["duration_s"].as_f64().unwrap(),
+        );
+    }
+    assert_eq!(end.0 + 1, summary["keypoints"].as_u64().unwrap());
+    assert!((end.1 - summary["duration_s"].as_f64().unwrap()).abs() < 1e-3);
+    assert_eq!(phases[1]["period_ms"], summary["period_ms"]);
     let py = python_export_check(s, &out);
     assert_eq!(py["drones"], 2048);
     assert_eq!(py["keypoints"], summary["keypoints"]);
@@ -318,6 +344,14 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     assert!(
         done.stderr
             .contains("--scale = 0: must be a finite number > 0"),
+        "{}",
+        done.stderr
+    );
+    let (done, _) = export("export-hover", &["--landing", "--hover-height=-1"]);
+    done.assert_code(2);
+    assert!(
+        done.stderr
+            .contains("--hover-height = -1: must be a finite number ≥ 0"),
         "{}",
         done.stderr
     );

@@ -13,13 +13,13 @@ pub fn write<W: Write + Seek>(w: W, track: &Track) -> zip::result::ZipResult<W> 
     let mut zip = zip::ZipWriter::new(w);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
+    let times = track.times_ms();
     let mut text = String::new();
     for i in 0..track.drones() {
         text.clear();
         text.push_str("Time_msec,x,y,z,r,g,b\n");
-        for (k, frame) in track.frames.iter().enumerate() {
+        for (frame, t) in track.frames.iter().zip(&times) {
             let [x, y, z] = frame[i];
-            let t = k as u64 * track.period_ms;
             writeln!(text, "{t},{x:.3},{y:.3},{z:.3},255,255,255").expect("writing to a String");
         }
         zip.start_file(format!("{}.csv", drone_name(i)), options)?;

@@ -10,11 +10,14 @@ use std::io::{Seek, Write};
 use super::curve::{CurveExtremes, Track, norm, norm_xy};
 use super::skyc::drone_name;
 
-/// Accelerations per keypoint in metres per frame²: central second differences, the
-/// neighbouring keypoint's at the ends (zero with fewer than three frames).
+/// Accelerations per keypoint (m/s²): the change of the chord velocities over the mean of the
+/// two segments' durations, 2·((P_{k+1} − P_k)/h_k − (P_k − P_{k−1})/h_{k−1}) / (h_{k−1} + h_k),
+/// the central second difference where they are equal; the neighbouring keypoint's at the ends
+/// (zero with fewer than three frames).
 pub fn frame_accelerations(track: &Track) -> Vec<Vec<[f64; 3]>> {
     let n = track.frames.len();
     let at = |k: usize| -> Vec<[f64; 3]> {
+        let (h0, h1) = (track.segment_s(k - 1), track.segment_s(k));
         (0..track.drones())
             .map(|i| {
                 let (a, b, c) = (
@@ -22,7 +25,7 @@ pub fn frame_accelerations(track: &Track) -> Vec<Vec<[f64; 3]>> {
                     track.frames[k][i],
                     track.frames[k + 1][i],
                 );
-                [0, 1, 2].map(|j| a[j] - 2.0 * b[j] + c[j])
+                [0, 1, 2].map(|j| 2.0 * ((c[j] - b[j]) / h1 - (b[j] - a[j]) / h0) / (h0 + h1))
             })
             .collect()
     };
@@ -33,7 +36,7 @@ pub fn frame_accelerations(track: &Track) -> Vec<Vec<[f64; 3]>> {
 }
 
 /// The quintic p(s) = Σ qᵢ sⁱ on s ∈ [0, 1] with p, p′, p″ = (p0, v0, a0) at 0 and
-/// (p1, v1, a1) at 1 (per frame and per frame²).
+/// (p1, v1, a1) at 1 (per segment and per segment²).
 pub fn quintic(p0: f64, v0: f64, a0: f64, p1: f64, v1: f64, a1: f64) -> [f64; 6] {
     let d = p1 - p0;
     [
@@ -46,7 +49,8 @@ pub fn quintic(p0: f64, v0: f64, a0: f64, p1: f64, v1: f64, a1: f64) -> [f64; 6]
     ]
 }
 
-/// Drone `i`'s piece from keypoint `k` to `k + 1`, per axis, in normalised time.
+/// Drone `i`'s piece from keypoint `k` to `k + 1`, per axis, in the segment's normalised time
+/// s = t/h (velocities (m/s) and accelerations (m/s²) scaled by h and h²).
 fn piece(
     track: &Track,
     v: &[Vec<[f64; 3]>],
@@ -55,14 +59,15 @@ fn piece(
     i: usize,
 ) -> [[f64; 6]; 3] {
     let (p0, p1) = (track.frames[k][i], track.frames[k + 1][i]);
+    let h = track.segment_s(k);
     [0, 1, 2].map(|j| {
         quintic(
             p0[j],
-            v[k][i][j],
-            a[k][i][j],
+            h * v[k][i][j],
+            h * h * a[k][i][j],
             p1[j],
-            v[k + 1][i][j],
-            a[k + 1][i][j],
+            h * v[k + 1][i][j],
+            h * h * a[k + 1][i][j],
         )
     })
 }
@@ -70,7 +75,7 @@ fn piece(
 /// Points per piece at which speeds and the acceleration are sampled.
 const SAMPLES: usize = 32;
 
-/// The largest speeds and acceleration of every drone's pieces (per frame), piece by piece.
+/// The largest speeds and acceleration of every drone's pieces (m/s, m/s²), piece by piece.
 pub fn segment_extremes(
     track: &Track,
     v: &[Vec<[f64; 3]>],
@@ -94,13 +99,13 @@ pub fn segment_extremes(
                 e.accel = e.accel.max(norm(acc));
             }
         }
-        out.push(e);
+        out.push(e.at_period(track.segment_s(k)));
     }
     out
 }
 
 /// Writes one CSV per drone (`drone_0001.csv`, …) into a ZIP: coefficient i of a piece is
-/// qᵢ / hⁱ for the period h in seconds.
+/// qᵢ / hⁱ for its duration h in seconds.
 pub fn write<W: Write + Seek>(
     w: W,
     track: &Track,
@@ -110,7 +115,6 @@ pub fn write<W: Write + Seek>(
     let mut zip = zip::ZipWriter::new(w);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
-    let h = track.period_s();
     let mut header = String::from("Duration");
     for axis in ["x", "y", "z", "yaw"] {
         for p in 0..8 {
@@ -123,6 +127,7 @@ pub fn write<W: Write + Seek>(
         text.push_str(&header);
         text.push('\n');
         for k in 0..track.frames.len().saturating_sub(1) {
+            let h = track.segment_s(k);
             text.push_str(&h.to_string());
             for axis in piece(track, v, a, k, i) {
                 for (p, q) in axis.iter().enumerate() {
@@ -177,17 +182,17 @@ mod tests {
 
     #[test]
     fn a_steady_flight_is_one_straight_piece_per_frame_in_seconds() {
-        let track = Track {
-            frames: (0..4).map(|k| vec![[0.5 * k as f64, 0.0, 10.0]]).collect(),
-            period_ms: 250,
-        };
-        let v = track.frame_velocities();
+        let track = Track::uniform(
+            (0..4).map(|k| vec![[0.5 * k as f64, 0.0, 10.0]]).collect(),
+            250,
+        );
+        let v = track.velocities();
         let a = frame_accelerations(&track);
         assert_eq!(a[0][0], [0.0; 3]);
         let e = segment_extremes(&track, &v, &a);
         assert!(
             e.iter()
-                .all(|e| (e.speed_xy - 0.5).abs() < 1e-12 && e.accel < 1e-12)
+                .all(|e| (e.speed_xy - 2.0).abs() < 1e-12 && e.accel < 1e-12)
         );
         let bytes = write(std::io::Cursor::new(Vec::new()), &track, &v, &a)
             .unwrap()

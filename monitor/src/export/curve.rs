@@ -1,61 +1,90 @@
 //! The trajectory a show tool plays: one keypoint per recorded frame and cubic Bézier segments
 //! between them from Hermite data (show-formats.md §3.3), their largest speeds and
-//! accelerations, and the shortest frame period that keeps the limits.
+//! accelerations, and the shortest segment durations that keep the limits.
+
+use std::ops::Range;
 
 use serde::Serialize;
 
 use super::Limits;
 
-/// A flight in show coordinates: one keypoint per recorded frame, a fixed period between them.
+/// A flight in show coordinates: keypoints and the duration of each segment between them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
     /// Positions per keypoint and drone (m, Z up).
     pub frames: Vec<Vec<[f64; 3]>>,
-    /// Time between keypoints (ms).
-    pub period_ms: u64,
+    /// Duration of segment k, from keypoint k to k + 1 (ms): one fewer than the keypoints.
+    pub segment_ms: Vec<u64>,
 }
 
 impl Track {
+    /// Keypoints `frames` every `period_ms`.
+    pub fn uniform(frames: Vec<Vec<[f64; 3]>>, period_ms: u64) -> Self {
+        let segment_ms = vec![period_ms; frames.len().saturating_sub(1)];
+        Self { frames, segment_ms }
+    }
+
     /// Number of drones.
     pub fn drones(&self) -> usize {
         self.frames.first().map_or(0, Vec::len)
     }
 
-    /// Time between keypoints (s).
-    pub fn period_s(&self) -> f64 {
-        self.period_ms as f64 / 1000.0
+    /// Duration of segment `k` (s).
+    pub fn segment_s(&self, k: usize) -> f64 {
+        self.segment_ms[k] as f64 / 1000.0
+    }
+
+    /// Time of every keypoint from the first (ms).
+    pub fn times_ms(&self) -> Vec<u64> {
+        std::iter::once(0)
+            .chain(self.segment_ms.iter().scan(0, |t, &h| {
+                *t += h;
+                Some(*t)
+            }))
+            .collect()
     }
 
     /// Time from the first keypoint to the last (s).
     pub fn duration_s(&self) -> f64 {
-        self.frames.len().saturating_sub(1) as f64 * self.period_s()
+        self.segment_ms.iter().sum::<u64>() as f64 / 1000.0
     }
 
-    /// Hermite velocities in metres per frame: central differences, one-sided at the ends.
-    pub fn frame_velocities(&self) -> Vec<Vec<[f64; 3]>> {
+    /// Hermite velocities (m/s) per keypoint and drone: the three-point derivative, each
+    /// neighbouring segment's chord velocity weighted by the other's duration,
+    /// (h_k·s_{k−1} + h_{k−1}·s_k) / (h_{k−1} + h_k), exact for a quadratic flight and the
+    /// central difference where the durations are equal; the chord's at the ends.
+    pub fn velocities(&self) -> Vec<Vec<[f64; 3]>> {
         let n = self.frames.len();
+        let chord = |s: usize, i: usize| {
+            let h = self.segment_s(s);
+            sub(self.frames[s + 1][i], self.frames[s][i]).map(|c| c / h)
+        };
         (0..n)
             .map(|k| {
-                let (a, b, div) = match (k.checked_sub(1), (k + 1 < n).then_some(k + 1)) {
-                    (Some(a), Some(b)) => (a, b, 2.0),
-                    (None, Some(b)) => (k, b, 1.0),
-                    (Some(a), None) => (a, k, 1.0),
-                    (None, None) => (k, k, 1.0),
-                };
                 (0..self.drones())
-                    .map(|i| sub(self.frames[b][i], self.frames[a][i]).map(|c| c / div))
+                    .map(|i| match (k > 0, k + 1 < n) {
+                        (true, true) => {
+                            let (h0, h1) = (self.segment_s(k - 1), self.segment_s(k));
+                            let (s0, s1) = (chord(k - 1, i), chord(k, i));
+                            [0, 1, 2].map(|j| (h1 * s0[j] + h0 * s1[j]) / (h0 + h1))
+                        }
+                        (false, true) => chord(k, i),
+                        (true, false) => chord(k - 1, i),
+                        (false, false) => [0.0; 3],
+                    })
                     .collect()
             })
             .collect()
     }
 
-    /// The cubic Bézier control points (m) of drone `i`'s segment from keypoint `k` to `k + 1`:
-    /// c₁ = P_k + V_k/3 and c₂ = P_{k+1} − V_{k+1}/3 with V per frame (show-formats.md §3.3),
+    /// The cubic Bézier control points (m) of drone `i`'s segment from keypoint `k` to `k + 1`
+    /// of duration h: c₁ = P_k + h·V_k/3 and c₂ = P_{k+1} − h·V_{k+1}/3 (show-formats.md §3.3),
     /// rounded to the millimetre as the files store them, so that the limits are checked on
     /// the very curves a show tool plays.
     pub fn controls(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> ([f64; 3], [f64; 3]) {
-        let c1 = add(self.frames[k][i], v[k][i].map(|c| c / 3.0));
-        let c2 = sub(self.frames[k + 1][i], v[k + 1][i].map(|c| c / 3.0));
+        let third = self.segment_s(k) / 3.0;
+        let c1 = add(self.frames[k][i], v[k][i].map(|c| c * third));
+        let c2 = sub(self.frames[k + 1][i], v[k + 1][i].map(|c| c * third));
         (c1.map(milli), c2.map(milli))
     }
 
@@ -89,8 +118,9 @@ pub(crate) fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
-/// Largest speeds and acceleration on the played curves, in metres per frame (and per frame²):
-/// they scale with the period h as 1/h and 1/h².
+/// Largest speeds and acceleration on the played curves (m/s, m/s²; or, measured in a
+/// segment's own parameter, metres per segment: they scale with its duration h as 1/h and
+/// 1/h²).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct CurveExtremes {
     /// Horizontal speed.
@@ -107,7 +137,7 @@ pub struct CurveExtremes {
 /// and the acceleration's, linear in the curve parameter, are found exactly).
 const SPEED_SAMPLES: usize = 16;
 
-/// The extremes of every drone's Hermite curves (per frame), segment by segment.
+/// The extremes of every drone's Hermite curves (m/s, m/s²), segment by segment.
 pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes> {
     let mut out = Vec::with_capacity(track.frames.len().saturating_sub(1));
     for k in 0..track.frames.len().saturating_sub(1) {
@@ -145,7 +175,7 @@ pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes
             let a1 = sub(d2, d1).map(|c| 6.0 * c);
             e.accel = e.accel.max(norm(a0)).max(norm(a1));
         }
-        out.push(e);
+        out.push(e.at_period(track.segment_s(k)));
     }
     out
 }
@@ -182,16 +212,77 @@ impl CurveExtremes {
     }
 }
 
-/// The shortest whole-millisecond period at which curves with extremes `e` keep `limits`.
-pub fn shortest_period_ms(e: &CurveExtremes, limits: &Limits) -> u64 {
-    let h = [
+/// The factor by which a segment's duration must grow for extremes `e` (m/s, m/s²) to keep
+/// `limits`: speeds fall as 1/h and the acceleration as 1/h², so at most 1 keeps them.
+pub fn limit_ratio(e: &CurveExtremes, limits: &Limits) -> f64 {
+    [
         e.speed_xy / limits.max_speed_xy,
         e.speed_z_up / limits.max_speed_z_up,
         e.speed_z_down / limits.max_speed_z_down,
         (e.accel / limits.max_accel).sqrt(),
     ]
     .into_iter()
-    .fold(0.0f64, f64::max);
+    .fold(0.0f64, f64::max)
+}
+
+/// The shortest whole-millisecond period at which curves whose extremes are `e` at a period
+/// of one second keep `limits`.
+pub fn shortest_period_ms(e: &CurveExtremes, limits: &Limits) -> u64 {
     // A tiny tolerance keeps an exact whole number from rounding up through float noise.
-    ((h * 1000.0 - 1e-9).ceil() as u64).max(1)
+    ((limit_ratio(e, limits) * 1000.0 - 1e-9).ceil() as u64).max(1)
+}
+
+/// Rounds of [`time_phases`] before it gives the whole track one period.
+const TIMING_ROUNDS: usize = 50;
+
+/// Gives each phase of `track` (a range of its segments, the phases in order and covering
+/// them all) the shortest whole-millisecond period that keeps `limits` on its segments;
+/// `measure` returns every segment's extremes (m/s, m/s²) at a track's durations, and the
+/// last measure of `track` is returned.
+///
+/// Each phase starts at the period it would have alone (its keypoints as a track of their
+/// own, measured at one second a segment, where every segment scales exactly with the
+/// period). Where two phases meet, the keypoint takes its velocity from both, so the whole
+/// track is measured again and a phase whose segments break a limit is slowed, until none
+/// does. Should that not settle, the whole track gets one period, where all segments scale
+/// together.
+pub fn time_phases(
+    track: &mut Track,
+    phases: &[Range<usize>],
+    limits: &Limits,
+    mut measure: impl FnMut(&Track) -> Vec<CurveExtremes>,
+) -> Vec<CurveExtremes> {
+    let worst =
+        |e: &[CurveExtremes], phase: &Range<usize>| CurveExtremes::max_of(&e[phase.clone()]);
+    let mut periods: Vec<u64> = phases
+        .iter()
+        .map(|p| {
+            let alone = Track::uniform(track.frames[p.start..=p.end].to_vec(), 1000);
+            shortest_period_ms(&CurveExtremes::max_of(&measure(&alone)), limits)
+        })
+        .collect();
+    for _ in 0..TIMING_ROUNDS {
+        for (p, &ms) in phases.iter().zip(&periods) {
+            track.segment_ms[p.clone()].fill(ms);
+        }
+        let e = measure(track);
+        let mut settled = true;
+        for (p, ms) in phases.iter().zip(periods.iter_mut()) {
+            let r = limit_ratio(&worst(&e, p), limits);
+            if r > 1.0 + 1e-9 {
+                *ms = (*ms + 1).max((*ms as f64 * r).ceil() as u64);
+                settled = false;
+            }
+        }
+        if settled {
+            return e;
+        }
+    }
+    // One period: a measure at one second a segment times the whole track exactly.
+    track.segment_ms.fill(1000);
+    let at_one_second = CurveExtremes::max_of(&measure(track));
+    track
+        .segment_ms
+        .fill(shortest_period_ms(&at_one_second, limits));
+    measure(track)
 }

@@ -1,25 +1,34 @@
 //! `export.png`: the exported show against its limits over show time — closest pair, speeds,
-//! altitude — so that a failed check shows where and by how much.
+//! altitude — so that a failed check shows where and by how much; grey lines part the take-off,
+//! the show and the landing.
 
 use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{Limits, Profile};
+use super::{Limits, Phase, Profile};
 use crate::figures::{FigureError, LineChart, ensure_font, legend};
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
-/// Draws `profile` with `limits` and κ to `path`.
-pub fn draw(
-    path: &Path,
-    profile: &Profile,
-    limits: &Limits,
-    kappa_m: f64,
-    title: &str,
-) -> Result<(), FigureError> {
+/// What a figure shows: the profile, its phases, the limits and κ.
+pub struct Figure<'a> {
+    /// The measured values over show time.
+    pub profile: &'a Profile,
+    /// Take-off, show and landing.
+    pub phases: &'a [Phase],
+    /// The limits drawn.
+    pub limits: &'a Limits,
+    /// κ (m).
+    pub kappa_m: f64,
+    /// The figure's title.
+    pub title: &'a str,
+}
+
+/// Draws `figure` to `path`.
+pub fn draw(path: &Path, figure: &Figure<'_>) -> Result<(), FigureError> {
     ensure_font();
-    panels(path, profile, limits, kappa_m, title).map_err(|e| FigureError::new(path, e))
+    panels(path, figure).map_err(|e| FigureError::new(path, e))
 }
 
 /// A horizontal limit line across the chart, labelled.
@@ -53,7 +62,8 @@ fn series(
     Ok(())
 }
 
-fn panels(path: &Path, p: &Profile, l: &Limits, kappa_m: f64, title: &str) -> DrawResult {
+fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
+    let (p, l, kappa_m, title) = (f.profile, f.limits, f.kappa_m, f.title);
     let root = BitMapBackend::new(path, (1500, 480)).into_drawing_area();
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(40);
@@ -71,6 +81,16 @@ fn panels(path: &Path, p: &Profile, l: &Limits, kappa_m: f64, title: &str) -> Dr
         RGBColor(30, 140, 60),
         RGBColor(0, 0, 0),
     );
+    let spans: Vec<String> = f
+        .phases
+        .iter()
+        .map(|ph| {
+            let name = ph.name.as_str().replace("takeoff", "take-off");
+            format!("{name} {:.0}–{:.0}", ph.start_s, ph.start_s + ph.duration_s)
+        })
+        .collect();
+    let x_desc = format!("show time (s): {}", spans.join(", "));
+    let grey = RGBColor(150, 150, 150);
     let chart = |area, caption: &str, top: f64, y: &str| {
         let mut c = ChartBuilder::on(area)
             .caption(caption, ("sans-serif", 17))
@@ -79,10 +99,16 @@ fn panels(path: &Path, p: &Profile, l: &Limits, kappa_m: f64, title: &str) -> Dr
             .y_label_area_size(55)
             .build_cartesian_2d(0.0..t_end, 0.0..top)?;
         c.configure_mesh()
-            .x_desc("show time (s)")
+            .x_desc(x_desc.as_str())
             .y_desc(y)
             .label_style(("sans-serif", 13))
             .draw()?;
+        for ph in f.phases.iter().filter(|ph| ph.start_s > 0.0) {
+            c.draw_series(LineSeries::new(
+                [(ph.start_s, 0.0), (ph.start_s, top)],
+                grey.stroke_width(2),
+            ))?;
+        }
         Ok::<_, Box<dyn std::error::Error>>(c)
     };
     let fmax = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, f64::max);

@@ -7,8 +7,10 @@
 //! model unit), lifts it so that the lowest drone over the whole show is at `min_altitude_m`,
 //! and times it (§1): keypoint k is frame k, the frame period is the shortest whole number of
 //! milliseconds at which the smooth trajectory played between the keypoints (cubic Hermite,
-//! §3.3) keeps the speed and acceleration limits. Distance and altitude do not change with
-//! time, so they are checked and reported, never fixed silently.
+//! §3.3) keeps the speed and acceleration limits. A take-off from a ground grid and a landing
+//! on one can be put before and after the recorded frames; each of these phases gets its own
+//! period. Distance and altitude do not change with time, so they are checked and reported,
+//! never fixed silently.
 
 pub mod blender;
 pub mod crazyswarm;
@@ -18,21 +20,26 @@ pub mod skyc;
 
 use std::fs::File;
 use std::io::BufWriter;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::nearest::NearestNeighbours;
-use genswarms_navigator::takeoff::{self, TakeoffOptions};
+use genswarms_navigator::ground::{self, GroundOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
 use crate::report::{nearest_distances, read_recording};
 
 pub use curve::{
-    CurveExtremes, Track, curve_extremes, milli, segment_extremes, shortest_period_ms,
+    CurveExtremes, Track, curve_extremes, limit_ratio, milli, segment_extremes, shortest_period_ms,
+    time_phases,
 };
 use curve::{norm, sub};
+
+/// Positions per keypoint and drone (m).
+type Frames = Vec<Vec<[f64; 3]>>;
 
 /// Real-show limits (show-formats.md §6, the project's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -74,16 +81,25 @@ pub struct ExportOptions {
     pub scale_m: Option<f64>,
     /// Altitude of the lowest drone over the whole show (m).
     pub min_altitude_m: f64,
-    /// Show duration (s); default: the shortest that keeps the speed and acceleration limits.
+    /// Show duration (s), take-off and landing included, at one period; default: each phase
+    /// at the shortest period that keeps the speed and acceleration limits.
     pub duration_s: Option<f64>,
     /// The limits checked.
     pub limits: Limits,
     /// Also write Crazyswarm2 polynomial trajectories (`crazyswarm.zip`); their pieces then
     /// time and are checked with the Bézier curves.
     pub crazyswarm: bool,
-    /// Start on a ground grid of this spacing (m) and take off to the first recorded frame
-    /// without pairs closer than κ.
-    pub takeoff_spacing_m: Option<f64>,
+    /// Start on a ground grid and take off to the first recorded frame without pairs closer
+    /// than κ.
+    pub takeoff: bool,
+    /// End on a ground grid, landing from the last recorded frame without pairs closer than κ
+    /// (on the take-off's grid, when there is one).
+    pub landing: bool,
+    /// Spacing of the ground grid (m).
+    pub ground_spacing_m: f64,
+    /// Height above the ground at which a take-off or landing lines the drones up on the
+    /// grid, climbing or descending straight between it and the ground (m).
+    pub hover_m: f64,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -112,9 +128,14 @@ pub enum ExportError {
         /// The rule.
         expected: &'static str,
     },
-    /// The take-off could not reach the formation.
-    #[error("take-off: {0}")]
-    Takeoff(String),
+    /// A take-off or landing could not be flown.
+    #[error("{phase}: {message}")]
+    Flight {
+        /// `take-off` or `landing`.
+        phase: &'static str,
+        /// What failed.
+        message: String,
+    },
     /// The figure could not be drawn.
     #[error(transparent)]
     Figure(#[from] crate::figures::FigureError),
@@ -187,13 +208,59 @@ pub struct Profile {
     pub segments: Vec<CurveExtremes>,
 }
 
-/// The take-off put before the recorded show.
+/// A part of the exported show, as `meta.segments` of the `.skyc` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PhaseName {
+    /// From the ground grid to the first recorded formation.
+    Takeoff,
+    /// The recorded frames.
+    Show,
+    /// From the last recorded formation to the ground grid.
+    Landing,
+}
+
+impl PhaseName {
+    /// The name in `meta.segments`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Takeoff => "takeoff",
+            Self::Show => "show",
+            Self::Landing => "landing",
+        }
+    }
+}
+
+/// A phase of the exported show: consecutive keypoints at one period.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Phase {
+    /// Which.
+    pub name: PhaseName,
+    /// Its first and last keypoint (the last is the next phase's first).
+    pub keypoints: [usize; 2],
+    /// Time between its keypoints (ms).
+    pub period_ms: u64,
+    /// When it starts (s).
+    pub start_s: f64,
+    /// How long it lasts (s).
+    pub duration_s: f64,
+}
+
+impl Phase {
+    /// Its segments' indices.
+    pub fn segments(&self) -> Range<usize> {
+        self.keypoints[0]..self.keypoints[1]
+    }
+}
+
+/// A take-off put before the recorded show, or a landing after it.
 #[derive(Debug, Clone, Serialize)]
-pub struct TakeoffSummary {
-    /// Its keypoints, the ground grid first and the formation last (keypoint 0 of the show
-    /// files up to this one).
+pub struct GroundFlight {
+    /// Its keypoints, from the ground grid to the formation (take-off) or from the formation to
+    /// the ground grid (landing), both ends included.
     pub keypoints: usize,
-    /// Recorded frames before the formation it flies to, which are not flown.
+    /// Recorded frames that are not flown: those before the formation a take-off flies to, or
+    /// after the one a landing leaves.
     pub replaced_frames: usize,
     /// Ground grid spacing (m).
     pub spacing_m: f64,
@@ -220,12 +287,14 @@ pub struct ExportSummary {
     pub altitude_offset_m: f64,
     /// Lowest and highest altitude (m).
     pub altitude_range_m: [f64; 2],
-    /// Time between keypoints (ms).
+    /// Time between the recorded frames' keypoints (ms): the show phase's period.
     pub period_ms: u64,
-    /// Show duration (s).
+    /// Show duration (s), take-off and landing included.
     pub duration_s: f64,
-    /// Whether the period is the shortest that keeps the limits (no `--duration`).
+    /// Whether each phase's period is the shortest that keeps the limits (no `--duration`).
     pub auto_timed: bool,
+    /// Take-off, show and landing, in order: their keypoints, periods and times.
+    pub phases: Vec<Phase>,
     /// Largest speeds (m/s) and acceleration (m/s²) on the played curves.
     pub curve: CurveExtremes,
     /// Smallest distance between two drones at a keypoint or a segment's midpoint (m).
@@ -235,7 +304,9 @@ pub struct ExportSummary {
     /// Every limit, measured.
     pub checks: Vec<Check>,
     /// The take-off, when one was added.
-    pub takeoff: Option<TakeoffSummary>,
+    pub takeoff: Option<GroundFlight>,
+    /// The landing, when one was added.
+    pub landing: Option<GroundFlight>,
     /// The same over show time.
     pub profile: Profile,
     /// What the files do not cover.
@@ -298,8 +369,15 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
     if let Some(d) = o.duration_s {
         positive("--duration", d)?;
     }
-    if let Some(s) = o.takeoff_spacing_m {
-        positive("--takeoff-spacing", s)?;
+    if o.takeoff || o.landing {
+        positive("--ground-spacing", o.ground_spacing_m)?;
+    }
+    if !(o.hover_m.is_finite() && o.hover_m >= 0.0) {
+        return Err(ExportError::Option {
+            option: "--hover-height",
+            value: o.hover_m,
+            expected: "must be a finite number ≥ 0",
+        });
     }
     if !(o.min_altitude_m.is_finite() && o.min_altitude_m >= 0.0) {
         return Err(ExportError::Option {
@@ -334,63 +412,65 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         options.min_altitude_m,
     );
     // The track holds what the files store: millimetres.
-    let mut track = Track {
-        frames: lifted
+    let recorded = Track::uniform(
+        lifted
             .iter()
             .map(|f| f.iter().map(|p| p.map(milli)).collect())
             .collect(),
-        period_ms: 1,
-    };
-    let mut lifted = lifted;
+        1,
+    );
     let l = &options.limits;
-    let mut timing = Timing::of(&mut track, options);
-    let mut takeoff = None;
-    if let Some(spacing_m) = options.takeoff_spacing_m {
-        let (first, closest) = first_clear_frame(&track, kappa_m).ok_or_else(|| {
-            input(
-                path,
-                format!(
-                    "no frame of episode {} is free of pairs closer than κ = {kappa_m:.2} m: \
-                     there is no formation to take off to",
-                    episode.episode
-                ),
-            )
-        })?;
-        // The flight steps at the show's period (at least 0.1 s, so that a short --duration
-        // does not make it crawl).
-        let dt = track.period_s().max(0.1);
-        let flight = fly_takeoff(&track.frames[first], closest, spacing_m, kappa_m, dt, l)?;
-        let keypoints = flight.len();
-        // The take-off ends exactly on frame `first`, where the recorded show goes on.
-        let show = track.frames.split_off(first);
-        track.frames = flight;
-        track.frames.extend(show.into_iter().skip(1));
-        let show = lifted.split_off(first);
-        lifted = track.frames[..keypoints].to_vec();
-        lifted.extend(show.into_iter().skip(1));
-        timing = Timing::of(&mut track, options);
-        takeoff = Some(TakeoffSummary {
-            keypoints,
-            replaced_frames: first,
-            spacing_m,
-            duration_s: milli((keypoints - 1) as f64 * track.period_s()),
-        });
-    }
-
-    let h = track.period_s();
+    let flights = Flights::plan(path, episode.episode, &recorded, kappa_m, options)?;
+    let (first, last) = (flights.first, flights.last);
+    let (frames, expected, phase_keypoints) = flights.assemble(&recorded, &lifted);
+    let mut track = Track::uniform(frames, 1);
+    let ranges: Vec<Range<usize>> = phase_keypoints.iter().map(|(_, k)| k[0]..k[1]).collect();
     let Timing {
         velocities,
         accelerations,
         segments,
-    } = timing;
+    } = Timing::of(&mut track, options, &ranges);
+    let times_ms = track.times_ms();
+    let phases: Vec<Phase> = phase_keypoints
+        .iter()
+        .map(|&(name, keypoints)| Phase {
+            name,
+            keypoints,
+            period_ms: track.segment_ms.get(keypoints[0]).copied().unwrap_or(0),
+            start_s: times_ms[keypoints[0]] as f64 / 1000.0,
+            duration_s: (times_ms[keypoints[1]] - times_ms[keypoints[0]]) as f64 / 1000.0,
+        })
+        .collect();
+    let flight = |name, f: &Option<Frames>, replaced| {
+        f.as_ref().map(|f| GroundFlight {
+            keypoints: f.len(),
+            replaced_frames: replaced,
+            spacing_m: options.ground_spacing_m,
+            duration_s: phases
+                .iter()
+                .find(|p| p.name == name)
+                .map_or(0.0, |p| p.duration_s),
+        })
+    };
+    let takeoff = flight(PhaseName::Takeoff, &flights.takeoff, first);
+    let landing = flight(
+        PhaseName::Landing,
+        &flights.landing,
+        recorded.frames.len() - 1 - last,
+    );
+    let show_period_ms = phases
+        .iter()
+        .find(|p| p.name == PhaseName::Show)
+        .map_or(0, |p| p.period_ms);
+
     let profile = Profile {
-        time_s: (0..track.frames.len()).map(|k| k as f64 * h).collect(),
+        time_s: times_ms.iter().map(|&t| t as f64 / 1000.0).collect(),
         min_distance_m: closest_pairs(&track, &velocities),
         altitude_min_m: track.frames.iter().map(|f| lowest(f)).collect(),
         altitude_max_m: track.frames.iter().map(|f| highest(f)).collect(),
-        segments: segments.iter().map(|e| e.at_period(h)).collect(),
+        segments: segments.clone(),
     };
-    let curve = CurveExtremes::max_of(&segments).at_period(h);
+    let curve = CurveExtremes::max_of(&segments);
     let top = profile
         .altitude_max_m
         .iter()
@@ -415,8 +495,27 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
              ground to it (show-formats.md §1); --takeoff adds one"
         ),
     };
+    let last_note = match &landing {
+        Some(t) => format!(
+            "the show ends on a ground grid ({:.1} m spacing{}): it lands with ORCA-3D in \
+             {:.1} s from recorded frame {last}, the last without pairs closer than κ; the \
+             recorded frames after it are not flown",
+            t.spacing_m,
+            if takeoff.is_some() {
+                ", the take-off's"
+            } else {
+                ""
+            },
+            t.duration_s,
+        ),
+        None => "the show ends in the air, on the last recorded frame: a drone landing straight \
+                 down from a 3D formation may descend onto one below it; --landing lands the \
+                 swarm on a ground grid instead"
+            .to_string(),
+    };
     let notes = vec![
         first_note,
+        last_note,
         format!(
             "distances are checked at every keypoint and halfway along every segment; the speeds \
              and the acceleration along the whole {}",
@@ -445,8 +544,7 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     );
     let skyc_path = options.out.join("show.skyc");
     write_zip(&skyc_path, |f| {
-        let takeoff_s = takeoff.as_ref().map(|t| t.duration_s);
-        skyc::write(f, &track, &velocities, l, &title, takeoff_s).map(drop)
+        skyc::write(f, &track, &velocities, l, &title, &phases).map(drop)
     })?;
     let blender_path = options.out.join("blender.zip");
     write_zip(&blender_path, |f| blender::write(f, &track).map(drop))?;
@@ -458,9 +556,18 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         })?;
         files.push(path);
     }
-    round_trip(&skyc_path, &lifted, h)?;
+    round_trip(&skyc_path, &expected, &times_ms)?;
     let figure_path = options.out.join("export.png");
-    figure::draw(&figure_path, &profile, l, kappa_m, &title)?;
+    figure::draw(
+        &figure_path,
+        &figure::Figure {
+            profile: &profile,
+            phases: &phases,
+            limits: l,
+            kappa_m,
+            title: &title,
+        },
+    )?;
 
     let (min_distance_frame, min_distance_m) = profile
         .min_distance_m
@@ -488,14 +595,16 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
                 .fold(f64::INFINITY, f64::min),
             top,
         ],
-        period_ms: track.period_ms,
+        period_ms: show_period_ms,
         duration_s: milli(track.duration_s()),
         auto_timed: options.duration_s.is_none(),
+        phases,
         curve,
         min_distance_m,
         min_distance_frame,
         checks,
         takeoff,
+        landing,
         profile,
         notes,
         files: {
@@ -512,9 +621,110 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     Ok(summary)
 }
 
-/// The played curves of a track and its period: Hermite velocities, the Crazyswarm pieces'
-/// accelerations (when asked), each segment's extremes per frame; the period is the shortest
-/// that keeps the limits, or `--duration`'s.
+/// The take-off and landing put around the recorded frames `first..=last`.
+struct Flights {
+    /// From the ground grid to recorded frame `first`.
+    takeoff: Option<Frames>,
+    /// From recorded frame `last` to the ground grid.
+    landing: Option<Frames>,
+    first: usize,
+    last: usize,
+}
+
+impl Flights {
+    /// Plans the flights `options` asks for: a take-off to the first recorded frame without
+    /// pairs closer than κ, a landing from the last (on the take-off's grid, when both).
+    fn plan(
+        path: &Path,
+        episode: u64,
+        recorded: &Track,
+        kappa_m: f64,
+        options: &ExportOptions,
+    ) -> Result<Self, ExportError> {
+        let n = recorded.frames.len();
+        let mut flights = Self {
+            takeoff: None,
+            landing: None,
+            first: 0,
+            last: n - 1,
+        };
+        if !(options.takeoff || options.landing) {
+            return Ok(flights);
+        }
+        // The flights step at the recorded show's own period (at least 0.1 s, so that a short
+        // --duration does not make them crawl).
+        let mut alone = recorded.clone();
+        let whole = 0..alone.segment_ms.len();
+        Timing::of(&mut alone, options, std::slice::from_ref(&whole));
+        let dt = alone.segment_s(0).max(0.1);
+        let no_formation = |which: &str| {
+            input(
+                path,
+                format!(
+                    "no frame of episode {episode} is free of pairs closer than κ = \
+                     {kappa_m:.2} m: there is no formation to {which}"
+                ),
+            )
+        };
+        let fly = |way, k: usize, closest, centre| {
+            fly_ground(
+                way,
+                &recorded.frames[k],
+                closest,
+                options,
+                kappa_m,
+                dt,
+                centre,
+            )
+        };
+        let mut centre = None;
+        if options.takeoff {
+            let (k, closest) =
+                clear_frame(recorded, kappa_m, 0..n).ok_or_else(|| no_formation("take off to"))?;
+            let (frames, c) = fly(Ground::TakeOff, k, closest, None)?;
+            (flights.first, flights.takeoff, centre) = (k, Some(frames), Some(c));
+        }
+        if options.landing {
+            let (k, closest) = clear_frame(recorded, kappa_m, (0..n).rev())
+                .ok_or_else(|| no_formation("land from"))?;
+            let (frames, _) = fly(Ground::Land, k, closest, centre)?;
+            (flights.last, flights.landing) = (k, Some(frames));
+        }
+        Ok(flights)
+    }
+
+    /// The show's keypoints: the take-off up to recorded frame `first`, the recorded frames
+    /// to `last`, the landing from there; what the `.skyc` must read back as (`lifted` for
+    /// the recorded frames); and each phase's first and last keypoint.
+    fn assemble(
+        &self,
+        recorded: &Track,
+        lifted: &Frames,
+    ) -> (Frames, Frames, Vec<(PhaseName, [usize; 2])>) {
+        let mut frames = Vec::new();
+        let mut expected = Vec::new();
+        let mut phases = Vec::new();
+        if let Some(f) = &self.takeoff {
+            phases.push((PhaseName::Takeoff, [0, f.len() - 1]));
+            frames.extend(f[..f.len() - 1].iter().cloned());
+            expected.extend(f[..f.len() - 1].iter().cloned());
+        }
+        let show_start = frames.len();
+        frames.extend(recorded.frames[self.first..=self.last].iter().cloned());
+        expected.extend(lifted[self.first..=self.last].iter().cloned());
+        phases.push((PhaseName::Show, [show_start, frames.len() - 1]));
+        if let Some(f) = &self.landing {
+            let start = frames.len() - 1;
+            frames.extend(f[1..].iter().cloned());
+            expected.extend(f[1..].iter().cloned());
+            phases.push((PhaseName::Landing, [start, frames.len() - 1]));
+        }
+        (frames, expected, phases)
+    }
+}
+
+/// The played curves of a track: Hermite velocities, the Crazyswarm pieces' accelerations
+/// (when asked) and each segment's extremes (m/s, m/s²), at the durations `of` gives it.
 struct Timing {
     velocities: Vec<Vec<[f64; 3]>>,
     accelerations: Option<Vec<Vec<[f64; 3]>>>,
@@ -522,27 +732,39 @@ struct Timing {
 }
 
 impl Timing {
-    fn of(track: &mut Track, options: &ExportOptions) -> Self {
-        let velocities = track.frame_velocities();
+    /// Measures the curves of `track` at its durations.
+    fn measure(track: &Track, crazyswarm: bool) -> Self {
+        let velocities = track.velocities();
         let mut segments = segment_extremes(track, &velocities);
-        let accelerations = options
-            .crazyswarm
-            .then(|| crazyswarm::frame_accelerations(track));
+        let accelerations = crazyswarm.then(|| crazyswarm::frame_accelerations(track));
         if let Some(a) = &accelerations {
             let pieces = crazyswarm::segment_extremes(track, &velocities, a);
             for (e, p) in segments.iter_mut().zip(&pieces) {
                 *e = e.max(p);
             }
         }
-        track.period_ms = match options.duration_s {
-            Some(d) => ((d * 1000.0 / (track.frames.len() - 1) as f64).round() as u64).max(1),
-            None => shortest_period_ms(&CurveExtremes::max_of(&segments), &options.limits),
-        };
         Self {
             velocities,
             accelerations,
             segments,
         }
+    }
+
+    /// Times `track`: each of `phases` (ranges of segments, in order) at the shortest period
+    /// that keeps the limits, or the whole track at `--duration`'s one period; and measures it.
+    fn of(track: &mut Track, options: &ExportOptions, phases: &[Range<usize>]) -> Self {
+        match options.duration_s {
+            Some(d) => {
+                let ms = (d * 1000.0 / track.segment_ms.len() as f64).round() as u64;
+                track.segment_ms.fill(ms.max(1));
+            }
+            None => {
+                time_phases(track, phases, &options.limits, |t| {
+                    Self::measure(t, options.crazyswarm).segments
+                });
+            }
+        }
+        Self::measure(track, options.crazyswarm)
     }
 }
 
@@ -557,13 +779,17 @@ fn closest_pair(
     f64::from(d.iter().copied().fold(f32::INFINITY, f32::min))
 }
 
-/// The first frame whose closest pair (at the keypoint) is at least `kappa_m` apart, and
-/// that pair's distance.
-fn first_clear_frame(track: &Track, kappa_m: f64) -> Option<(usize, f64)> {
+/// The first of `frames` (keypoint indices, in the order to try) whose closest pair is at
+/// least `kappa_m` apart, and that pair's distance.
+fn clear_frame(
+    track: &Track,
+    kappa_m: f64,
+    mut frames: impl Iterator<Item = usize>,
+) -> Option<(usize, f64)> {
     let mut nn = NearestNeighbours::default();
     let mut d = Vec::new();
-    track.frames.iter().enumerate().find_map(|(k, f)| {
-        let closest = closest_pair(&mut nn, &mut d, f.iter().copied());
+    frames.find_map(|k| {
+        let closest = closest_pair(&mut nn, &mut d, track.frames[k].iter().copied());
         (closest >= kappa_m).then_some((k, closest))
     })
 }
@@ -572,26 +798,40 @@ fn first_clear_frame(track: &Track, kappa_m: f64) -> Option<(usize, f64)> {
 /// corrections take the rest.
 const TAKEOFF_ACCEL_SHARE: f64 = 0.5;
 
-/// A take-off from a ground grid at altitude 0 to `goals` (whose closest pair is `closest`
-/// apart), one step per `dt`, keeping drones κ apart, at the slowest vertical or horizontal
-/// speed limit; millimetre keypoints, the goals last.
-fn fly_takeoff(
-    goals: &[[f64; 3]],
+/// Which way a ground flight goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Ground {
+    /// From the grid up to the formation.
+    TakeOff,
+    /// From the formation down to the grid.
+    Land,
+}
+
+/// A flight between a ground grid at altitude 0 (centred at `centre`, or under the formation)
+/// and `formation` (whose closest pair is `closest` apart), one step per `dt`, keeping drones
+/// κ apart, at the slowest vertical or horizontal speed limit: millimetre keypoints in flight
+/// order, the formation exactly at its end, and the grid's centre.
+fn fly_ground(
+    way: Ground,
+    formation: &[[f64; 3]],
     closest: f64,
-    spacing_m: f64,
+    options: &ExportOptions,
     kappa_m: f64,
     dt: f64,
-    l: &Limits,
-) -> Result<Vec<Vec<[f64; 3]>>, ExportError> {
+    centre: Option<[f64; 2]>,
+) -> Result<(Frames, [f64; 2]), ExportError> {
+    let (l, spacing_m) = (&options.limits, options.ground_spacing_m);
     let max_speed = l.max_speed_xy.min(l.max_speed_z_up).min(l.max_speed_z_down);
-    let top = goals.iter().map(|p| p[2]).fold(0.0f64, f64::max);
+    let top = formation.iter().map(|p| p[2]).fold(0.0f64, f64::max);
     // ORCA lets a pair in contact come slightly closer than 2·radius, and its corrections
     // change velocities faster than the preferred velocities do: keep margins on both. The
     // drones are kept 15 % beyond κ, or at the warning distance, but no farther apart than
     // the goals' closest pair (at least κ) or the ground grid allow.
-    let o = TakeoffOptions {
+    let o = GroundOptions {
         spacing_m: spacing_m as f32,
         ground_z: 0.0,
+        centre_xy: centre,
+        hover_m: options.hover_m as f32,
         radius_m: ((1.15 * kappa_m)
             .max(l.warn_distance_m)
             .min(0.99 * closest)
@@ -604,23 +844,38 @@ fn fly_takeoff(
         max_steps: ((10.0 * top / max_speed).max(600.0) / dt).ceil() as usize,
         threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let goals32: Vec<[f32; 3]> = goals.iter().map(|p| p.map(|c| c as f32)).collect();
-    let flight = takeoff::plan(&goals32, &o);
+    let formation32: Vec<[f32; 3]> = formation.iter().map(|p| p.map(|c| c as f32)).collect();
+    let (flight, phase) = match way {
+        Ground::TakeOff => (ground::take_off(&formation32, &o), "take-off"),
+        Ground::Land => (ground::land(&formation32, &o), "landing"),
+    };
     if !flight.arrived {
-        return Err(ExportError::Takeoff(format!(
-            "{} of {} drones had not reached the formation after {} steps of {dt:.3} s",
-            flight.stragglers,
-            goals.len(),
-            o.max_steps
-        )));
+        let to = match way {
+            Ground::TakeOff => "the formation",
+            Ground::Land => "the ground",
+        };
+        return Err(ExportError::Flight {
+            phase,
+            message: format!(
+                "{} of {} drones had not reached {to} after {} steps of {dt:.3} s",
+                flight.stragglers,
+                formation.len(),
+                o.max_steps
+            ),
+        });
     }
-    let mut frames: Vec<Vec<[f64; 3]>> = flight
+    let mut frames: Frames = flight
         .frames
         .iter()
         .map(|f| f.iter().map(|p| p.map(|c| milli(f64::from(c)))).collect())
         .collect();
-    *frames.last_mut().expect("a flight has frames") = goals.to_vec();
-    Ok(frames)
+    // The formation exactly, where the recorded show meets the flight.
+    let end = match way {
+        Ground::TakeOff => frames.len() - 1,
+        Ground::Land => 0,
+    };
+    frames[end] = formation.to_vec();
+    Ok((frames, flight.centre_xy))
 }
 
 fn input(path: &Path, message: String) -> ExportError {
@@ -770,6 +1025,26 @@ fn checks(
         });
     }
     checks.push(at_most("altitude", top, l.max_altitude_m, "m"));
+    let below: Vec<usize> = (0..profile.altitude_min_m.len())
+        .filter(|&k| profile.altitude_min_m[k] < -RESOLUTION_M)
+        .collect();
+    checks.push(Check {
+        name: "lowest altitude ≥ ground",
+        value: profile
+            .altitude_min_m
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min),
+        limit: 0.0,
+        kind: "min",
+        unit: "m",
+        level: Level::Error,
+        ok: below.is_empty(),
+        detail: match below.first() {
+            None => String::new(),
+            Some(k) => format!("{} frame(s) from frame {k}", below.len()),
+        },
+    });
     checks.push(at_most(
         "horizontal speed",
         curve.speed_xy,
@@ -808,16 +1083,20 @@ fn write_zip(
     std::fs::rename(&tmp, path).map_err(|e| output(e.to_string()))
 }
 
-/// Reads the written `.skyc` with the format's checker and compares its keypoints with the
-/// recording as scaled and lifted: same drones, times k·period, positions within 1 mm
-/// (show-formats.md §3.5, rule 5).
-fn round_trip(path: &Path, lifted: &[Vec<[f64; 3]>], period_s: f64) -> Result<(), ExportError> {
+/// Reads the written `.skyc` with the format's checker and compares its keypoints with
+/// `expected` (the recording as scaled and lifted, and the flights): same drones, times
+/// `times_ms`, positions within 1 mm (show-formats.md §3.5, rule 5).
+fn round_trip(
+    path: &Path,
+    expected: &[Vec<[f64; 3]>],
+    times_ms: &[u64],
+) -> Result<(), ExportError> {
     let fail = |message: String| ExportError::Output {
         path: path.to_path_buf(),
         message: format!("does not read back: {message}"),
     };
     let contents = skyc::check_file(path).map_err(fail)?;
-    let drones = lifted[0].len();
+    let drones = expected[0].len();
     if contents.keypoints.len() != drones {
         return Err(fail(format!(
             "{} drones, not {drones}",
@@ -825,12 +1104,12 @@ fn round_trip(path: &Path, lifted: &[Vec<[f64; 3]>], period_s: f64) -> Result<()
         )));
     }
     for (i, points) in contents.keypoints.iter().enumerate() {
-        if points.len() != lifted.len() {
+        if points.len() != expected.len() {
             return Err(fail(format!("drone {i} has {} keypoints", points.len())));
         }
         for (k, (t, p)) in points.iter().enumerate() {
-            let dt = (t - k as f64 * period_s).abs();
-            let dp = norm(sub(*p, lifted[k][i]));
+            let dt = (t - times_ms[k] as f64 / 1000.0).abs();
+            let dp = norm(sub(*p, expected[k][i]));
             if dt > 1e-6 || dp > 1e-3 {
                 return Err(fail(format!(
                     "drone {i} keypoint {k} is {dp:.4} m and {dt:.4} s from the recording"
@@ -843,17 +1122,29 @@ fn round_trip(path: &Path, lifted: &[Vec<[f64; 3]>], period_s: f64) -> Result<()
 
 /// The one-screen text of a summary.
 pub fn render(s: &ExportSummary) -> String {
+    let phases: Vec<String> = s
+        .phases
+        .iter()
+        .map(|p| {
+            format!(
+                "{} {:.1} s every {} ms",
+                p.name.as_str(),
+                p.duration_s,
+                p.period_ms
+            )
+        })
+        .collect();
     let mut out = format!(
-        "monitor export: {} drones, {} keypoints every {} ms ({:.1} s{}), scale {:.3} m/unit, \
-         κ {:.2} m — {}\n",
+        "monitor export: {} drones, {} keypoints, {:.1} s ({}{}), scale {:.3} m/unit, κ {:.2} m \
+         — {}\n",
         s.drones,
         s.keypoints,
-        s.period_ms,
         s.duration_s,
+        phases.join(", "),
         if s.auto_timed {
-            ", the shortest that keeps the limits"
+            ": the shortest that keep the limits"
         } else {
-            ", as asked"
+            ": as asked"
         },
         s.scale_m,
         s.kappa_m,

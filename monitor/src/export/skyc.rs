@@ -10,7 +10,7 @@ use std::path::Path;
 use base64::Engine;
 use serde_json::{Value, json};
 
-use super::{Limits, Track, milli};
+use super::{Limits, Phase, Track, milli};
 
 /// The show format version the loaders accept.
 const VERSION: u64 = 1;
@@ -103,13 +103,12 @@ pub fn drone_name(i: usize) -> String {
     format!("drone_{:04}", i + 1)
 }
 
-/// The `trajectory.json` of drone `i`: one keypoint per frame at t_k = k·period (relative to
-/// `takeoffTime` = 0), cubic Bézier segments from Hermite data (§3.3).
-fn trajectory(track: &Track, velocities: &[Vec<[f64; 3]>], i: usize) -> Value {
-    let h = track.period_s();
+/// The `trajectory.json` of drone `i`: one keypoint per frame at its time (`times_ms`, relative
+/// to `takeoffTime` = 0), cubic Bézier segments from Hermite data (§3.3).
+fn trajectory(track: &Track, velocities: &[Vec<[f64; 3]>], times_ms: &[u64], i: usize) -> Value {
     let mut points = Vec::with_capacity(track.frames.len());
     for (k, frame) in track.frames.iter().enumerate() {
-        let t = milli(k as f64 * h);
+        let t = times_ms[k] as f64 / 1000.0;
         if k == 0 {
             points.push(json!([t, point(frame[i]), []]));
             continue;
@@ -126,15 +125,15 @@ fn trajectory(track: &Track, velocities: &[Vec<[f64; 3]>], i: usize) -> Value {
 }
 
 /// Writes `track` as a `.skyc` archive to `w`: every drone white for the whole show, the
-/// limits in `settings.validation`, and `meta.segments` with the take-off, when the first
-/// `takeoff_s` seconds are one.
+/// limits in `settings.validation`, and `phases` as `meta.segments` (`takeoff`, `show`,
+/// `landing`).
 pub fn write<W: Write + Seek>(
     w: W,
     track: &Track,
     velocities: &[Vec<[f64; 3]>],
     limits: &Limits,
     title: &str,
-    takeoff_s: Option<f64>,
+    phases: &[Phase],
 ) -> zip::result::ZipResult<W> {
     let mut zip = zip::ZipWriter::new(w);
     let options = zip::write::SimpleFileOptions::default()
@@ -146,11 +145,14 @@ pub fn write<W: Write + Seek>(
             .encode(solid_light([255, 255, 255], duration_ms)),
     });
     let lights_text = serde_json::to_vec(&lights).expect("JSON values serialise");
+    let times_ms = track.times_ms();
     let mut drones = Vec::with_capacity(track.drones());
     for i in 0..track.drones() {
         let dir = format!("drones/{}", drone_name(i));
         zip.start_file(format!("{dir}/trajectory.json"), options)?;
-        zip.write_all(&serde_json::to_vec(&trajectory(track, velocities, i)).expect("JSON"))?;
+        zip.write_all(
+            &serde_json::to_vec(&trajectory(track, velocities, &times_ms, i)).expect("JSON"),
+        )?;
         zip.start_file(format!("{dir}/lights.json"), options)?;
         zip.write_all(&lights_text)?;
         drones.push(json!({
@@ -162,16 +164,19 @@ pub fn write<W: Write + Seek>(
             },
         }));
     }
-    let end = milli(track.duration_s());
+    let segments: serde_json::Map<String, Value> = phases
+        .iter()
+        .map(|p| {
+            let span = [milli(p.start_s), milli(p.start_s + p.duration_s)];
+            (p.name.as_str().to_string(), json!(span))
+        })
+        .collect();
     let show = json!({
         "version": VERSION,
         "environment": {"type": "outdoor"},
         "meta": {
             "title": title,
-            "segments": match takeoff_s {
-                Some(t) => json!({"takeoff": [0.0, milli(t)], "show": [milli(t), end]}),
-                None => json!({"show": [0.0, end]}),
-            },
+            "segments": segments,
         },
         "settings": {
             "validation": {

@@ -2,24 +2,25 @@ use std::io::{Cursor, Read, Write};
 
 use super::*;
 
-/// Two drones: drone 0 flies +x at `dx` m per frame, drone 1 climbs `dz` m per frame, 10 m apart.
+/// Two drones, 10 m apart, a keypoint a second: drone 0 flies +x at `dx` m per frame, drone 1
+/// climbs `dz` m per frame.
 fn straight(frames: usize, dx: f64, dz: f64) -> Track {
-    Track {
-        frames: (0..frames)
+    Track::uniform(
+        (0..frames)
             .map(|k| {
                 let k = k as f64;
                 vec![[k * dx, 0.0, 5.0], [0.0, 10.0, 5.0 + k * dz]]
             })
             .collect(),
-        period_ms: 1,
-    }
+        1000,
+    )
 }
 
 #[test]
 fn steady_flight_is_timed_by_its_speed() {
     // Speeds whose thirds are whole millimetres, so the stored control points are exact.
     let t = straight(11, 0.9, 0.6);
-    let v = t.frame_velocities();
+    let v = t.velocities();
     assert_eq!(v[0][0], [0.9, 0.0, 0.0]);
     assert!((v[5][1][2] - 0.6).abs() < 1e-12);
     let e = curve_extremes(&t, &v);
@@ -40,15 +41,15 @@ fn steady_flight_is_timed_by_its_speed() {
 fn the_curve_finds_a_climb_between_keypoints_and_the_acceleration_at_them() {
     // Up 3 m and back down: the keypoints' central difference is 0 at the top, so the curve's
     // fastest climb lies inside the first segment, above the one-sided 3 m per frame at frame 0.
-    let t = Track {
-        frames: vec![
+    let t = Track::uniform(
+        vec![
             vec![[0.0, 0.0, 0.0]],
             vec![[0.0, 0.0, 3.0]],
             vec![[0.0, 0.0, 0.0]],
         ],
-        period_ms: 1,
-    };
-    let v = t.frame_velocities();
+        1000,
+    );
+    let v = t.velocities();
     assert_eq!(v[1][0], [0.0, 0.0, 0.0]);
     let e = curve_extremes(&t, &v);
     // Segment 0 is P₀ = 0, c₁ = 1, c₂ = 3, P₃ = 3: z(u) = 3(u + u² − u³), z'(u) = 3 + 6u − 9u²,
@@ -64,10 +65,17 @@ fn the_curve_finds_a_climb_between_keypoints_and_the_acceleration_at_them() {
 #[test]
 fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
     let mut t = straight(6, 0.3, 0.1);
-    t.period_ms = 250;
-    let v = t.frame_velocities();
+    t.segment_ms.fill(250);
+    let v = t.velocities();
     let limits = Limits::default();
-    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &limits, "test", None)
+    let show = Phase {
+        name: PhaseName::Show,
+        keypoints: [0, 5],
+        period_ms: 250,
+        start_s: 0.0,
+        duration_s: 1.25,
+    };
+    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &limits, "test", &[show])
         .unwrap()
         .into_inner();
     let c = skyc::check(Cursor::new(&bytes)).unwrap();
@@ -90,7 +98,7 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
         .unwrap();
     let traj: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(traj["landingTime"], 1.25);
-    // Segment 1 of the climbing drone: c₁ = P₀ + V₀/3 with V₀ = 0.1 m per frame.
+    // Segment 1 of the climbing drone: c₁ = P₀ + h·V₀/3 with V₀ = 0.1 m per 0.25 s.
     let c1 = traj["points"][1][2][0].as_array().unwrap();
     assert!((c1[2].as_f64().unwrap() - (5.0 + 0.1 / 3.0)).abs() < 1e-3);
 }
@@ -119,15 +127,15 @@ fn with_file(bytes: &[u8], name: &str, edit: impl Fn(&mut serde_json::Value)) ->
 #[test]
 fn the_checker_refuses_what_the_loaders_refuse() {
     let mut t = straight(4, 0.3, 0.1);
-    t.period_ms = 100;
-    let v = t.frame_velocities();
+    t.segment_ms.fill(100);
+    let v = t.velocities();
     let good = skyc::write(
         Cursor::new(Vec::new()),
         &t,
         &v,
         &Limits::default(),
         "t",
-        Some(0.1),
+        &[],
     )
     .unwrap()
     .into_inner();
@@ -176,7 +184,7 @@ fn the_checker_refuses_what_the_loaders_refuse() {
 #[test]
 fn the_blender_archive_has_one_csv_per_drone_in_milliseconds() {
     let mut t = straight(3, 1.0, 0.5);
-    t.period_ms = 250;
+    t.segment_ms.fill(250);
     let bytes = blender::write(Cursor::new(Vec::new()), &t)
         .unwrap()
         .into_inner();
@@ -192,4 +200,94 @@ fn the_blender_archive_has_one_csv_per_drone_in_milliseconds() {
         "Time_msec,x,y,z,r,g,b\n0,0.000,10.000,5.000,255,255,255\n\
          250,0.000,10.000,5.500,255,255,255\n500,0.000,10.000,6.000,255,255,255\n"
     );
+}
+
+#[test]
+fn velocities_and_accelerations_are_exact_for_a_quadratic_flight_at_uneven_durations() {
+    // x = t² at t = 0, 1, 1.5 and 3.5 s: velocity 2t and acceleration 2 at the inner keypoints.
+    let times = [0.0, 1.0, 1.5, 3.5];
+    let t = Track {
+        frames: times.iter().map(|&t| vec![[t * t, 0.0, 5.0]]).collect(),
+        segment_ms: vec![1000, 500, 2000],
+    };
+    assert_eq!(t.times_ms(), [0, 1000, 1500, 3500]);
+    assert_eq!(t.duration_s(), 3.5);
+    let v = t.velocities();
+    for k in 1..3 {
+        assert!((v[k][0][0] - 2.0 * times[k]).abs() < 1e-12, "{:?}", v[k]);
+    }
+    // The ends take their segment's chord: 1 m in 1 s, 10 m in 2 s.
+    assert_eq!(v[0][0][0], 1.0);
+    assert_eq!(v[3][0][0], 5.0);
+    let a = crazyswarm::frame_accelerations(&t);
+    for ak in &a {
+        assert!((ak[0][0] - 2.0).abs() < 1e-12, "{ak:?}");
+    }
+}
+
+#[test]
+fn each_phase_gets_its_own_period_where_the_flight_is_smooth_across_their_boundary() {
+    // Along x, 0.6 m a keypoint for 10 segments, then 2.4 m for 10 (thirds of whole
+    // millimetres, so the stored control points are exact): at 10 m/s the first phase takes
+    // 60 ms a segment and the second 240 ms, and both fly at 10 m/s across the boundary.
+    let mut x = 0.0;
+    let mut frames = vec![vec![[0.0, 0.0, 5.0]]];
+    for k in 0..20 {
+        x += if k < 10 { 0.6 } else { 2.4 };
+        frames.push(vec![[x, 0.0, 5.0]]);
+    }
+    let mut t = Track::uniform(frames, 1);
+    let phases = [0..10, 10..20];
+    let l = Limits::default();
+    let mut rounds = 0;
+    let e = time_phases(&mut t, &phases, &l, |t| {
+        rounds += 1;
+        segment_extremes(t, &t.velocities())
+    });
+    assert_eq!(&t.segment_ms[..10], &[60; 10]);
+    assert_eq!(&t.segment_ms[10..], &[240; 10]);
+    assert!((t.duration_s() - 3.0).abs() < 1e-12);
+    // One measure of each phase alone, one of the track that finds both within the limits,
+    // and the returned extremes are the last.
+    assert_eq!(rounds, 3);
+    assert!(
+        e.iter()
+            .all(|e| (e.speed_xy - 10.0).abs() < 1e-9 && e.accel < 1e-9)
+    );
+    // At one period for the whole flight, the fourfold step in distance per keypoint is an
+    // acceleration, and keeping it under 4 m/s² takes more than six times as long.
+    let mut one = t.clone();
+    time_phases(&mut one, std::slice::from_ref(&(0..20)), &l, |t| {
+        segment_extremes(t, &t.velocities())
+    });
+    assert!(one.segment_ms.iter().all(|&h| h == one.segment_ms[0]));
+    assert!(
+        one.duration_s() > 6.0 * t.duration_s(),
+        "{:?}",
+        one.segment_ms
+    );
+}
+
+#[test]
+fn a_phase_that_starts_from_rest_is_slowed_until_its_first_segment_keeps_the_acceleration() {
+    // Five segments at rest, then 10 m a segment: the first moving segment accelerates from
+    // almost nothing, so the moving phase needs far more than its steady 1 s a segment.
+    let mut frames = vec![vec![[0.0, 0.0, 5.0]]; 6];
+    for k in 1..=10 {
+        frames.push(vec![[10.0 * k as f64, 0.0, 5.0]]);
+    }
+    let mut t = Track::uniform(frames, 1);
+    let l = Limits::default();
+    let e = time_phases(&mut t, &[0..5, 5..15], &l, |t| {
+        segment_extremes(t, &t.velocities())
+    });
+    assert!(e.iter().all(|e| limit_ratio(e, &l) <= 1.0 + 1e-9), "{e:?}");
+    let moving = t.segment_ms[5];
+    assert!(t.segment_ms[5..].iter().all(|&h| h == moving));
+    assert!(moving > 1000, "{moving} ms");
+    // A whole millisecond less breaks a limit somewhere in the moving phase.
+    let mut faster = t.clone();
+    faster.segment_ms[5..].fill(moving - 1);
+    let worst = CurveExtremes::max_of(&segment_extremes(&faster, &faster.velocities())[5..]);
+    assert!(limit_ratio(&worst, &l) > 1.0, "{worst:?}");
 }
