@@ -162,26 +162,33 @@ pub fn take_off(goals: &[V3], o: &GroundOptions) -> GroundFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(goals));
     let ground = ground_grid(goals, o.spacing_m, o.ground_z, centre_xy);
     let hover = lifted(&ground, o.hover_m);
-    let climb = fly(ground, &hover, centre_xy, o, o.max_steps);
+    let climb = fly(ground, &[], &hover, centre_xy, o, o.max_steps);
     if !climb.arrived {
         return climb;
     }
     let left = o.max_steps + 1 - climb.frames.len();
-    climb.then(fly(hover, goals, centre_xy, o, left))
+    climb.then(fly(hover, &[], goals, centre_xy, o, left))
 }
 
-/// Flies from `formation` to the grid at the hover height, and from there straight down to
-/// the ground.
-pub fn land(formation: &[V3], o: &GroundOptions) -> GroundFlight {
+/// Flies from `formation`, where the drones move at `velocities` (empty: at rest), to the grid
+/// at the hover height, and from there straight down to the ground.
+pub fn land(formation: &[V3], velocities: &[V3], o: &GroundOptions) -> GroundFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(formation));
     let ground = ground_grid(formation, o.spacing_m, o.ground_z, centre_xy);
     let hover = lifted(&ground, o.hover_m);
-    let approach = fly(formation.to_vec(), &hover, centre_xy, o, o.max_steps);
+    let approach = fly(
+        formation.to_vec(),
+        velocities,
+        &hover,
+        centre_xy,
+        o,
+        o.max_steps,
+    );
     if !approach.arrived {
         return approach;
     }
     let left = o.max_steps + 1 - approach.frames.len();
-    approach.then(fly(hover, &ground, centre_xy, o, left))
+    approach.then(fly(hover, &[], &ground, centre_xy, o, left))
 }
 
 /// `points` raised by `dz`.
@@ -202,9 +209,11 @@ impl GroundFlight {
     }
 }
 
-/// Flies from `start` to `goals` in at most `max_steps` steps.
+/// Flies from `start`, at `velocities` (empty: at rest), to `goals` in at most `max_steps`
+/// steps.
 fn fly(
     start: Vec<V3>,
+    velocities: &[V3],
     goals: &[V3],
     centre_xy: [f64; 2],
     o: &GroundOptions,
@@ -221,6 +230,9 @@ fn fly(
         index: NeighborIndex::Grid,
     };
     let mut sim = Simulator::new(params, o.threads, &start, [0.0; 3]);
+    if velocities.len() == start.len() {
+        sim.velocities_mut().copy_from_slice(velocities);
+    }
     let mut frames = vec![start];
     let remaining = |sim: &Simulator| {
         sim.positions()
@@ -354,7 +366,7 @@ mod tests {
             centre_xy: Some([32.5, 2.5]),
             ..options()
         };
-        let t = land(&formation, &o);
+        let t = land(&formation, &[], &o);
         assert!(t.arrived, "{} drones did not land", t.stragglers);
         assert_eq!(t.centre_xy, [32.5, 2.5]);
         assert_eq!(t.frames[0], formation);

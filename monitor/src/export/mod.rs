@@ -667,15 +667,7 @@ impl Flights {
             )
         };
         let fly = |way, k: usize, closest, centre| {
-            fly_ground(
-                way,
-                &recorded.frames[k],
-                closest,
-                options,
-                kappa_m,
-                dt,
-                centre,
-            )
+            fly_ground(way, recorded, k, closest, options, kappa_m, dt, centre)
         };
         let mut centre = None;
         if options.takeoff {
@@ -808,12 +800,15 @@ enum Ground {
 }
 
 /// A flight between a ground grid at altitude 0 (centred at `centre`, or under the formation)
-/// and `formation` (whose closest pair is `closest` apart), one step per `dt`, keeping drones
-/// κ apart, at the slowest vertical or horizontal speed limit: millimetre keypoints in flight
-/// order, the formation exactly at its end, and the grid's centre.
+/// and the formation of recorded frame `k` (whose closest pair is `closest` apart), one step
+/// per `dt`, keeping drones κ apart, at the slowest vertical or horizontal speed limit: a
+/// landing sets off at the velocities the recording arrives with. Returns millimetre keypoints
+/// in flight order, the formation exactly at its end, and the grid's centre.
+#[allow(clippy::too_many_arguments)]
 fn fly_ground(
     way: Ground,
-    formation: &[[f64; 3]],
+    recorded: &Track,
+    k: usize,
     closest: f64,
     options: &ExportOptions,
     kappa_m: f64,
@@ -821,6 +816,7 @@ fn fly_ground(
     centre: Option<[f64; 2]>,
 ) -> Result<(Frames, [f64; 2]), ExportError> {
     let (l, spacing_m) = (&options.limits, options.ground_spacing_m);
+    let formation = &recorded.frames[k];
     let max_speed = l.max_speed_xy.min(l.max_speed_z_up).min(l.max_speed_z_down);
     let top = formation.iter().map(|p| p[2]).fold(0.0f64, f64::max);
     // ORCA lets a pair in contact come slightly closer than 2·radius, and its corrections
@@ -847,7 +843,15 @@ fn fly_ground(
     let formation32: Vec<[f32; 3]> = formation.iter().map(|p| p.map(|c| c as f32)).collect();
     let (flight, phase) = match way {
         Ground::TakeOff => (ground::take_off(&formation32, &o), "take-off"),
-        Ground::Land => (ground::land(&formation32, &o), "landing"),
+        Ground::Land => {
+            let arriving: Vec<[f32; 3]> = match k.checked_sub(1) {
+                Some(j) => (0..formation.len())
+                    .map(|i| sub(formation[i], recorded.frames[j][i]).map(|c| (c / dt) as f32))
+                    .collect(),
+                None => Vec::new(),
+            };
+            (ground::land(&formation32, &arriving, &o), "landing")
+        }
     };
     if !flight.arrived {
         let to = match way {

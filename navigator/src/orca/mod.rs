@@ -331,6 +331,11 @@ impl Simulator {
         &self.velocities
     }
 
+    /// Current velocities, to set before a step (a flight that goes on from another).
+    pub fn velocities_mut(&mut self) -> &mut [V3] {
+        &mut self.velocities
+    }
+
     /// Preferred velocities, to set before a step.
     pub fn pref_velocities_mut(&mut self) -> &mut [V3] {
         &mut self.pref
