@@ -144,6 +144,12 @@ enum Cmd {
         /// avoidance manoeuvre reaches the ground
         #[arg(long, value_name = "M", default_value_t = 5.0)]
         hover_height: f64,
+        /// How the drones are lit: white; height (each drone coloured by its altitude in the
+        /// final formation, blue at the bottom to red at the top, faded in from white over the
+        /// recorded show and back to white over the landing); or one colour for the whole
+        /// show, RRGGBB in hexadecimal (e.g. ff8800)
+        #[arg(long, value_name = "DESIGN", default_value = "white")]
+        lights: export::lights::LightDesign,
         /// Output folder
         #[arg(long, value_name = "DIR", default_value = "out/export")]
         out: PathBuf,
@@ -171,6 +177,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         landing,
         ground_spacing,
         hover_height,
+        lights,
         out,
         json,
     }) = args.command
@@ -193,6 +200,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
             landing,
             ground_spacing_m: ground_spacing,
             hover_m: hover_height,
+            lights,
             out,
         };
         let summary = export::export(&run, &options).map_err(genswarms_monitor::Error::from)?;

@@ -86,6 +86,45 @@ def light_ops(code):
         ops += 1
 
 
+def light_colour(code):
+    """The colour a light program shows at show time t (ms), as a function: SET_* hold a colour,
+    FADE_TO_* fade linearly from the current one, SLEEP holds, END holds the last colour (the
+    opcodes the port writes and the plain ones around them; loops and WAIT_UNTIL raise)."""
+    spans, at, frame, current = [], 0, 0, (0, 0, 0)
+    targets = {5: 1, 6: 0, 7: 0, 9: 1, 10: 0, 11: 0}       # arguments before the duration
+    while True:
+        op = code[at]
+        at += 1
+        if op == 0:
+            break
+        if op in (4, 8):
+            colour = tuple(code[at:at + 3])
+            at += 3
+        elif op in targets:
+            g = code[at] if targets[op] else (0 if op in (6, 10) else 255)
+            at += targets[op]
+            colour = (g, g, g)
+        elif op in (1, 20, 21):
+            at += OPCODES[op][0]
+            continue
+        elif op == 2:
+            colour = current
+        else:
+            raise ValueError(f"light opcode {op} is not evaluated by this check")
+        duration, at = varuint(code, at)
+        start = current if op in (8, 9, 10, 11) else colour
+        spans.append((frame, frame + duration, np.array(start, float), np.array(colour, float)))
+        frame, current = frame + duration, colour
+
+    def at_time(t_ms):
+        f = t_ms / 20.0
+        for a, b, c0, c1 in spans:
+            if f < b:
+                return c0 + (c1 - c0) * (max(f, a) - a) / (b - a) if b > a else c1
+        return np.array(current, float)
+    return at_time
+
+
 def bezier_extremes(p0, c1, c2, p3, h, samples=256):
     """Largest horizontal speed, climb, descent (m/s) and acceleration (m/s²) over segments
     given as [segment, axis] arrays, of durations h [segment] (s)."""
@@ -181,6 +220,7 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
         errors.append(f"{len(drones)} drones, the recording has {recorded.shape[1]}")
         return report
     played = np.zeros((keypoints, len(drones), 3))
+    programs = []
     for i, drone in enumerate(drones):
         traj = resolve(drone["settings"]["trajectory"])
         points = traj["points"]
@@ -206,7 +246,9 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
         for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
             report[key] = max(report[key], float(v))
         lights = resolve(drone["settings"]["lights"])
-        report["light_ops"] = light_ops(base64.b64decode(lights["data"]))
+        code = base64.b64decode(lights["data"])
+        report["light_ops"] = light_ops(code)
+        programs.append(light_colour(code))
     segments = show["meta"]["segments"]
     for phase in summary["phases"]:
         a, b = phase["keypoints"]
@@ -233,6 +275,19 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     names = sorted(b.namelist())
     if len(names) != len(drones):
         errors.append(f"blender.zip has {len(names)} files for {len(drones)} drones")
+    # Every drone's Blender colours against its .skyc light program at the keypoint times.
+    report["max_light_error"] = 0.0
+    for i, name in enumerate(names[:len(programs)]):
+        table = np.loadtxt(io.TextIOWrapper(b.open(name), "ascii"), delimiter=",", skiprows=1,
+                           ndmin=2)
+        lit = np.array([programs[i](t) for t in table[:, 0]])
+        err = float(np.abs(table[:, 4:7] - lit).max())
+        report["max_light_error"] = max(report["max_light_error"], err)
+    if report["max_light_error"] > 3.0:
+        errors.append(f"blender.zip colours are {report['max_light_error']} from the light programs")
+    # How many colours the final formation shows, where the recorded show ends.
+    show_end_ms = 1000 * expected_times[lead + shown - 1]
+    report["colours"] = len({tuple(p(show_end_ms)) for p in programs})
     rows = list(csv.reader(io.TextIOWrapper(b.open("drone_0001.csv"), "ascii")))
     if rows[0][0] != "Time_msec" or len(rows) != keypoints + 1:
         errors.append(f"drone_0001.csv: header {rows[0]}, {len(rows) - 1} rows")

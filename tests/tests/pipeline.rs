@@ -233,6 +233,7 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     }
     assert!((summary["altitude_range_m"][0].as_f64().unwrap() - 2.0).abs() < 1e-9);
     assert!(summary["takeoff"].is_null() && summary["landing"].is_null());
+    assert_eq!(summary["lights"], "white");
     assert_eq!(summary["phases"].as_array().unwrap().len(), 1);
     assert_eq!(
         summary["profile"]["segments"].as_array().unwrap().len(),
@@ -246,7 +247,15 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     // same.
     let (done, out) = export(
         "export-takeoff",
-        &["--scale", "20", "--takeoff", "--landing", "--crazyswarm"],
+        &[
+            "--scale",
+            "20",
+            "--takeoff",
+            "--landing",
+            "--crazyswarm",
+            "--lights",
+            "height",
+        ],
     );
     done.assert_code(0);
     let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
@@ -287,7 +296,13 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     let py = python_export_check(s, &out);
     assert_eq!(py["drones"], 2048);
     assert_eq!(py["keypoints"], summary["keypoints"]);
-    assert_eq!(py["light_ops"], 1);
+    // Lit by height: white, then a fade to the drone's colour over the show and back to white
+    // over the landing; the Blender CSV's colours follow the same programs, and the final
+    // formation shows many colours.
+    assert_eq!(summary["lights"], "height");
+    assert_eq!(py["light_ops"], 4);
+    assert!(py["max_light_error"].as_f64().unwrap() <= 3.0, "{py}");
+    assert!(py["colours"].as_u64().unwrap() > 100, "{py}");
     assert!(
         (py["ground_spacing_m"].as_f64().unwrap() - 3.0).abs() < 1e-3,
         "{py}"
@@ -344,6 +359,14 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     assert!(
         done.stderr
             .contains("--scale = 0: must be a finite number > 0"),
+        "{}",
+        done.stderr
+    );
+    let (done, _) = export("export-lights", &["--lights", "orange"]);
+    done.assert_code(2);
+    assert!(
+        done.stderr
+            .contains("expected white, height or a colour RRGGBB"),
         "{}",
         done.stderr
     );

@@ -6,10 +6,11 @@ use std::fmt::Write as _;
 use std::io::{Seek, Write};
 
 use super::Track;
+use super::lights::Light;
 use super::skyc::drone_name;
 
-/// Writes `track` to `w`, every drone white.
-pub fn write<W: Write + Seek>(w: W, track: &Track) -> zip::result::ZipResult<W> {
+/// Writes `track` to `w`, each drone's colour at each keypoint from its light.
+pub fn write<W: Write + Seek>(w: W, track: &Track, lights: &[Light]) -> zip::result::ZipResult<W> {
     let mut zip = zip::ZipWriter::new(w);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
@@ -18,9 +19,10 @@ pub fn write<W: Write + Seek>(w: W, track: &Track) -> zip::result::ZipResult<W> 
     for i in 0..track.drones() {
         text.clear();
         text.push_str("Time_msec,x,y,z,r,g,b\n");
-        for (frame, t) in track.frames.iter().zip(&times) {
+        for (frame, &t) in track.frames.iter().zip(&times) {
             let [x, y, z] = frame[i];
-            writeln!(text, "{t},{x:.3},{y:.3},{z:.3},255,255,255").expect("writing to a String");
+            let [r, g, b] = lights[i].at(t);
+            writeln!(text, "{t},{x:.3},{y:.3},{z:.3},{r},{g},{b}").expect("writing to a String");
         }
         zip.start_file(format!("{}.csv", drone_name(i)), options)?;
         zip.write_all(text.as_bytes())?;

@@ -1,6 +1,6 @@
 //! `export.png`: the exported show against its limits over show time — closest pair, speeds,
-//! altitude — so that a failed check shows where and by how much; grey lines part the take-off,
-//! the show and the landing.
+//! altitude — so that a failed check shows where and by how much (grey lines part the
+//! take-off, the show and the landing), and the final formation as its lights colour it.
 
 use std::path::Path;
 
@@ -23,6 +23,10 @@ pub struct Figure<'a> {
     pub kappa_m: f64,
     /// The figure's title.
     pub title: &'a str,
+    /// The final recorded formation (m) and each drone's colour there.
+    pub formation: &'a [[f64; 3]],
+    /// One colour per drone of `formation`.
+    pub colours: &'a [[u8; 3]],
 }
 
 /// Draws `figure` to `path`.
@@ -64,7 +68,7 @@ fn series(
 
 fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
     let (p, l, kappa_m, title) = (f.profile, f.limits, f.kappa_m, f.title);
-    let root = BitMapBackend::new(path, (1500, 480)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1500, 920)).into_drawing_area();
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(40);
     head.draw_text(
@@ -72,7 +76,7 @@ fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
         &TextStyle::from(("sans-serif", 20).into_font()).color(&BLACK),
         (12, 8),
     )?;
-    let areas = body.split_evenly((1, 3));
+    let areas = body.split_evenly((2, 2));
     let t_end = p.time_s.last().copied().unwrap_or(1.0).max(1e-3);
     let (red, orange, blue, green, black) = (
         RGBColor(200, 30, 30),
@@ -186,6 +190,55 @@ fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
         red,
     )?;
     legend(&mut c).map_err(|e| e.to_string())?;
+    formation(&areas[3], f.formation, f.colours)?;
     root.present()?;
+    Ok(())
+}
+
+/// The final formation seen from the east (north to the right, altitude up, at one scale),
+/// each drone a dot in its colour on a night sky, the farther ones drawn first.
+fn formation(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    points: &[[f64; 3]],
+    colours: &[[u8; 3]],
+) -> DrawResult {
+    let span = |j: usize| {
+        let lo = points.iter().map(|p| p[j]).fold(f64::INFINITY, f64::min);
+        let hi = points
+            .iter()
+            .map(|p| p[j])
+            .fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi)
+    };
+    let ((x0, x1), (z0, z1)) = (span(0), span(2));
+    // One metre is as long across as up: pad the narrower axis to the panel's shape.
+    let (w, h) = area.dim_in_pixel();
+    let aspect = f64::from(w.max(1)) / f64::from(h.max(1));
+    let (cx, cz) = ((x0 + x1) / 2.0, (z0 + z1) / 2.0);
+    let half_z = ((z1 - z0).max((x1 - x0) / aspect) / 2.0).max(1.0) * 1.08;
+    let half_x = half_z * aspect;
+    let mut c = ChartBuilder::on(area)
+        .caption(
+            "final formation as lit, seen from the east",
+            ("sans-serif", 17),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(cx - half_x..cx + half_x, cz - half_z..cz + half_z)?;
+    c.configure_mesh()
+        .disable_mesh()
+        .x_desc("north (m)")
+        .y_desc("altitude (m)")
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    c.plotting_area().fill(&RGBColor(12, 14, 32))?;
+    let mut order: Vec<usize> = (0..points.len().min(colours.len())).collect();
+    // Seen from the east, the drones farthest west (largest y in NWU) are the farthest away.
+    order.sort_by(|&a, &b| points[b][1].total_cmp(&points[a][1]));
+    c.draw_series(order.into_iter().map(|i| {
+        let [r, g, b] = colours[i];
+        Circle::new((points[i][0], points[i][2]), 2, RGBColor(r, g, b).filled())
+    }))?;
     Ok(())
 }

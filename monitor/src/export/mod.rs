@@ -16,6 +16,7 @@ pub mod blender;
 pub mod crazyswarm;
 pub mod curve;
 pub mod figure;
+pub mod lights;
 pub mod skyc;
 
 use std::fs::File;
@@ -31,6 +32,7 @@ use genswarms_navigator::ground::{self, GroundOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
 use crate::report::{nearest_distances, read_recording};
+use lights::{LightDesign, ShowTimes};
 
 pub use curve::{
     CurveExtremes, Track, curve_extremes, limit_ratio, milli, segment_extremes, shortest_period_ms,
@@ -100,6 +102,8 @@ pub struct ExportOptions {
     /// Height above the ground at which a take-off or landing lines the drones up on the
     /// grid, climbing or descending straight between it and the ground (m).
     pub hover_m: f64,
+    /// How the drones are lit.
+    pub lights: LightDesign,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -309,6 +313,8 @@ pub struct ExportSummary {
     pub landing: Option<GroundFlight>,
     /// The same over show time.
     pub profile: Profile,
+    /// The light design (`white`, `height` or a colour `#rrggbb`).
+    pub lights: String,
     /// What the files do not cover.
     pub notes: Vec<String>,
     /// Files written.
@@ -542,12 +548,34 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         episode.episode,
         path.display()
     );
+    let show = phases
+        .iter()
+        .find(|p| p.name == PhaseName::Show)
+        .expect("every export has a show phase");
+    let light_times = ShowTimes {
+        show_start_ms: times_ms[show.keypoints[0]],
+        show_end_ms: times_ms[show.keypoints[1]],
+        end_ms: *times_ms.last().expect("a track has keypoints"),
+    };
+    let lights = lights::design(
+        options.lights,
+        &track.frames[show.keypoints[1]],
+        light_times,
+    );
     let skyc_path = options.out.join("show.skyc");
+    let info = skyc::ShowInfo {
+        lights: &lights,
+        limits: l,
+        title: &title,
+        phases: &phases,
+    };
     write_zip(&skyc_path, |f| {
-        skyc::write(f, &track, &velocities, l, &title, &phases).map(drop)
+        skyc::write(f, &track, &velocities, &info).map(drop)
     })?;
     let blender_path = options.out.join("blender.zip");
-    write_zip(&blender_path, |f| blender::write(f, &track).map(drop))?;
+    write_zip(&blender_path, |f| {
+        blender::write(f, &track, &lights).map(drop)
+    })?;
     let mut files = vec![skyc_path.clone(), blender_path];
     if let Some(a) = &accelerations {
         let path = options.out.join("crazyswarm.zip");
@@ -566,6 +594,11 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
             limits: l,
             kappa_m,
             title: &title,
+            formation: &track.frames[show.keypoints[1]],
+            colours: &lights
+                .iter()
+                .map(|light| light.at(light_times.show_end_ms))
+                .collect::<Vec<_>>(),
         },
     )?;
 
@@ -606,6 +639,11 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         takeoff,
         landing,
         profile,
+        lights: match options.lights {
+            LightDesign::White => "white".into(),
+            LightDesign::Height => "height".into(),
+            LightDesign::Solid([r, g, b]) => format!("#{r:02x}{g:02x}{b:02x}"),
+        },
         notes,
         files: {
             files.extend([figure_path, json_path.clone()]);

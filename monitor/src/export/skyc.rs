@@ -10,21 +10,13 @@ use std::path::Path;
 use base64::Engine;
 use serde_json::{Value, json};
 
+use super::lights::Light;
 use super::{Limits, Phase, Track, milli};
 
 /// The show format version the loaders accept.
 const VERSION: u64 = 1;
 /// The JavaScript loader's drone limit.
 pub const MAX_DRONES: usize = 5000;
-/// Light programs count time in frames of 20 ms (50 fps).
-const LIGHT_FRAME_MS: u64 = 20;
-
-/// The light program opcodes the writer uses (§3.4; [`parse_light`] knows them all).
-mod op {
-    pub const END: u8 = 0;
-    pub const SET_COLOR: u8 = 4;
-}
-
 /// Appends `v` as a varuint: 7 bits per byte, low group first, high bit = more bytes follow.
 pub fn put_varuint(out: &mut Vec<u8>, mut v: u64) {
     loop {
@@ -52,14 +44,6 @@ fn get_varuint(bytes: &[u8], at: &mut usize) -> Result<u64, String> {
         }
     }
     Err("a varuint longer than 64 bits".into())
-}
-
-/// A light program that shows one colour for `duration_ms` and ends.
-pub fn solid_light(rgb: [u8; 3], duration_ms: u64) -> Vec<u8> {
-    let mut code = vec![op::SET_COLOR, rgb[0], rgb[1], rgb[2]];
-    put_varuint(&mut code, duration_ms.div_ceil(LIGHT_FRAME_MS));
-    code.push(op::END);
-    code
 }
 
 /// Parses a light program with the opcode table of §3.4; returns the number of opcodes before
@@ -124,37 +108,51 @@ fn trajectory(track: &Track, velocities: &[Vec<[f64; 3]>], times_ms: &[u64], i: 
     })
 }
 
-/// Writes `track` as a `.skyc` archive to `w`: every drone white for the whole show, the
-/// limits in `settings.validation`, and `phases` as `meta.segments` (`takeoff`, `show`,
-/// `landing`).
+/// What a `.skyc` holds besides the trajectories: the drones' lights, the limits (written to
+/// `settings.validation`), the title and the phases (written to `meta.segments`: `takeoff`,
+/// `show`, `landing`).
+pub struct ShowInfo<'a> {
+    /// One light per drone.
+    pub lights: &'a [Light],
+    /// The limits checked.
+    pub limits: &'a Limits,
+    /// `meta.title`.
+    pub title: &'a str,
+    /// Take-off, show and landing.
+    pub phases: &'a [Phase],
+}
+
+/// Writes `track` (its Hermite `velocities`) and `info` as a `.skyc` archive to `w` (one
+/// drone per light).
 pub fn write<W: Write + Seek>(
     w: W,
     track: &Track,
     velocities: &[Vec<[f64; 3]>],
-    limits: &Limits,
-    title: &str,
-    phases: &[Phase],
+    info: &ShowInfo<'_>,
 ) -> zip::result::ZipResult<W> {
+    let ShowInfo {
+        lights,
+        limits,
+        title,
+        phases,
+    } = *info;
     let mut zip = zip::ZipWriter::new(w);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
-    let duration_ms = (track.duration_s() * 1000.0).round() as u64;
-    let lights = json!({
-        "version": VERSION,
-        "data": base64::engine::general_purpose::STANDARD
-            .encode(solid_light([255, 255, 255], duration_ms)),
-    });
-    let lights_text = serde_json::to_vec(&lights).expect("JSON values serialise");
     let times_ms = track.times_ms();
     let mut drones = Vec::with_capacity(track.drones());
-    for i in 0..track.drones() {
+    for (i, light) in lights.iter().enumerate().take(track.drones()) {
         let dir = format!("drones/{}", drone_name(i));
         zip.start_file(format!("{dir}/trajectory.json"), options)?;
         zip.write_all(
             &serde_json::to_vec(&trajectory(track, velocities, &times_ms, i)).expect("JSON"),
         )?;
+        let light = json!({
+            "version": VERSION,
+            "data": base64::engine::general_purpose::STANDARD.encode(light.bytecode()),
+        });
         zip.start_file(format!("{dir}/lights.json"), options)?;
-        zip.write_all(&lights_text)?;
+        zip.write_all(&serde_json::to_vec(&light).expect("JSON values serialise"))?;
         drones.push(json!({
             "type": "generic",
             "settings": {
@@ -334,9 +332,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn varuints_follow_the_format_example() {
-        // show-formats.md §3.4: a 10 s solid colour is `04 r g b F4 03 00`.
-        assert_eq!(solid_light([1, 2, 3], 10_000), [4, 1, 2, 3, 0xF4, 0x03, 0]);
+    fn varuints_round_trip() {
         for v in [
             0u64,
             1,
@@ -357,7 +353,7 @@ mod tests {
 
     #[test]
     fn the_light_parser_follows_the_opcode_table() {
-        assert_eq!(parse_light(&solid_light([255, 0, 0], 60_000)), Ok(1));
+        assert_eq!(parse_light(&[4, 255, 0, 0, 0xB8, 0x17, 0]), Ok(1));
         // NOP, SLEEP 5, FADE_TO_GRAY 9 for 300 frames (varuint AC 02), LOOP_BEGIN 0, LOOP_END, END
         assert_eq!(
             parse_light(&[1, 2, 5, 9, 9, 0xAC, 0x02, 12, 0, 13, 0]),

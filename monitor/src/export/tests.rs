@@ -75,7 +75,22 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
         start_s: 0.0,
         duration_s: 1.25,
     };
-    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &limits, "test", &[show])
+    let white = lights::design(
+        LightDesign::White,
+        &t.frames[5],
+        ShowTimes {
+            show_start_ms: 0,
+            show_end_ms: 1250,
+            end_ms: 1250,
+        },
+    );
+    let info = skyc::ShowInfo {
+        lights: &white,
+        limits: &limits,
+        title: "test",
+        phases: &[show],
+    };
+    let bytes = skyc::write(Cursor::new(Vec::new()), &t, &v, &info)
         .unwrap()
         .into_inner();
     let c = skyc::check(Cursor::new(&bytes)).unwrap();
@@ -129,16 +144,21 @@ fn the_checker_refuses_what_the_loaders_refuse() {
     let mut t = straight(4, 0.3, 0.1);
     t.segment_ms.fill(100);
     let v = t.velocities();
-    let good = skyc::write(
-        Cursor::new(Vec::new()),
-        &t,
-        &v,
-        &Limits::default(),
-        "t",
-        &[],
-    )
-    .unwrap()
-    .into_inner();
+    let white = vec![
+        lights::Light {
+            keys: vec![(0, lights::WHITE), (300, lights::WHITE)],
+        };
+        2
+    ];
+    let info = skyc::ShowInfo {
+        lights: &white,
+        limits: &Limits::default(),
+        title: "t",
+        phases: &[],
+    };
+    let good = skyc::write(Cursor::new(Vec::new()), &t, &v, &info)
+        .unwrap()
+        .into_inner();
     let traj = "drones/drone_0001/trajectory.json";
     let cases: Vec<(Vec<u8>, &str)> = vec![
         (
@@ -185,7 +205,16 @@ fn the_checker_refuses_what_the_loaders_refuse() {
 fn the_blender_archive_has_one_csv_per_drone_in_milliseconds() {
     let mut t = straight(3, 1.0, 0.5);
     t.segment_ms.fill(250);
-    let bytes = blender::write(Cursor::new(Vec::new()), &t)
+    // Drone 1 fades from white to black over the first segment and holds.
+    let lit = [
+        lights::Light {
+            keys: vec![(0, lights::WHITE), (500, lights::WHITE)],
+        },
+        lights::Light {
+            keys: vec![(0, lights::WHITE), (250, [0, 0, 0])],
+        },
+    ];
+    let bytes = blender::write(Cursor::new(Vec::new()), &t, &lit)
         .unwrap()
         .into_inner();
     let mut zip = zip::ZipArchive::new(Cursor::new(bytes)).unwrap();
@@ -198,7 +227,7 @@ fn the_blender_archive_has_one_csv_per_drone_in_milliseconds() {
     assert_eq!(
         text,
         "Time_msec,x,y,z,r,g,b\n0,0.000,10.000,5.000,255,255,255\n\
-         250,0.000,10.000,5.500,255,255,255\n500,0.000,10.000,6.000,255,255,255\n"
+         250,0.000,10.000,5.500,0,0,0\n500,0.000,10.000,6.000,0,0,0\n"
     );
 }
 
