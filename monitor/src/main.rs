@@ -141,7 +141,8 @@ enum Cmd {
         ground_spacing: f64,
         /// Height above the ground at which --takeoff and --landing line the drones up on the
         /// grid (m): they climb and descend straight between it and the ground, so that no
-        /// avoidance manoeuvre reaches the ground
+        /// avoidance manoeuvre reaches the ground. A flight whose avoidance still comes within
+        /// 1 m of the ground is planned again from a higher grid (export.json says how high)
         #[arg(long, value_name = "M", default_value_t = 5.0)]
         hover_height: f64,
         /// How the drones are lit: white; height (each drone coloured by its altitude in the

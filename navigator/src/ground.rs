@@ -34,7 +34,8 @@ pub struct GroundOptions {
     pub ground_z: f32,
     /// Centre of the ground grid (m); `None`: under the formation's centroid.
     pub centre_xy: Option<[f64; 2]>,
-    /// Height above the ground at which the drones line up on the grid (m).
+    /// Height above the ground at which the drones line up on the grid (m), at least: see
+    /// [`GroundFlight::hover_m`].
     pub hover_m: f32,
     /// ORCA agent radius (m): the flight keeps centres 2·radius apart.
     pub radius_m: f32,
@@ -62,6 +63,9 @@ pub struct GroundFlight {
     pub stragglers: usize,
     /// Centre of the ground grid (m).
     pub centre_xy: [f64; 2],
+    /// Height of the hover grid above the ground (m): the asked one, or higher where ORCA's
+    /// avoidance came closer than [`CLEARANCE_M`] to the ground.
+    pub hover_m: f32,
 }
 
 /// Distance from a goal at which a drone counts as arrived (m).
@@ -161,13 +165,17 @@ fn preferred(p: V3, v: V3, goal: V3, o: &GroundOptions) -> V3 {
 pub fn take_off(goals: &[V3], o: &GroundOptions) -> GroundFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(goals));
     let ground = ground_grid(goals, o.spacing_m, o.ground_z, centre_xy);
-    let hover = lifted(&ground, o.hover_m);
-    let climb = fly(ground, &[], &hover, centre_xy, o, o.max_steps);
-    if !climb.arrived {
-        return climb;
-    }
-    let left = o.max_steps + 1 - climb.frames.len();
-    climb.then(fly(hover, &[], goals, centre_xy, o, left))
+    clear_of_ground(o, |hover_m| {
+        let hover = lifted(&ground, hover_m);
+        let climb = fly(ground.clone(), &[], &hover, centre_xy, o, o.max_steps);
+        if !climb.arrived {
+            return (climb, None);
+        }
+        let left = o.max_steps + 1 - climb.frames.len();
+        let leg = fly(hover, &[], goals, centre_xy, o, left);
+        let lowest = lowest(&leg.frames);
+        (climb.then(leg), Some(lowest))
+    })
 }
 
 /// Flies from `formation`, where the drones move at `velocities` (empty: at rest), to the grid
@@ -175,20 +183,59 @@ pub fn take_off(goals: &[V3], o: &GroundOptions) -> GroundFlight {
 pub fn land(formation: &[V3], velocities: &[V3], o: &GroundOptions) -> GroundFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(formation));
     let ground = ground_grid(formation, o.spacing_m, o.ground_z, centre_xy);
-    let hover = lifted(&ground, o.hover_m);
-    let approach = fly(
-        formation.to_vec(),
-        velocities,
-        &hover,
-        centre_xy,
-        o,
-        o.max_steps,
-    );
-    if !approach.arrived {
-        return approach;
+    clear_of_ground(o, |hover_m| {
+        let hover = lifted(&ground, hover_m);
+        let start = formation.to_vec();
+        let approach = fly(start, velocities, &hover, centre_xy, o, o.max_steps);
+        if !approach.arrived {
+            return (approach, None);
+        }
+        let lowest = lowest(&approach.frames);
+        let left = o.max_steps + 1 - approach.frames.len();
+        (
+            approach.then(fly(hover, &[], &ground, centre_xy, o, left)),
+            Some(lowest),
+        )
+    })
+}
+
+/// The least height above the ground of a drone flying with ORCA (m): closer, the flight is
+/// planned again from a higher hover grid.
+pub const CLEARANCE_M: f32 = 1.0;
+
+/// Times a flight is planned again from a higher hover grid before it is returned as it is.
+const HOVER_TRIES: usize = 5;
+
+/// Plans `flight(hover_m)` (the flight, and the lowest altitude of its ORCA part when it
+/// arrived) from `o.hover_m` up: ORCA's avoidance can dip a drone below its path, by more
+/// than the hover height in a crowded landing, so while a plan comes closer than
+/// [`CLEARANCE_M`] to the ground the hover grid is raised by twice the shortfall.
+fn clear_of_ground(
+    o: &GroundOptions,
+    mut flight: impl FnMut(f32) -> (GroundFlight, Option<f32>),
+) -> GroundFlight {
+    let mut hover_m = o.hover_m;
+    for _ in 0..HOVER_TRIES {
+        let (mut plan, lowest) = flight(hover_m);
+        plan.hover_m = hover_m;
+        let shortfall = lowest.map_or(0.0, |z| o.ground_z + CLEARANCE_M - z);
+        if shortfall <= 0.0 {
+            return plan;
+        }
+        hover_m += 2.0 * shortfall;
     }
-    let left = o.max_steps + 1 - approach.frames.len();
-    approach.then(fly(hover, &[], &ground, centre_xy, o, left))
+    let (mut plan, _) = flight(hover_m);
+    plan.hover_m = hover_m;
+    plan
+}
+
+/// The lowest altitude in `frames`.
+fn lowest(frames: &[Vec<V3>]) -> f32 {
+    frames
+        .iter()
+        .flatten()
+        .map(|p| p[2])
+        .fold(f32::INFINITY, f32::min)
 }
 
 /// `points` raised by `dz`.
@@ -205,6 +252,7 @@ impl GroundFlight {
             arrived: next.arrived,
             stragglers: next.stragglers,
             centre_xy: next.centre_xy,
+            hover_m: self.hover_m,
         }
     }
 }
@@ -261,6 +309,7 @@ fn fly(
         arrived: left == 0,
         stragglers: left,
         centre_xy,
+        hover_m: o.hover_m,
     }
 }
 

@@ -5,8 +5,8 @@ Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` a
 CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
 export.json says; with a take-off, the keypoints before the recorded show start on the
-ground, and with a landing the ones after it end there), keypoint times (each phase at its own
-period), control lists, the light programs' opcodes, the speeds and
+ground, and with a landing the ones after it end there), keypoint times (the segments'
+durations export.json lists, the recorded show at one period), control lists, the light programs' opcodes and colours, the speeds and
 accelerations along the cubic Bézier segments, sampled densely, and with --crazyswarm every
 polynomial piece. Prints a JSON report:
 
@@ -191,13 +191,19 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     last = len(recorded) - 1 - (landing["replaced_frames"] if landing else 0)
     shown = last - first + 1
     keypoints = lead + shown + (landing["keypoints"] - 1 if landing else 0)
-    # Segment durations (s) from the phases' periods.
-    durations = np.zeros(keypoints - 1)
+    # Segment durations (s), as export.json lists them; the phases' shortest and longest must
+    # bound their segments, and the recorded show plays at one pace.
+    durations = np.array(summary["profile"]["segment_ms"], dtype=float) / 1000.0
+    if len(durations) != keypoints - 1 or (durations <= 0).any():
+        errors.append(f"{len(durations)} segment durations for {keypoints} keypoints")
+        return report
     for phase in summary["phases"]:
         a, b = phase["keypoints"]
-        durations[a:b] = phase["period_ms"] / 1000.0
-    if (durations <= 0).any():
-        errors.append(f"the phases {summary['phases']} do not cover the {keypoints} keypoints")
+        lo, hi = phase["segment_ms"]
+        h = 1000 * durations[a:b]
+        if abs(h.min() - lo) > 0.5 or abs(h.max() - hi) > 0.5 or \
+                (phase["pace"] == "even" and lo != hi):
+            errors.append(f"phase {phase} does not match its segments {h.min()}–{h.max()} ms")
     expected_times = np.concatenate([[0.0], np.cumsum(durations)])
 
     z = zipfile.ZipFile(skyc_path)
@@ -236,7 +242,7 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
         report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
         times = np.array([p[0] for p in points])
         if np.abs(times - expected_times).max() > 1e-6:
-            errors.append(f"drone {i}: keypoint times are not the phases' periods")
+            errors.append(f"drone {i}: keypoint times are not the segments' durations")
         controls = [p[2] for p in points[1:]]
         if any(len(c) != 2 for c in controls):
             errors.append(f"drone {i}: a segment without two control points")

@@ -277,7 +277,8 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
         lead + (last - first + 1) + tail
     );
     assert_eq!(summary["altitude_range_m"][0], 0.0);
-    // Three phases, end to end, each at its own period; the show's is `period_ms`.
+    // Three phases, end to end: the flights step as fast as the limits allow, the recorded
+    // show at one period, `period_ms`.
     let phases = summary["phases"].as_array().unwrap();
     let names: Vec<&str> = phases.iter().map(|p| p["name"].as_str().unwrap()).collect();
     assert_eq!(names, ["takeoff", "show", "landing"]);
@@ -292,7 +293,17 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     }
     assert_eq!(end.0 + 1, summary["keypoints"].as_u64().unwrap());
     assert!((end.1 - summary["duration_s"].as_f64().unwrap()).abs() < 1e-3);
-    assert_eq!(phases[1]["period_ms"], summary["period_ms"]);
+    assert_eq!(phases[1]["pace"], "even");
+    assert_eq!(phases[1]["segment_ms"][0], summary["period_ms"]);
+    assert_eq!(phases[1]["segment_ms"][1], summary["period_ms"]);
+    for p in [&phases[0], &phases[2]] {
+        assert_eq!(p["pace"], "free", "{p}");
+        assert!(
+            p["segment_ms"][0].as_u64() <= p["segment_ms"][1].as_u64(),
+            "{p}"
+        );
+    }
+    assert!(takeoff["hover_m"].as_f64().unwrap() >= 5.0, "{takeoff}");
     let py = python_export_check(s, &out);
     assert_eq!(py["drones"], 2048);
     assert_eq!(py["keypoints"], summary["keypoints"]);

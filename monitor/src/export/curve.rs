@@ -232,47 +232,142 @@ pub fn shortest_period_ms(e: &CurveExtremes, limits: &Limits) -> u64 {
     ((limit_ratio(e, limits) * 1000.0 - 1e-9).ceil() as u64).max(1)
 }
 
-/// Rounds of [`time_phases`] before it gives the whole track one period.
-const TIMING_ROUNDS: usize = 50;
+/// How much further than its breach a free segment is slowed.
+const FREE_MARGIN: f64 = 0.02;
 
-/// Gives each phase of `track` (a range of its segments, the phases in order and covering
-/// them all) the shortest whole-millisecond period that keeps `limits` on its segments;
-/// `measure` returns every segment's extremes (m/s, m/s²) at a track's durations, and the
-/// last measure of `track` is returned.
+/// Rounds of [`time_phases`] before it gives the whole track one period.
+const TIMING_ROUNDS: usize = 60;
+
+/// The most a free phase's segment may last longer than its neighbour: sudden changes of pace
+/// are accelerations.
+pub const NEIGHBOUR_RATIO: f64 = 1.15;
+
+/// How a phase's segments are timed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Pace {
+    /// One period for all its segments: a recorded show, whose frames are the flow's even
+    /// steps, plays at one pace.
+    Even,
+    /// Each segment as short as the limits allow, neighbours within [`NEIGHBOUR_RATIO`] of
+    /// each other: a planned flight, whose steps are the planner's.
+    Free,
+}
+
+/// A phase to time: a range of a track's segments and its pace.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TimedPhase {
+    /// Its segments.
+    pub segments: Range<usize>,
+    /// How they are timed.
+    pub pace: Pace,
+}
+
+/// Lengthens durations so that no segment lasts more than [`NEIGHBOUR_RATIO`] times its
+/// neighbour: each becomes the largest of h_j / ratio^|k − j| over the phase.
+fn smooth(h: &mut [u64]) {
+    let up = |a: u64| (a as f64 / NEIGHBOUR_RATIO).ceil() as u64;
+    for k in 1..h.len() {
+        h[k] = h[k].max(up(h[k - 1]));
+    }
+    for k in (0..h.len().saturating_sub(1)).rev() {
+        h[k] = h[k].max(up(h[k + 1]));
+    }
+}
+
+/// Times `track` phase by phase (the phases in order, covering its segments): each segment of
+/// an even phase gets the phase's shortest whole-millisecond period that keeps `limits`, each
+/// of a free phase its own; `measure` returns every segment's extremes (m/s, m/s²) at a track's
+/// durations, and the last measure of `track` is returned.
 ///
-/// Each phase starts at the period it would have alone (its keypoints as a track of their
-/// own, measured at one second a segment, where every segment scales exactly with the
-/// period). Where two phases meet, the keypoint takes its velocity from both, so the whole
-/// track is measured again and a phase whose segments break a limit is slowed, until none
-/// does. Should that not settle, the whole track gets one period, where all segments scale
-/// together.
+/// Each phase starts from its keypoints measured as a track of their own, at one second a
+/// segment, where every segment's extremes scale exactly with its duration: an even phase
+/// takes the period its worst segment needs, a free phase each segment's need, smoothed.
+/// Where two phases (or two free segments) meet, a keypoint's velocity mixes both sides, so
+/// the whole track is measured again, and an even phase, or a free segment, that still breaks
+/// a limit is slowed, until none does; an even phase's end segment beside a free phase is
+/// eased by slowing the free phase's step next to it instead. Should that not settle, the whole track gets one
+/// period, where all segments scale together.
 pub fn time_phases(
     track: &mut Track,
-    phases: &[Range<usize>],
+    phases: &[TimedPhase],
     limits: &Limits,
     mut measure: impl FnMut(&Track) -> Vec<CurveExtremes>,
 ) -> Vec<CurveExtremes> {
-    let worst =
-        |e: &[CurveExtremes], phase: &Range<usize>| CurveExtremes::max_of(&e[phase.clone()]);
-    let mut periods: Vec<u64> = phases
-        .iter()
-        .map(|p| {
-            let alone = Track::uniform(track.frames[p.start..=p.end].to_vec(), 1000);
-            shortest_period_ms(&CurveExtremes::max_of(&measure(&alone)), limits)
-        })
-        .collect();
-    for _ in 0..TIMING_ROUNDS {
-        for (p, &ms) in phases.iter().zip(&periods) {
-            track.segment_ms[p.clone()].fill(ms);
+    for p in phases {
+        let r = &p.segments;
+        let alone = Track::uniform(track.frames[r.start..=r.end].to_vec(), 1000);
+        let e = measure(&alone);
+        let h = &mut track.segment_ms[r.clone()];
+        match p.pace {
+            Pace::Even => h.fill(shortest_period_ms(&CurveExtremes::max_of(&e), limits)),
+            Pace::Free => {
+                for (h, e) in h.iter_mut().zip(&e) {
+                    *h = shortest_period_ms(e, limits);
+                }
+                smooth(h);
+            }
         }
+    }
+    let slower = |ms: u64, r: f64| (ms + 1).max((ms as f64 * r).ceil() as u64);
+    // A free segment is slowed a little beyond its breach: slowing it changes the velocity it
+    // shares with its neighbours, and without the margin they breach by a hair in turn, round
+    // after round.
+    let free_margin = 1.0 + FREE_MARGIN;
+    let free = |i: Option<usize>| i.and_then(|i| phases.get(i)).map(|p| p.pace) == Some(Pace::Free);
+    for _ in 0..TIMING_ROUNDS {
         let e = measure(track);
         let mut settled = true;
-        for (p, ms) in phases.iter().zip(periods.iter_mut()) {
-            let r = limit_ratio(&worst(&e, p), limits);
-            if r > 1.0 + 1e-9 {
-                *ms = (*ms + 1).max((*ms as f64 * r).ceil() as u64);
+        // Slowing segment k by the ratio of its own breach.
+        let mut slow = |track: &mut Track, k: usize, ratio: f64| {
+            if ratio > 1.0 + 1e-9 {
+                track.segment_ms[k] = slower(track.segment_ms[k], ratio);
                 settled = false;
             }
+        };
+        for (i, p) in phases.iter().enumerate() {
+            let r = p.segments.clone();
+            if r.is_empty() {
+                continue;
+            }
+            match p.pace {
+                Pace::Even => {
+                    // An end segment beside a free phase is eased from that side: a longer
+                    // neighbouring step brings the shared keypoint's velocity to this
+                    // phase's own, where the phase alone keeps the limits.
+                    let (mut own, last) = (r.clone(), r.end - 1);
+                    let ease =
+                        |track: &mut Track, slow: &mut dyn FnMut(&mut Track, usize, f64), k, at| {
+                            let ratio = limit_ratio(&e[at], limits);
+                            if ratio > 1.0 + 1e-9 {
+                                slow(track, k, ratio * free_margin);
+                            }
+                        };
+                    if free(i.checked_sub(1)) {
+                        ease(track, &mut slow, r.start - 1, r.start);
+                        own.start += 1;
+                    }
+                    if free(Some(i + 1)) && last >= own.start {
+                        ease(track, &mut slow, last + 1, last);
+                        own.end -= 1;
+                    }
+                    let ratio = limit_ratio(&CurveExtremes::max_of(&e[own.clone()]), limits);
+                    slow(track, r.start, ratio);
+                    let ms = track.segment_ms[r.start];
+                    track.segment_ms[r].fill(ms);
+                }
+                Pace::Free => {
+                    for k in r {
+                        let ratio = limit_ratio(&e[k], limits);
+                        if ratio > 1.0 + 1e-9 {
+                            slow(track, k, ratio * free_margin);
+                        }
+                    }
+                }
+            }
+        }
+        for p in phases.iter().filter(|p| p.pace == Pace::Free) {
+            smooth(&mut track.segment_ms[p.segments.clone()]);
         }
         if settled {
             return e;

@@ -35,8 +35,8 @@ use crate::report::{nearest_distances, read_recording};
 use lights::{LightDesign, ShowTimes};
 
 pub use curve::{
-    CurveExtremes, Track, curve_extremes, limit_ratio, milli, segment_extremes, shortest_period_ms,
-    time_phases,
+    CurveExtremes, Pace, TimedPhase, Track, curve_extremes, limit_ratio, milli, segment_extremes,
+    shortest_period_ms, time_phases,
 };
 use curve::{norm, sub};
 
@@ -192,7 +192,8 @@ fn at_most(name: &'static str, value: f64, limit: f64, unit: &'static str) -> Ch
         kind: "max",
         unit,
         level: Level::Error,
-        ok: value <= limit,
+        // The timing stops within float rounding of a limit.
+        ok: value <= limit * (1.0 + 1e-9),
         detail: String::new(),
     }
 }
@@ -202,6 +203,8 @@ fn at_most(name: &'static str, value: f64, limit: f64, unit: &'static str) -> Ch
 pub struct Profile {
     /// Keypoint times (s).
     pub time_s: Vec<f64>,
+    /// Segment durations (ms).
+    pub segment_ms: Vec<u64>,
     /// Closest pair per frame (m), the segment's midpoint included.
     pub min_distance_m: Vec<f64>,
     /// Lowest drone per frame (m).
@@ -235,15 +238,18 @@ impl PhaseName {
     }
 }
 
-/// A phase of the exported show: consecutive keypoints at one period.
+/// A phase of the exported show: consecutive keypoints, at one period (the recorded show) or
+/// each step as short as the limits allow (a take-off or landing).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Phase {
     /// Which.
     pub name: PhaseName,
     /// Its first and last keypoint (the last is the next phase's first).
     pub keypoints: [usize; 2],
-    /// Time between its keypoints (ms).
-    pub period_ms: u64,
+    /// How its segments are timed.
+    pub pace: Pace,
+    /// Its shortest and longest segment (ms); the same for an even phase.
+    pub segment_ms: [u64; 2],
     /// When it starts (s).
     pub start_s: f64,
     /// How long it lasts (s).
@@ -268,6 +274,9 @@ pub struct GroundFlight {
     pub replaced_frames: usize,
     /// Ground grid spacing (m).
     pub spacing_m: f64,
+    /// Height of its hover grid (m): `--hover-height`, or higher where ORCA's avoidance came
+    /// closer than 1 m to the ground.
+    pub hover_m: f64,
     /// Its duration (s).
     pub duration_s: f64,
 }
@@ -430,28 +439,46 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     let (first, last) = (flights.first, flights.last);
     let (frames, expected, phase_keypoints) = flights.assemble(&recorded, &lifted);
     let mut track = Track::uniform(frames, 1);
-    let ranges: Vec<Range<usize>> = phase_keypoints.iter().map(|(_, k)| k[0]..k[1]).collect();
+    let timed: Vec<TimedPhase> = phase_keypoints
+        .iter()
+        .map(|&(name, k)| TimedPhase {
+            segments: k[0]..k[1],
+            pace: match name {
+                PhaseName::Show => Pace::Even,
+                PhaseName::Takeoff | PhaseName::Landing => Pace::Free,
+            },
+        })
+        .collect();
     let Timing {
         velocities,
         accelerations,
         segments,
-    } = Timing::of(&mut track, options, &ranges);
+    } = Timing::of(&mut track, options, &timed);
     let times_ms = track.times_ms();
     let phases: Vec<Phase> = phase_keypoints
         .iter()
-        .map(|&(name, keypoints)| Phase {
-            name,
-            keypoints,
-            period_ms: track.segment_ms.get(keypoints[0]).copied().unwrap_or(0),
-            start_s: times_ms[keypoints[0]] as f64 / 1000.0,
-            duration_s: (times_ms[keypoints[1]] - times_ms[keypoints[0]]) as f64 / 1000.0,
+        .zip(&timed)
+        .map(|(&(name, keypoints), t)| {
+            let h = &track.segment_ms[t.segments.clone()];
+            Phase {
+                name,
+                keypoints,
+                pace: t.pace,
+                segment_ms: [
+                    h.iter().copied().min().unwrap_or(0),
+                    h.iter().copied().max().unwrap_or(0),
+                ],
+                start_s: times_ms[keypoints[0]] as f64 / 1000.0,
+                duration_s: (times_ms[keypoints[1]] - times_ms[keypoints[0]]) as f64 / 1000.0,
+            }
         })
         .collect();
-    let flight = |name, f: &Option<Frames>, replaced| {
-        f.as_ref().map(|f| GroundFlight {
+    let flight = |name, f: &Option<(Frames, f64)>, replaced| {
+        f.as_ref().map(|(f, hover_m)| GroundFlight {
             keypoints: f.len(),
             replaced_frames: replaced,
             spacing_m: options.ground_spacing_m,
+            hover_m: *hover_m,
             duration_s: phases
                 .iter()
                 .find(|p| p.name == name)
@@ -467,10 +494,11 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     let show_period_ms = phases
         .iter()
         .find(|p| p.name == PhaseName::Show)
-        .map_or(0, |p| p.period_ms);
+        .map_or(0, |p| p.segment_ms[0]);
 
     let profile = Profile {
         time_s: times_ms.iter().map(|&t| t as f64 / 1000.0).collect(),
+        segment_ms: track.segment_ms.clone(),
         min_distance_m: closest_pairs(&track, &velocities),
         altitude_min_m: track.frames.iter().map(|f| lowest(f)).collect(),
         altitude_max_m: track.frames.iter().map(|f| highest(f)).collect(),
@@ -661,10 +689,10 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
 
 /// The take-off and landing put around the recorded frames `first..=last`.
 struct Flights {
-    /// From the ground grid to recorded frame `first`.
-    takeoff: Option<Frames>,
-    /// From recorded frame `last` to the ground grid.
-    landing: Option<Frames>,
+    /// From the ground grid to recorded frame `first`, and its hover height (m).
+    takeoff: Option<(Frames, f64)>,
+    /// From recorded frame `last` to the ground grid, and its hover height (m).
+    landing: Option<(Frames, f64)>,
     first: usize,
     last: usize,
 }
@@ -692,7 +720,10 @@ impl Flights {
         // The flights step at the recorded show's own period (at least 0.1 s, so that a short
         // --duration does not make them crawl).
         let mut alone = recorded.clone();
-        let whole = 0..alone.segment_ms.len();
+        let whole = TimedPhase {
+            segments: 0..alone.segment_ms.len(),
+            pace: Pace::Even,
+        };
         Timing::of(&mut alone, options, std::slice::from_ref(&whole));
         let dt = alone.segment_s(0).max(0.1);
         let no_formation = |which: &str| {
@@ -711,14 +742,14 @@ impl Flights {
         if options.takeoff {
             let (k, closest) =
                 clear_frame(recorded, kappa_m, 0..n).ok_or_else(|| no_formation("take off to"))?;
-            let (frames, c) = fly(Ground::TakeOff, k, closest, None)?;
-            (flights.first, flights.takeoff, centre) = (k, Some(frames), Some(c));
+            let (frames, c, hover_m) = fly(Ground::TakeOff, k, closest, None)?;
+            (flights.first, flights.takeoff, centre) = (k, Some((frames, hover_m)), Some(c));
         }
         if options.landing {
             let (k, closest) = clear_frame(recorded, kappa_m, (0..n).rev())
                 .ok_or_else(|| no_formation("land from"))?;
-            let (frames, _) = fly(Ground::Land, k, closest, centre)?;
-            (flights.last, flights.landing) = (k, Some(frames));
+            let (frames, _, hover_m) = fly(Ground::Land, k, closest, centre)?;
+            (flights.last, flights.landing) = (k, Some((frames, hover_m)));
         }
         Ok(flights)
     }
@@ -734,7 +765,7 @@ impl Flights {
         let mut frames = Vec::new();
         let mut expected = Vec::new();
         let mut phases = Vec::new();
-        if let Some(f) = &self.takeoff {
+        if let Some((f, _)) = &self.takeoff {
             phases.push((PhaseName::Takeoff, [0, f.len() - 1]));
             frames.extend(f[..f.len() - 1].iter().cloned());
             expected.extend(f[..f.len() - 1].iter().cloned());
@@ -743,7 +774,7 @@ impl Flights {
         frames.extend(recorded.frames[self.first..=self.last].iter().cloned());
         expected.extend(lifted[self.first..=self.last].iter().cloned());
         phases.push((PhaseName::Show, [show_start, frames.len() - 1]));
-        if let Some(f) = &self.landing {
+        if let Some((f, _)) = &self.landing {
             let start = frames.len() - 1;
             frames.extend(f[1..].iter().cloned());
             expected.extend(f[1..].iter().cloned());
@@ -780,9 +811,9 @@ impl Timing {
         }
     }
 
-    /// Times `track`: each of `phases` (ranges of segments, in order) at the shortest period
-    /// that keeps the limits, or the whole track at `--duration`'s one period; and measures it.
-    fn of(track: &mut Track, options: &ExportOptions, phases: &[Range<usize>]) -> Self {
+    /// Times `track`: each of `phases` at its shortest pace that keeps the limits
+    /// ([`time_phases`]), or the whole track at `--duration`'s one period; and measures it.
+    fn of(track: &mut Track, options: &ExportOptions, phases: &[TimedPhase]) -> Self {
         match options.duration_s {
             Some(d) => {
                 let ms = (d * 1000.0 / track.segment_ms.len() as f64).round() as u64;
@@ -841,7 +872,8 @@ enum Ground {
 /// and the formation of recorded frame `k` (whose closest pair is `closest` apart), one step
 /// per `dt`, keeping drones κ apart, at the slowest vertical or horizontal speed limit: a
 /// landing sets off at the velocities the recording arrives with. Returns millimetre keypoints
-/// in flight order, the formation exactly at its end, and the grid's centre.
+/// in flight order, the formation exactly at its end, the grid's centre and the hover height
+/// flown.
 #[allow(clippy::too_many_arguments)]
 fn fly_ground(
     way: Ground,
@@ -852,7 +884,7 @@ fn fly_ground(
     kappa_m: f64,
     dt: f64,
     centre: Option<[f64; 2]>,
-) -> Result<(Frames, [f64; 2]), ExportError> {
+) -> Result<(Frames, [f64; 2], f64), ExportError> {
     let (l, spacing_m) = (&options.limits, options.ground_spacing_m);
     let formation = &recorded.frames[k];
     let max_speed = l.max_speed_xy.min(l.max_speed_z_up).min(l.max_speed_z_down);
@@ -860,7 +892,8 @@ fn fly_ground(
     // ORCA lets a pair in contact come slightly closer than 2·radius, and its corrections
     // change velocities faster than the preferred velocities do: keep margins on both. The
     // drones are kept 15 % beyond κ, or at the warning distance, but no farther apart than
-    // the goals' closest pair (at least κ) or the ground grid allow.
+    // the goals' closest pair (at least κ) allows, or 90 % of the grid's spacing: drones
+    // settling onto a grid that only just holds them jam, and push one another down.
     let o = GroundOptions {
         spacing_m: spacing_m as f32,
         ground_z: 0.0,
@@ -869,7 +902,7 @@ fn fly_ground(
         radius_m: ((1.15 * kappa_m)
             .max(l.warn_distance_m)
             .min(0.99 * closest)
-            .min(0.99 * spacing_m)
+            .min(0.9 * spacing_m)
             / 2.0) as f32,
         max_speed: max_speed as f32,
         max_accel: (TAKEOFF_ACCEL_SHARE * l.max_accel) as f32,
@@ -917,7 +950,7 @@ fn fly_ground(
         Ground::Land => 0,
     };
     frames[end] = formation.to_vec();
-    Ok((frames, flight.centre_xy))
+    Ok((frames, flight.centre_xy, f64::from(flight.hover_m)))
 }
 
 fn input(path: &Path, message: String) -> ExportError {
@@ -1167,13 +1200,13 @@ pub fn render(s: &ExportSummary) -> String {
     let phases: Vec<String> = s
         .phases
         .iter()
-        .map(|p| {
-            format!(
-                "{} {:.1} s every {} ms",
+        .map(|p| match p.segment_ms {
+            [a, b] if a == b => format!("{} {:.1} s every {a} ms", p.name.as_str(), p.duration_s),
+            [a, b] => format!(
+                "{} {:.1} s in steps of {a}–{b} ms",
                 p.name.as_str(),
-                p.duration_s,
-                p.period_ms
-            )
+                p.duration_s
+            ),
         })
         .collect();
     let mut out = format!(

@@ -71,7 +71,8 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
     let show = Phase {
         name: PhaseName::Show,
         keypoints: [0, 5],
-        period_ms: 250,
+        pace: Pace::Even,
+        segment_ms: [250, 250],
         start_s: 0.0,
         duration_s: 1.25,
     };
@@ -231,6 +232,50 @@ fn the_blender_archive_has_one_csv_per_drone_in_milliseconds() {
     );
 }
 
+fn even(segments: Range<usize>) -> TimedPhase {
+    TimedPhase {
+        segments,
+        pace: Pace::Even,
+    }
+}
+
+#[test]
+fn a_free_phase_times_each_segment_and_keeps_neighbours_within_the_ratio() {
+    // 30 segments along x at 0.6 m each, but segments 10–12 at 2.4 m: an even phase plays
+    // every segment at the pace the speed-up needs; a free one slows only around it.
+    let mut x = 0.0;
+    let mut frames = vec![vec![[0.0, 0.0, 5.0]]];
+    for k in 0..30 {
+        x += if (10..13).contains(&k) { 2.4 } else { 0.6 };
+        frames.push(vec![[x, 0.0, 5.0]]);
+    }
+    let l = Limits::default();
+    let measure = |t: &Track| segment_extremes(t, &t.velocities());
+    let mut free = Track::uniform(frames.clone(), 1);
+    let phase = [TimedPhase {
+        segments: 0..30,
+        pace: Pace::Free,
+    }];
+    let e = time_phases(&mut free, &phase, &l, measure);
+    assert!(e.iter().all(|e| limit_ratio(e, &l) <= 1.0 + 1e-9), "{e:?}");
+    for w in free.segment_ms.windows(2) {
+        let (a, b) = (w[0] as f64, w[1] as f64);
+        assert!(a.max(b) <= a.min(b) * curve::NEIGHBOUR_RATIO + 1.0, "{w:?}");
+    }
+    // The pace slows gradually into the fast stretch and recovers after it.
+    let peak = *free.segment_ms.iter().max().unwrap();
+    assert!((9..13).contains(&free.segment_ms.iter().position(|&h| h == peak).unwrap()));
+    assert!(free.segment_ms[0] * 3 < peak && free.segment_ms[29] * 3 < peak);
+    let mut evenly = Track::uniform(frames, 1);
+    time_phases(&mut evenly, &[even(0..30)], &l, measure);
+    assert!(
+        free.duration_s() < 0.6 * evenly.duration_s(),
+        "{} s free, {} s even",
+        free.duration_s(),
+        evenly.duration_s()
+    );
+}
+
 #[test]
 fn velocities_and_accelerations_are_exact_for_a_quadratic_flight_at_uneven_durations() {
     // x = t² at t = 0, 1, 1.5 and 3.5 s: velocity 2t and acceleration 2 at the inner keypoints.
@@ -266,7 +311,7 @@ fn each_phase_gets_its_own_period_where_the_flight_is_smooth_across_their_bounda
         frames.push(vec![[x, 0.0, 5.0]]);
     }
     let mut t = Track::uniform(frames, 1);
-    let phases = [0..10, 10..20];
+    let phases = [even(0..10), even(10..20)];
     let l = Limits::default();
     let mut rounds = 0;
     let e = time_phases(&mut t, &phases, &l, |t| {
@@ -286,7 +331,7 @@ fn each_phase_gets_its_own_period_where_the_flight_is_smooth_across_their_bounda
     // At one period for the whole flight, the fourfold step in distance per keypoint is an
     // acceleration, and keeping it under 4 m/s² takes more than six times as long.
     let mut one = t.clone();
-    time_phases(&mut one, std::slice::from_ref(&(0..20)), &l, |t| {
+    time_phases(&mut one, &[even(0..20)], &l, |t| {
         segment_extremes(t, &t.velocities())
     });
     assert!(one.segment_ms.iter().all(|&h| h == one.segment_ms[0]));
@@ -307,7 +352,7 @@ fn a_phase_that_starts_from_rest_is_slowed_until_its_first_segment_keeps_the_acc
     }
     let mut t = Track::uniform(frames, 1);
     let l = Limits::default();
-    let e = time_phases(&mut t, &[0..5, 5..15], &l, |t| {
+    let e = time_phases(&mut t, &[even(0..5), even(5..15)], &l, |t| {
         segment_extremes(t, &t.velocities())
     });
     assert!(e.iter().all(|e| limit_ratio(e, &l) <= 1.0 + 1e-9), "{e:?}");
