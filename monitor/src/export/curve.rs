@@ -309,19 +309,19 @@ pub fn time_phases(
             }
         }
     }
-    let slower = |ms: u64, r: f64| (ms + 1).max((ms as f64 * r).ceil() as u64);
     // A free segment is slowed a little beyond its breach: slowing it changes the velocity it
     // shares with its neighbours, and without the margin they breach by a hair in turn, round
     // after round.
-    let free_margin = 1.0 + FREE_MARGIN;
+    let (exact, margin) = (1.0, 1.0 + FREE_MARGIN);
     let free = |i: Option<usize>| i.and_then(|i| phases.get(i)).map(|p| p.pace) == Some(Pace::Free);
     for _ in 0..TIMING_ROUNDS {
         let e = measure(track);
         let mut settled = true;
-        // Slowing segment k by the ratio of its own breach.
-        let mut slow = |track: &mut Track, k: usize, ratio: f64| {
-            if ratio > 1.0 + 1e-9 {
-                track.segment_ms[k] = slower(track.segment_ms[k], ratio);
+        // Slows segment `k` when `breach` is over 1: by the breach, times `by`.
+        let mut slow = |track: &mut Track, k: usize, breach: f64, by: f64| {
+            if breach > 1.0 + 1e-9 {
+                let ms = track.segment_ms[k];
+                track.segment_ms[k] = (ms + 1).max((ms as f64 * breach * by).ceil() as u64);
                 settled = false;
             }
         };
@@ -335,33 +335,23 @@ pub fn time_phases(
                     // An end segment beside a free phase is eased from that side: a longer
                     // neighbouring step brings the shared keypoint's velocity to this
                     // phase's own, where the phase alone keeps the limits.
-                    let (mut own, last) = (r.clone(), r.end - 1);
-                    let ease =
-                        |track: &mut Track, slow: &mut dyn FnMut(&mut Track, usize, f64), k, at| {
-                            let ratio = limit_ratio(&e[at], limits);
-                            if ratio > 1.0 + 1e-9 {
-                                slow(track, k, ratio * free_margin);
-                            }
-                        };
+                    let mut own = r.clone();
                     if free(i.checked_sub(1)) {
-                        ease(track, &mut slow, r.start - 1, r.start);
+                        slow(track, r.start - 1, limit_ratio(&e[r.start], limits), margin);
                         own.start += 1;
                     }
-                    if free(Some(i + 1)) && last >= own.start {
-                        ease(track, &mut slow, last + 1, last);
+                    if free(Some(i + 1)) && own.end > own.start {
+                        slow(track, r.end, limit_ratio(&e[r.end - 1], limits), margin);
                         own.end -= 1;
                     }
-                    let ratio = limit_ratio(&CurveExtremes::max_of(&e[own.clone()]), limits);
-                    slow(track, r.start, ratio);
+                    let breach = limit_ratio(&CurveExtremes::max_of(&e[own]), limits);
+                    slow(track, r.start, breach, exact);
                     let ms = track.segment_ms[r.start];
                     track.segment_ms[r].fill(ms);
                 }
                 Pace::Free => {
                     for k in r {
-                        let ratio = limit_ratio(&e[k], limits);
-                        if ratio > 1.0 + 1e-9 {
-                            slow(track, k, ratio * free_margin);
-                        }
+                        slow(track, k, limit_ratio(&e[k], limits), margin);
                     }
                 }
             }
