@@ -76,8 +76,8 @@ enum Cmd {
     /// smaller --scale lowers the show and shrinks κ with it. Exits 1 when an error-level check
     /// fails (the files are still written, for inspection). Frame 0 is the generator's random
     /// cloud in the air, with pairs closer than κ: --takeoff starts the show on the ground
-    /// instead, and --landing ends it there. The take-off, the recorded frames and the landing
-    /// are each timed at their own period.
+    /// instead, and --landing ends it there. The recorded frames play at one period; a take-off
+    /// or landing steps as fast as the limits allow, each step on its own.
     Export {
         /// The recording (show.mcap)
         #[arg(value_name = "RUN.mcap")]
@@ -92,8 +92,8 @@ enum Cmd {
         /// Altitude of the lowest drone over the whole show (m)
         #[arg(long, value_name = "M", default_value_t = 2.0)]
         min_altitude: f64,
-        /// Show duration (s), take-off and landing included, all at one period; default: each
-        /// phase at the shortest period that keeps the limits
+        /// Show duration (s), take-off and landing included, all at one period; default: the
+        /// shortest timing that keeps the limits
         #[arg(long, value_name = "S")]
         duration: Option<f64>,
         /// Highest altitude allowed (m)
