@@ -30,13 +30,20 @@ const MAGMA: [[u8; 3]; 9] = [
     [252, 253, 191],
 ];
 
-/// Magma at `f` ∈ [0, 1] (clamped), linearly interpolated between anchors.
-pub fn magma(f: f64) -> RGBColor {
-    let x = f.clamp(0.0, 1.0) * (MAGMA.len() - 1) as f64;
-    let i = (x.floor() as usize).min(MAGMA.len() - 2);
+/// The colour at `f` ∈ [0, 1] (clamped) along evenly spaced `anchors` (at least two),
+/// linearly interpolated between them.
+pub fn colour_map(anchors: &[[u8; 3]], f: f64) -> [u8; 3] {
+    let x = f.clamp(0.0, 1.0) * (anchors.len() - 1) as f64;
+    let i = (x.floor() as usize).min(anchors.len() - 2);
     let u = x - i as f64;
-    let c = |k: usize| (MAGMA[i][k] as f64 * (1.0 - u) + MAGMA[i + 1][k] as f64 * u).round() as u8;
-    RGBColor(c(0), c(1), c(2))
+    let (a, b) = (anchors[i], anchors[i + 1]);
+    [0, 1, 2].map(|k| (f64::from(a[k]) * (1.0 - u) + f64::from(b[k]) * u).round() as u8)
+}
+
+/// Magma at `f` ∈ [0, 1] (clamped).
+pub fn magma(f: f64) -> RGBColor {
+    let [r, g, b] = colour_map(&MAGMA, f);
+    RGBColor(r, g, b)
 }
 
 /// A 2-D chart on a bitmap, as every line figure of the project draws.

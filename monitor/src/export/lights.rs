@@ -6,6 +6,7 @@
 use std::str::FromStr;
 
 use super::skyc::put_varuint;
+use crate::figures::colour_map;
 
 /// White, full brightness.
 pub const WHITE: [u8; 3] = [255, 255, 255];
@@ -66,13 +67,6 @@ const HEIGHT_MAP: [[u8; 3]; 5] = [
     [255, 230, 0],
     [255, 40, 0],
 ];
-
-/// The colour at `x` ∈ [0, 1] along [`HEIGHT_MAP`].
-fn height_colour(x: f64) -> [u8; 3] {
-    let x = x.clamp(0.0, 1.0) * (HEIGHT_MAP.len() - 1) as f64;
-    let i = (x.floor() as usize).min(HEIGHT_MAP.len() - 2);
-    mix(HEIGHT_MAP[i], HEIGHT_MAP[i + 1], x - i as f64)
-}
 
 /// `a` faded a share `f` ∈ [0, 1] of the way to `b`.
 fn mix(a: [u8; 3], b: [u8; 3], f: f64) -> [u8; 3] {
@@ -159,7 +153,7 @@ pub fn design(design: LightDesign, formation: &[[f64; 3]], times: ShowTimes) -> 
             formation
                 .iter()
                 .map(|p| {
-                    let c = height_colour((p[2] - lo) / span);
+                    let c = colour_map(&HEIGHT_MAP, (p[2] - lo) / span);
                     let mut keys = vec![(0, WHITE)];
                     if show_start_ms > 0 {
                         keys.push((show_start_ms, WHITE));
