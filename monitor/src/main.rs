@@ -76,8 +76,9 @@ enum Cmd {
     /// smaller --scale lowers the show and shrinks κ with it. Exits 1 when an error-level check
     /// fails (the files are still written, for inspection). Frame 0 is the generator's random
     /// cloud in the air, with pairs closer than κ: --takeoff starts the show on the ground
-    /// instead, and --landing ends it there. The recorded frames play at one period; a take-off
-    /// or landing steps as fast as the limits allow, each step on its own.
+    /// instead, --hold holds the final formation at rest, and --landing ends the show on the
+    /// ground. The recorded frames play at one period; a take-off, hold or landing steps as
+    /// fast as the limits allow, each step on its own.
     Export {
         /// The recording (show.mcap)
         #[arg(value_name = "RUN.mcap")]
@@ -131,6 +132,12 @@ enum Cmd {
         /// straight down from a 3D formation would bring drones onto the ones below them
         #[arg(long)]
         landing: bool,
+        /// Hold the final formation for this many seconds: the drones brake with ORCA-3D
+        /// (kept at least κ apart) from the speeds they arrive at back onto the last recorded
+        /// frame without pairs closer than κ, and stay still there, lit, before the landing
+        /// or the end. 0: no hold, the show ends (or lands) as the recording arrives
+        #[arg(long, value_name = "S", default_value_t = 0.0)]
+        hold: f64,
         /// Spacing of the ground grid of --takeoff and --landing (m)
         #[arg(
             long,
@@ -147,7 +154,8 @@ enum Cmd {
         hover_height: f64,
         /// How the drones are lit: white; height (each drone coloured by its altitude in the
         /// final formation, blue at the bottom to red at the top, faded in from white over the
-        /// recorded show and back to white over the landing); or one colour for the whole
+        /// recorded show, kept through --hold and back to white over the landing); or one
+        /// colour for the whole
         /// show, RRGGBB in hexadecimal (e.g. ff8800)
         #[arg(long, value_name = "DESIGN", default_value = "white")]
         lights: export::lights::LightDesign,
@@ -176,6 +184,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         crazyswarm,
         takeoff,
         landing,
+        hold,
         ground_spacing,
         hover_height,
         lights,
@@ -199,6 +208,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
             crazyswarm,
             takeoff,
             landing,
+            hold_s: hold,
             ground_spacing_m: ground_spacing,
             hover_m: hover_height,
             lights,

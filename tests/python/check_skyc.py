@@ -5,7 +5,8 @@ Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` a
 CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
 export.json says; with a take-off, the keypoints before the recorded show start on the
-ground, and with a landing the ones after it end there), keypoint times (the segments'
+ground, with a hold the formation is held still, and with a landing the ones after it end
+there), keypoint times (the segments'
 durations export.json lists, the recorded show at one period), control lists, the light programs' opcodes and colours, the speeds and
 accelerations along the cubic Bézier segments, sampled densely, and with --crazyswarm every
 polynomial piece. Prints a JSON report:
@@ -184,13 +185,14 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     factor = summary["scale_m"] / config["metrics"]["scale_m"]
     recorded = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
     # With a take-off, keypoint `lead` is recorded frame `first` and the ones before it fly
-    # up from the ground grid; with a landing, recorded frame `last` is followed by the
-    # keypoints that fly down to it.
-    takeoff, landing = summary.get("takeoff"), summary.get("landing")
+    # up from the ground grid; recorded frame `last` is followed, with a hold, by itself again
+    # (the still segment), and with a landing by the keypoints that fly down to the ground.
+    takeoff, hold, landing = summary.get("takeoff"), summary.get("hold"), summary.get("landing")
     lead, first = (takeoff["keypoints"] - 1, takeoff["replaced_frames"]) if takeoff else (0, 0)
-    last = len(recorded) - 1 - (landing["replaced_frames"] if landing else 0)
+    after = (landing or hold or {"replaced_frames": 0})["replaced_frames"]
+    last = len(recorded) - 1 - after
     shown = last - first + 1
-    keypoints = lead + shown + (landing["keypoints"] - 1 if landing else 0)
+    keypoints = lead + shown + (1 if hold else 0) + (landing["keypoints"] - 1 if landing else 0)
     # Segment durations (s), as export.json lists them; the phases' shortest and longest must
     # bound their segments, and the recorded show plays at one pace.
     durations = np.array(summary["profile"]["segment_ms"], dtype=float) / 1000.0
@@ -220,7 +222,7 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     drones = show["swarm"]["drones"]
     report = {"drones": len(drones), "keypoints": None, "max_position_error_m": 0.0,
               "speed_xy": 0.0, "speed_z_up": 0.0, "speed_z_down": 0.0, "accel": 0.0,
-              "ground_spacing_m": None, "light_ops": None,
+              "ground_spacing_m": None, "light_ops": None, "hold_still_m": None,
               "validation": show["settings"]["validation"], "errors": errors}
     if len(drones) != recorded.shape[1]:
         errors.append(f"{len(drones)} drones, the recording has {recorded.shape[1]}")
@@ -248,6 +250,13 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             errors.append(f"drone {i}: a segment without two control points")
             break
         c = np.array(controls, dtype=float)                # [segment, 2, axis]
+        if hold:
+            # The still segment, from the last recorded keypoint to the next: both ends and
+            # both control points on the recorded formation.
+            k = lead + shown
+            ends = np.vstack([pos[k - 1:k + 1], c[k - 1]])
+            moved = np.linalg.norm(ends - recorded[last, i], axis=1).max()
+            report["hold_still_m"] = max(report["hold_still_m"] or 0.0, float(moved))
         e = bezier_extremes(pos[:-1], c[:, 0], c[:, 1], pos[1:], durations)
         for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
             report[key] = max(report[key], float(v))
@@ -275,6 +284,8 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             spacing.append(float(gap.min()))
     if spacing:
         report["ground_spacing_m"] = min(spacing)
+    if hold and report["hold_still_m"] > 1e-3:
+        errors.append(f"the hold moves {report['hold_still_m']} m off the formation")
     report["lowest_m"] = float(played[..., 2].min())
 
     b = zipfile.ZipFile(blender_path)

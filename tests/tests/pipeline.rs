@@ -342,6 +342,65 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
         );
     }
 
+    // A hold: the drones brake along their recorded paths onto the last formation without
+    // pairs closer than κ and stay there, still and lit, for 6 s.
+    let (done, out) = export(
+        "export-hold",
+        &[
+            "--scale",
+            "20",
+            "--hold",
+            "6",
+            "--lights",
+            "height",
+            "--crazyswarm",
+        ],
+    );
+    let held: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    done.assert_code(if held["ok"] == true { 0 } else { 1 });
+    let phases = held["phases"].as_array().unwrap();
+    let names: Vec<&str> = phases.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["show", "hold"]);
+    assert_eq!(phases[1]["pace"], "hold");
+    let hold = &held["hold"];
+    assert_eq!(hold["still_s"], 6.0, "{hold}");
+    assert_eq!(hold["braking_segments"], 5, "{hold}");
+    // The braking stretch's steps are timed on their own, then the still segment.
+    let segment_ms: Vec<u64> = held["profile"]["segment_ms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| h.as_u64().unwrap())
+        .collect();
+    let braking = &segment_ms[segment_ms.len() - 6..segment_ms.len() - 1];
+    assert!(
+        (hold["braking_s"].as_f64().unwrap() - braking.iter().sum::<u64>() as f64 / 1000.0).abs()
+            < 1e-9,
+        "{hold}"
+    );
+    assert_eq!(*segment_ms.last().unwrap(), 6000);
+    assert_eq!(
+        held["keypoints"].as_u64().unwrap(),
+        101 - hold["replaced_frames"].as_u64().unwrap() + 1
+    );
+    for name in limits {
+        let c = check(&held, name);
+        assert_eq!(c["ok"], true, "{name}: {c}");
+    }
+    let py = python_export_check(s, &out);
+    assert_eq!(py["keypoints"], held["keypoints"]);
+    assert!(py["hold_still_m"].as_f64().unwrap() < 1e-3, "{py}");
+    assert!(py["colours"].as_u64().unwrap() > 100, "{py}");
+    assert!(py["max_light_error"].as_f64().unwrap() <= 3.0, "{py}");
+    let (done, _) = export("export-hold-duration", &["--hold", "5", "--duration", "60"]);
+    done.assert_code(2);
+    assert!(
+        done.stderr
+            .contains("--hold = 5: cannot be combined with --duration"),
+        "{}",
+        done.stderr
+    );
+
     // Ten seconds is too fast for these limits: reported, exit 1, files still written.
     let (done, out) = export("export-fast", &["--scale", "20", "--duration", "10"]);
     done.assert_code(1);

@@ -13,10 +13,16 @@ use super::skyc::drone_name;
 /// Accelerations per keypoint (m/s²): the change of the chord velocities over the mean of the
 /// two segments' durations, 2·((P_{k+1} − P_k)/h_k − (P_k − P_{k−1})/h_{k−1}) / (h_{k−1} + h_k),
 /// the central second difference where they are equal; the neighbouring keypoint's at the ends
-/// (zero with fewer than three frames).
+/// (zero with fewer than three frames); zero where the swarm is at rest
+/// ([`Track::at_rest`]).
 pub fn frame_accelerations(track: &Track) -> Vec<Vec<[f64; 3]>> {
     let n = track.frames.len();
-    let at = |k: usize| -> Vec<[f64; 3]> {
+    let rest = track.at_rest();
+    let at = |key: usize, k: usize| -> Vec<[f64; 3]> {
+        if rest[key] {
+            // Beside a still segment: no acceleration either, so the piece stays put.
+            return vec![[0.0; 3]; track.drones()];
+        }
         let (h0, h1) = (track.segment_s(k - 1), track.segment_s(k));
         (0..track.drones())
             .map(|i| {
@@ -32,7 +38,7 @@ pub fn frame_accelerations(track: &Track) -> Vec<Vec<[f64; 3]>> {
     if n < 3 {
         return vec![vec![[0.0; 3]; track.drones()]; n];
     }
-    (0..n).map(|k| at(k.clamp(1, n - 2))).collect()
+    (0..n).map(|k| at(k, k.clamp(1, n - 2))).collect()
 }
 
 /// The quintic p(s) = Σ qᵢ sⁱ on s ∈ [0, 1] with p, p′, p″ = (p0, v0, a0) at 0 and

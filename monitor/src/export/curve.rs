@@ -49,12 +49,32 @@ impl Track {
         self.segment_ms.iter().sum::<u64>() as f64 / 1000.0
     }
 
+    /// Whether the whole swarm stays put over segment `k` (a hold, or a tick the navigator
+    /// held).
+    pub fn still(&self, k: usize) -> bool {
+        self.frames[k] == self.frames[k + 1]
+    }
+
+    /// Which keypoints the swarm is at rest at: those beside a [still](Self::still) segment. A
+    /// curve that arrived there moving would overshoot and come back within that segment. (A
+    /// drone waiting for others, as in a take-off, keeps its three-point velocity: pinned to
+    /// zero, it would have to start the next phase from rest.)
+    pub fn at_rest(&self) -> Vec<bool> {
+        let n = self.frames.len();
+        let still: Vec<bool> = (0..n.saturating_sub(1)).map(|k| self.still(k)).collect();
+        (0..n)
+            .map(|k| (k > 0 && still[k - 1]) || still.get(k).copied().unwrap_or(false))
+            .collect()
+    }
+
     /// Hermite velocities (m/s) per keypoint and drone: the three-point derivative, each
     /// neighbouring segment's chord velocity weighted by the other's duration,
     /// (h_k·s_{k−1} + h_{k−1}·s_k) / (h_{k−1} + h_k), exact for a quadratic flight and the
-    /// central difference where the durations are equal; the chord's at the ends.
+    /// central difference where the durations are equal; the chord's at the ends; zero where
+    /// the swarm is [at rest](Self::at_rest).
     pub fn velocities(&self) -> Vec<Vec<[f64; 3]>> {
         let n = self.frames.len();
+        let rest = self.at_rest();
         let chord = |s: usize, i: usize| {
             let h = self.segment_s(s);
             sub(self.frames[s + 1][i], self.frames[s][i]).map(|c| c / h)
@@ -63,6 +83,7 @@ impl Track {
             .map(|k| {
                 (0..self.drones())
                     .map(|i| match (k > 0, k + 1 < n) {
+                        _ if rest[k] => [0.0; 3],
                         (true, true) => {
                             let (h0, h1) = (self.segment_s(k - 1), self.segment_s(k));
                             let (s0, s1) = (chord(k - 1, i), chord(k, i));
@@ -252,6 +273,9 @@ pub enum Pace {
     /// Each segment as short as the limits allow, neighbours within [`NEIGHBOUR_RATIO`] of
     /// each other: a planned flight, whose steps are the planner's.
     Free,
+    /// Free steps, and then one last segment that keeps the duration the track gives it: a
+    /// swarm braking onto its formation, and then holding it still.
+    Hold,
 }
 
 /// A phase to time: a range of a track's segments and its pace.
@@ -261,6 +285,15 @@ pub struct TimedPhase {
     pub segments: Range<usize>,
     /// How they are timed.
     pub pace: Pace,
+}
+
+/// How many of a phase's `segments` are timed step by step: all of a free phase's, all but a
+/// hold's last.
+fn free_steps(pace: Pace, segments: usize) -> usize {
+    match pace {
+        Pace::Hold => segments.saturating_sub(1),
+        Pace::Free | Pace::Even => segments,
+    }
 }
 
 /// Lengthens durations so that no segment lasts more than [`NEIGHBOUR_RATIO`] times its
@@ -301,11 +334,12 @@ pub fn time_phases(
         let h = &mut track.segment_ms[r.clone()];
         match p.pace {
             Pace::Even => h.fill(shortest_period_ms(&CurveExtremes::max_of(&e), limits)),
-            Pace::Free => {
-                for (h, e) in h.iter_mut().zip(&e) {
+            Pace::Free | Pace::Hold => {
+                let steps = free_steps(p.pace, h.len());
+                for (h, e) in h[..steps].iter_mut().zip(&e) {
                     *h = shortest_period_ms(e, limits);
                 }
-                smooth(h);
+                smooth(&mut h[..steps]);
             }
         }
     }
@@ -313,7 +347,10 @@ pub fn time_phases(
     // shares with its neighbours, and without the margin they breach by a hair in turn, round
     // after round.
     let (exact, margin) = (1.0, 1.0 + FREE_MARGIN);
-    let free = |i: Option<usize>| i.and_then(|i| phases.get(i)).map(|p| p.pace) == Some(Pace::Free);
+    let free = |i: Option<usize>| {
+        i.and_then(|i| phases.get(i))
+            .is_some_and(|p| p.pace != Pace::Even)
+    };
     for _ in 0..TIMING_ROUNDS {
         let e = measure(track);
         let mut settled = true;
@@ -334,13 +371,16 @@ pub fn time_phases(
                 Pace::Even => {
                     // An end segment beside a free phase is eased from that side: a longer
                     // neighbouring step brings the shared keypoint's velocity to this
-                    // phase's own, where the phase alone keeps the limits.
+                    // phase's own, where the phase alone keeps the limits. Not before a
+                    // hold: there the drones slow down to stop, and a longer step would only
+                    // lower that velocity further; the phase itself slows instead.
                     let mut own = r.clone();
                     if free(i.checked_sub(1)) {
                         slow(track, r.start - 1, limit_ratio(&e[r.start], limits), margin);
                         own.start += 1;
                     }
-                    if free(Some(i + 1)) && own.end > own.start {
+                    let hold_next = phases.get(i + 1).is_some_and(|p| p.pace == Pace::Hold);
+                    if free(Some(i + 1)) && !hold_next && own.end > own.start {
                         slow(track, r.end, limit_ratio(&e[r.end - 1], limits), margin);
                         own.end -= 1;
                     }
@@ -349,25 +389,40 @@ pub fn time_phases(
                     let ms = track.segment_ms[r.start];
                     track.segment_ms[r].fill(ms);
                 }
-                Pace::Free => {
+                Pace::Free | Pace::Hold => {
                     for k in r {
                         slow(track, k, limit_ratio(&e[k], limits), margin);
                     }
                 }
             }
         }
-        for p in phases.iter().filter(|p| p.pace == Pace::Free) {
-            smooth(&mut track.segment_ms[p.segments.clone()]);
+        for p in phases.iter().filter(|p| p.pace != Pace::Even) {
+            let r = p.segments.clone();
+            let steps = free_steps(p.pace, r.len());
+            smooth(&mut track.segment_ms[r][..steps]);
         }
         if settled {
             return e;
         }
     }
-    // One period: a measure at one second a segment times the whole track exactly.
+    // One period: a measure at one second a segment times the whole track exactly. A hold's
+    // still segment keeps its duration (its swarm is at rest at both ends).
+    let held: Vec<(usize, u64)> = phases
+        .iter()
+        .filter(|p| p.pace == Pace::Hold && !p.segments.is_empty())
+        .map(|p| (p.segments.end - 1, track.segment_ms[p.segments.end - 1]))
+        .collect();
+    let keep_holds = |track: &mut Track| {
+        for &(k, ms) in &held {
+            track.segment_ms[k] = ms;
+        }
+    };
     track.segment_ms.fill(1000);
+    keep_holds(track);
     let at_one_second = CurveExtremes::max_of(&measure(track));
     track
         .segment_ms
         .fill(shortest_period_ms(&at_one_second, limits));
+    keep_holds(track);
     measure(track)
 }

@@ -123,8 +123,10 @@ impl Light {
 pub struct ShowTimes {
     /// The recorded show's start (the take-off's end, or 0).
     pub show_start_ms: u64,
-    /// The recorded show's end (the landing's start, or the end).
+    /// The recorded show's end (the hold's or landing's start, or the end).
     pub show_end_ms: u64,
+    /// The end of the hold of the final formation (the show's end when there is none).
+    pub hold_end_ms: u64,
     /// The end of the whole show.
     pub end_ms: u64,
 }
@@ -135,6 +137,7 @@ pub fn design(design: LightDesign, formation: &[[f64; 3]], times: ShowTimes) -> 
     let ShowTimes {
         show_start_ms,
         show_end_ms,
+        hold_end_ms,
         end_ms,
     } = times;
     let solid = |c| Light {
@@ -158,8 +161,12 @@ pub fn design(design: LightDesign, formation: &[[f64; 3]], times: ShowTimes) -> 
                     if show_start_ms > 0 {
                         keys.push((show_start_ms, WHITE));
                     }
-                    keys.push((show_end_ms.max(show_start_ms + 1), c));
-                    if end_ms > show_end_ms {
+                    let lit = show_end_ms.max(show_start_ms + 1);
+                    keys.push((lit, c));
+                    if hold_end_ms > lit {
+                        keys.push((hold_end_ms, c));
+                    }
+                    if end_ms > hold_end_ms.max(lit) {
                         keys.push((end_ms, WHITE));
                     }
                     Light { keys }
@@ -244,6 +251,7 @@ mod tests {
         let times = ShowTimes {
             show_start_ms: 100_000,
             show_end_ms: 160_000,
+            hold_end_ms: 160_000,
             end_ms: 220_000,
         };
         let lights = design(LightDesign::Height, &formation, times);
@@ -258,10 +266,32 @@ mod tests {
         let bare = ShowTimes {
             show_start_ms: 0,
             show_end_ms: 60_000,
+            hold_end_ms: 60_000,
             end_ms: 60_000,
         };
         let lights = design(LightDesign::Height, &formation, bare);
         assert_eq!(lights[1].keys, [(0, WHITE), (60_000, HEIGHT_MAP[4])]);
+        // A hold keeps the colours until the landing, which fades them back to white.
+        let held = design(
+            LightDesign::Height,
+            &formation,
+            ShowTimes {
+                hold_end_ms: 180_000,
+                ..times
+            },
+        );
+        assert_eq!(held[1].at(180_000), HEIGHT_MAP[4]);
+        assert_eq!(held[1].at(220_000), WHITE);
+        assert_eq!(
+            held[1].keys,
+            [
+                (0, WHITE),
+                (100_000, WHITE),
+                (160_000, HEIGHT_MAP[4]),
+                (180_000, HEIGHT_MAP[4]),
+                (220_000, WHITE)
+            ]
+        );
         let white = design(LightDesign::White, &formation, bare);
         assert_eq!(white[0].bytecode(), [4, 255, 255, 255, 0xB8, 0x17, 0]);
     }

@@ -8,8 +8,9 @@
 //! and times it (§1): keypoint k is frame k, the frame period is the shortest whole number of
 //! milliseconds at which the smooth trajectory played between the keypoints (cubic Hermite,
 //! §3.3) keeps the speed and acceleration limits. A take-off from a ground grid and a landing
-//! on one can be put before and after the recorded frames; each of these phases gets its own
-//! period. Distance and altitude do not change with time, so they are checked and reported,
+//! on one can be put before and after the recorded frames, and a hold of the final formation
+//! (the last recorded frames eased to rest on it, then still) before the landing; each of these
+//! phases is timed on its own. Distance and altitude do not change with time, so they are checked and reported,
 //! never fixed silently.
 
 pub mod blender;
@@ -97,6 +98,10 @@ pub struct ExportOptions {
     /// End on a ground grid, landing from the last recorded frame without pairs closer than κ
     /// (on the take-off's grid, when there is one).
     pub landing: bool,
+    /// Seconds to hold the last recorded formation without pairs closer than κ, at rest, after
+    /// easing onto it along the recorded paths (0: none; the show ends, or lands, as the
+    /// recording arrives).
+    pub hold_s: f64,
     /// Spacing of the ground grid (m).
     pub ground_spacing_m: f64,
     /// Height above the ground at which a take-off or landing lines the drones up on the
@@ -223,6 +228,8 @@ pub enum PhaseName {
     Takeoff,
     /// The recorded frames.
     Show,
+    /// The last recorded frames eased to rest on the formation, and the formation held still.
+    Hold,
     /// From the last recorded formation to the ground grid.
     Landing,
 }
@@ -233,6 +240,7 @@ impl PhaseName {
         match self {
             Self::Takeoff => "takeoff",
             Self::Show => "show",
+            Self::Hold => "hold",
             Self::Landing => "landing",
         }
     }
@@ -281,6 +289,20 @@ pub struct GroundFlight {
     pub duration_s: f64,
 }
 
+/// The hold of the last recorded formation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Hold {
+    /// Recorded frames that are not flown: those after the formation held.
+    pub replaced_frames: usize,
+    /// Recorded segments before the formation played as a braking stretch, each as slow as
+    /// stopping on the formation needs (the rest of the show keeps its period).
+    pub braking_segments: usize,
+    /// How long the braking stretch lasts (s).
+    pub braking_s: f64,
+    /// How long the formation is held still (s).
+    pub still_s: f64,
+}
+
 /// What an export wrote and measured (`export.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct ExportSummary {
@@ -318,6 +340,8 @@ pub struct ExportSummary {
     pub checks: Vec<Check>,
     /// The take-off, when one was added.
     pub takeoff: Option<GroundFlight>,
+    /// The hold, when one was added.
+    pub hold: Option<Hold>,
     /// The landing, when one was added.
     pub landing: Option<GroundFlight>,
     /// The same over show time.
@@ -387,6 +411,20 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
     if o.takeoff || o.landing {
         positive("--ground-spacing", o.ground_spacing_m)?;
     }
+    if !(o.hold_s.is_finite() && o.hold_s >= 0.0) {
+        return Err(ExportError::Option {
+            option: "--hold",
+            value: o.hold_s,
+            expected: "must be a finite number ≥ 0",
+        });
+    }
+    if o.hold_s > 0.0 && o.duration_s.is_some() {
+        return Err(ExportError::Option {
+            option: "--hold",
+            value: o.hold_s,
+            expected: "cannot be combined with --duration, which gives every segment one period",
+        });
+    }
     if !(o.hover_m.is_finite() && o.hover_m >= 0.0) {
         return Err(ExportError::Option {
             option: "--hover-height",
@@ -446,9 +484,14 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
             pace: match name {
                 PhaseName::Show => Pace::Even,
                 PhaseName::Takeoff | PhaseName::Landing => Pace::Free,
+                PhaseName::Hold => Pace::Hold,
             },
         })
         .collect();
+    if let Some(&(_, [_, end])) = phase_keypoints.iter().find(|p| p.0 == PhaseName::Hold) {
+        // The still segment, the hold's last: its duration is the one asked.
+        track.segment_ms[end - 1] = ((options.hold_s * 1000.0).round() as u64).max(1);
+    }
     let Timing {
         velocities,
         accelerations,
@@ -486,11 +529,17 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         })
     };
     let takeoff = flight(PhaseName::Takeoff, &flights.takeoff, first);
-    let landing = flight(
-        PhaseName::Landing,
-        &flights.landing,
-        recorded.frames.len() - 1 - last,
-    );
+    let after_last = recorded.frames.len() - 1 - last;
+    let landing = flight(PhaseName::Landing, &flights.landing, after_last);
+    let hold = phases.iter().find(|p| p.name == PhaseName::Hold).map(|p| {
+        let still_ms = track.segment_ms[p.keypoints[1] - 1];
+        Hold {
+            replaced_frames: after_last,
+            braking_segments: p.keypoints[1] - p.keypoints[0] - 1,
+            braking_s: p.duration_s - still_ms as f64 / 1000.0,
+            still_s: still_ms as f64 / 1000.0,
+        }
+    });
     let show_period_ms = phases
         .iter()
         .find(|p| p.name == PhaseName::Show)
@@ -529,10 +578,25 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
              ground to it (show-formats.md §1); --takeoff adds one"
         ),
     };
+    let hold_note = hold.as_ref().map(|h| {
+        format!(
+            "the drones come to rest on recorded frame {last}, the last without pairs closer than \
+             κ, along their recorded paths, its last {} segments slowed to {:.1} s, and hold it \
+             still for {:.1} s{}",
+            h.braking_segments,
+            h.braking_s,
+            h.still_s,
+            if landing.is_some() {
+                ""
+            } else {
+                "; the recorded frames after it are not flown"
+            }
+        )
+    });
     let last_note = match &landing {
         Some(t) => format!(
             "the show ends on a ground grid ({:.1} m spacing{}): it lands with ORCA-3D in \
-             {:.1} s from recorded frame {last}, the last without pairs closer than κ; the \
+             {:.1} s from recorded frame {last}, the last without pairs closer than κ{}; the \
              recorded frames after it are not flown",
             t.spacing_m,
             if takeoff.is_some() {
@@ -541,15 +605,26 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
                 ""
             },
             t.duration_s,
+            if hold.is_some() {
+                ", after the hold"
+            } else {
+                ""
+            },
         ),
+        None if hold.is_some() => {
+            "the show ends in the air, at rest on the held formation: --landing lands the \
+             swarm on a ground grid"
+                .to_string()
+        }
         None => "the show ends in the air, on the last recorded frame: a drone landing straight \
                  down from a 3D formation may descend onto one below it; --landing lands the \
                  swarm on a ground grid instead"
             .to_string(),
     };
-    let notes = vec![
-        first_note,
-        last_note,
+    let notes = [Some(first_note), hold_note, Some(last_note)]
+        .into_iter()
+        .flatten()
+        .chain([
         format!(
             "distances are checked at every keypoint and halfway along every segment; the speeds \
              and the acceleration along the whole {}",
@@ -563,7 +638,8 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
             "the scale is {scale_m:.3} m per model unit, so κ is {kappa_m:.2} m; a smaller \
              --scale lowers the altitude and shrinks κ"
         ),
-    ];
+    ])
+    .collect();
 
     // Write, then read the show back.
     std::fs::create_dir_all(&options.out).map_err(|e| ExportError::Output {
@@ -580,9 +656,14 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         .iter()
         .find(|p| p.name == PhaseName::Show)
         .expect("every export has a show phase");
+    let show_end_ms = times_ms[show.keypoints[1]];
     let light_times = ShowTimes {
         show_start_ms: times_ms[show.keypoints[0]],
-        show_end_ms: times_ms[show.keypoints[1]],
+        show_end_ms,
+        hold_end_ms: phases
+            .iter()
+            .find(|p| p.name == PhaseName::Hold)
+            .map_or(show_end_ms, |p| times_ms[p.keypoints[1]]),
         end_ms: *times_ms.last().expect("a track has keypoints"),
     };
     let lights = lights::design(
@@ -665,6 +746,7 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         min_distance_frame,
         checks,
         takeoff,
+        hold,
         landing,
         profile,
         lights: match options.lights {
@@ -687,10 +769,13 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     Ok(summary)
 }
 
-/// The take-off and landing put around the recorded frames `first..=last`.
+/// The take-off, hold and landing put around the recorded frames `first..=last`.
 struct Flights {
     /// From the ground grid to recorded frame `first`, and its hover height (m).
     takeoff: Option<(Frames, f64)>,
+    /// The recorded frame from which the drones brake along their paths to rest on frame
+    /// `last`, which they then hold.
+    hold: Option<usize>,
     /// From recorded frame `last` to the ground grid, and its hover height (m).
     landing: Option<(Frames, f64)>,
     first: usize,
@@ -699,7 +784,8 @@ struct Flights {
 
 impl Flights {
     /// Plans the flights `options` asks for: a take-off to the first recorded frame without
-    /// pairs closer than κ, a landing from the last (on the take-off's grid, when both).
+    /// pairs closer than κ; a hold of the last, and a landing from it (on the take-off's
+    /// grid, when both).
     fn plan(
         path: &Path,
         episode: u64,
@@ -710,11 +796,13 @@ impl Flights {
         let n = recorded.frames.len();
         let mut flights = Self {
             takeoff: None,
+            hold: None,
             landing: None,
             first: 0,
             last: n - 1,
         };
-        if !(options.takeoff || options.landing) {
+        let holding = options.hold_s > 0.0;
+        if !(options.takeoff || options.landing || holding) {
             return Ok(flights);
         }
         // The flights step at the recorded show's own period (at least 0.1 s, so that a short
@@ -735,28 +823,41 @@ impl Flights {
                 ),
             )
         };
-        let fly = |way, k: usize, closest, centre| {
-            fly_ground(way, recorded, k, closest, options, kappa_m, dt, centre)
+        let fly = |way, k: usize, closest, centre, arriving| {
+            let from = Formation {
+                k,
+                closest,
+                arriving,
+            };
+            fly_ground(way, recorded, from, options, kappa_m, dt, centre)
         };
         let mut centre = None;
         if options.takeoff {
             let (k, closest) =
                 clear_frame(recorded, kappa_m, 0..n).ok_or_else(|| no_formation("take off to"))?;
-            let (frames, c, hover_m) = fly(Ground::TakeOff, k, closest, None)?;
+            let (frames, c, hover_m) = fly(Ground::TakeOff, k, closest, None, false)?;
             (flights.first, flights.takeoff, centre) = (k, Some((frames, hover_m)), Some(c));
         }
-        if options.landing {
+        if options.landing || holding {
             let (k, closest) = clear_frame(recorded, kappa_m, (0..n).rev())
-                .ok_or_else(|| no_formation("land from"))?;
-            let (frames, _, hover_m) = fly(Ground::Land, k, closest, centre)?;
-            (flights.last, flights.landing) = (k, Some((frames, hover_m)));
+                .ok_or_else(|| no_formation(if options.landing { "land from" } else { "hold" }))?;
+            flights.last = k;
+            if holding {
+                flights.hold = Some(k.saturating_sub(BRAKING_SEGMENTS).max(flights.first));
+            }
+            if options.landing {
+                // After a hold the drones set off at rest.
+                let (frames, _, hover_m) = fly(Ground::Land, k, closest, centre, !holding)?;
+                flights.landing = Some((frames, hover_m));
+            }
         }
         Ok(flights)
     }
 
     /// The show's keypoints: the take-off up to recorded frame `first`, the recorded frames
-    /// to `last`, the landing from there; what the `.skyc` must read back as (`lifted` for
-    /// the recorded frames); and each phase's first and last keypoint.
+    /// to `last` (with a hold, the last few of them its braking stretch, and then `last` again
+    /// at the end of the still segment), the landing from there; what the `.skyc` must read
+    /// back as (`lifted` for the recorded frames); and each phase's first and last keypoint.
     fn assemble(
         &self,
         recorded: &Track,
@@ -773,7 +874,13 @@ impl Flights {
         let show_start = frames.len();
         frames.extend(recorded.frames[self.first..=self.last].iter().cloned());
         expected.extend(lifted[self.first..=self.last].iter().cloned());
-        phases.push((PhaseName::Show, [show_start, frames.len() - 1]));
+        let show_end = frames.len() - 1 - self.hold.map_or(0, |from| self.last - from);
+        phases.push((PhaseName::Show, [show_start, show_end]));
+        if self.hold.is_some() {
+            frames.push(recorded.frames[self.last].clone());
+            expected.push(lifted[self.last].clone());
+            phases.push((PhaseName::Hold, [show_end, frames.len() - 1]));
+        }
         if let Some((f, _)) = &self.landing {
             let start = frames.len() - 1;
             frames.extend(f[1..].iter().cloned());
@@ -855,6 +962,10 @@ fn clear_frame(
     })
 }
 
+/// Recorded segments before a held formation that brake onto it, each as slow as it needs: a
+/// drone arriving at speed stops over a few frames rather than within one.
+const BRAKING_SEGMENTS: usize = 5;
+
 /// Share of the acceleration limit the take-off's preferred velocities use; ORCA's
 /// corrections take the rest.
 const TAKEOFF_ACCEL_SHARE: f64 = 0.5;
@@ -868,23 +979,36 @@ enum Ground {
     Land,
 }
 
+/// The recorded formation a flight starts or ends at.
+#[derive(Debug, Clone, Copy)]
+struct Formation {
+    /// Its frame.
+    k: usize,
+    /// Its closest pair's distance (m).
+    closest: f64,
+    /// Whether a flight leaving it sets off at the velocities the recording arrives with
+    /// (else at rest).
+    arriving: bool,
+}
+
 /// A flight between a ground grid at altitude 0 (centred at `centre`, or under the formation)
-/// and the formation of recorded frame `k` (whose closest pair is `closest` apart), one step
-/// per `dt`, keeping drones κ apart, at the slowest vertical or horizontal speed limit: a
-/// landing sets off at the velocities the recording arrives with. Returns millimetre keypoints
-/// in flight order, the formation exactly at its end, the grid's centre and the hover height
-/// flown.
-#[allow(clippy::too_many_arguments)]
+/// and the recorded formation `from`, one step per `dt`, keeping drones κ apart, at the
+/// slowest vertical or horizontal speed limit. Returns millimetre keypoints in flight order,
+/// the formation exactly at its end, the grid's centre and the hover height flown.
 fn fly_ground(
     way: Ground,
     recorded: &Track,
-    k: usize,
-    closest: f64,
+    from: Formation,
     options: &ExportOptions,
     kappa_m: f64,
     dt: f64,
     centre: Option<[f64; 2]>,
 ) -> Result<(Frames, [f64; 2], f64), ExportError> {
+    let Formation {
+        k,
+        closest,
+        arriving,
+    } = from;
     let (l, spacing_m) = (&options.limits, options.ground_spacing_m);
     let formation = &recorded.frames[k];
     let max_speed = l.max_speed_xy.min(l.max_speed_z_up).min(l.max_speed_z_down);
@@ -912,17 +1036,15 @@ fn fly_ground(
         threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let formation32: Vec<[f32; 3]> = formation.iter().map(|p| p.map(|c| c as f32)).collect();
+    let velocities: Vec<[f32; 3]> = match k.checked_sub(1).filter(|_| arriving) {
+        Some(j) => (0..formation.len())
+            .map(|i| sub(formation[i], recorded.frames[j][i]).map(|c| (c / dt) as f32))
+            .collect(),
+        None => Vec::new(),
+    };
     let (flight, phase) = match way {
         Ground::TakeOff => (ground::take_off(&formation32, &o), "take-off"),
-        Ground::Land => {
-            let arriving: Vec<[f32; 3]> = match k.checked_sub(1) {
-                Some(j) => (0..formation.len())
-                    .map(|i| sub(formation[i], recorded.frames[j][i]).map(|c| (c / dt) as f32))
-                    .collect(),
-                None => Vec::new(),
-            };
-            (ground::land(&formation32, &arriving, &o), "landing")
-        }
+        Ground::Land => (ground::land(&formation32, &velocities, &o), "landing"),
     };
     if !flight.arrived {
         let to = match way {
@@ -1200,9 +1322,15 @@ pub fn render(s: &ExportSummary) -> String {
     let phases: Vec<String> = s
         .phases
         .iter()
-        .map(|p| match p.segment_ms {
-            [a, b] if a == b => format!("{} {:.1} s every {a} ms", p.name.as_str(), p.duration_s),
-            [a, b] => format!(
+        .map(|p| match (p.segment_ms, &s.hold) {
+            (_, Some(h)) if p.name == PhaseName::Hold => format!(
+                "hold {:.1} s ({:.1} s braking over {} recorded segments, {:.1} s still)",
+                p.duration_s, h.braking_s, h.braking_segments, h.still_s
+            ),
+            ([a, b], _) if a == b => {
+                format!("{} {:.1} s every {a} ms", p.name.as_str(), p.duration_s)
+            }
+            ([a, b], _) => format!(
                 "{} {:.1} s in steps of {a}–{b} ms",
                 p.name.as_str(),
                 p.duration_s

@@ -110,7 +110,7 @@ fn trajectory(track: &Track, velocities: &[Vec<[f64; 3]>], times_ms: &[u64], i: 
 
 /// What a `.skyc` holds besides the trajectories: the drones' lights, the limits (written to
 /// `settings.validation`), the title and the phases (written to `meta.segments`: `takeoff`,
-/// `show`, `landing`).
+/// `show`, `hold`, `landing`).
 pub struct ShowInfo<'a> {
     /// One light per drone.
     pub lights: &'a [Light],

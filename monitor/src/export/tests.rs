@@ -82,6 +82,7 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
         ShowTimes {
             show_start_ms: 0,
             show_end_ms: 1250,
+            hold_end_ms: 1250,
             end_ms: 1250,
         },
     );
@@ -364,4 +365,60 @@ fn a_phase_that_starts_from_rest_is_slowed_until_its_first_segment_keeps_the_acc
     faster.segment_ms[5..].fill(moving - 1);
     let worst = CurveExtremes::max_of(&segment_extremes(&faster, &faster.velocities())[5..]);
     assert!(limit_ratio(&worst, &l) > 1.0, "{worst:?}");
+}
+
+#[test]
+fn a_hold_brakes_along_the_recorded_path_and_keeps_its_still_segment() {
+    // A drone climbs 0.6 m a frame for 15 frames (2 m/s at a 300 ms period, the climbing
+    // limit); the last 5 segments are the hold's braking stretch, then it holds for 5 s.
+    let mut frames: Vec<Vec<[f64; 3]>> = (0..=15)
+        .map(|k| vec![[0.0, 0.0, 5.0 + 0.6 * k as f64]])
+        .collect();
+    frames.push(frames.last().unwrap().clone());
+    let top = frames.last().unwrap()[0][2];
+    let mut t = Track::uniform(frames, 1);
+    let still = t.segment_ms.len() - 1;
+    t.segment_ms[still] = 5000;
+    let l = Limits::default();
+    let phases = [
+        even(0..10),
+        TimedPhase {
+            segments: 10..16,
+            pace: Pace::Hold,
+        },
+    ];
+    let e = time_phases(&mut t, &phases, &l, |t: &Track| {
+        segment_extremes(t, &t.velocities())
+    });
+    assert!(e.iter().all(|e| limit_ratio(e, &l) <= 1.0 + 1e-9), "{e:?}");
+    // The still segment keeps its 5 s, and the drone neither moves along it nor overshoots
+    // before it: every control point is at or below the top (a Bézier curve stays within
+    // their hull).
+    assert_eq!(t.segment_ms[still], 5000);
+    assert_eq!(e[still].speed_z_up, 0.0, "{:?}", e[still]);
+    let v = t.velocities();
+    assert_eq!(v[still][0], [0.0; 3]);
+    for k in 0..=still {
+        let (c1, c2) = t.controls(&v, k, 0);
+        assert!(
+            c1[2] <= top + 1e-9 && c2[2] <= top + 1e-9,
+            "segment {k}: {c1:?} {c2:?}"
+        );
+    }
+    // The show keeps one period, a little slower than alone (at the limit, a drone that
+    // slows down after a segment speeds up within it); the braking steps slow towards the
+    // stop, each within the ratio of the one before.
+    let period = t.segment_ms[0];
+    assert!(
+        t.segment_ms[..10].iter().all(|&h| h == period),
+        "{:?}",
+        t.segment_ms
+    );
+    assert!((300..=330).contains(&period), "{:?}", t.segment_ms);
+    let steps = &t.segment_ms[10..still];
+    for w in steps.windows(2) {
+        let (a, b) = (w[0] as f64, w[1] as f64);
+        assert!(a <= b && b <= a * curve::NEIGHBOUR_RATIO + 1.0, "{steps:?}");
+    }
+    assert!(steps[steps.len() - 1] > 300, "{steps:?}");
 }
