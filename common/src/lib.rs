@@ -2,7 +2,8 @@
 //! iceoryx2 ([`msg`], [`planes`]), where those messages travel ([`topic`], [`ipc`]), how they
 //! start an episode and notice a lost peer ([`session`], [`liveness`]), the show configuration
 //! every process validates and hashes ([`config`]), the shared episode definition
-//! ([`episode`]) and the point files users hand in ([`points`]).
+//! ([`episode`]) and the point files users hand in ([`points`]); and the geometry more than one
+//! process needs: drone-to-point pairing ([`assign`]) and nearest neighbours ([`nearest`]).
 //!
 //! Only this crate names a service, lays out a payload or defines a default, so a change to the
 //! protocol is a change here and nowhere else.
@@ -17,6 +18,7 @@
 //! let state = topics.open_frames(&node, FrameTopic::State, &config.ipc).expect("state service");
 //! ```
 
+pub mod assign;
 pub mod cli;
 pub mod clock;
 pub mod config;

@@ -4,7 +4,7 @@
 //! - [`field`]: the [`field::FieldSource`] trait, the one place a new field plugs in;
 //! - [`network`]: the Gen-Swarms field, the trained network [`model`] (fitted by [`train`]);
 //! - [`target`]: the conditional flow-matching field toward a known formation;
-//! - [`assign`], [`shapes`]: drone-to-target pairing and the built-in formations;
+//! - [`shapes`]: the built-in formations (drone-to-target pairing is `genswarms_common::assign`);
 //! - [`node`]: the iceoryx2 loop (state in, field out, lockstep);
 //! - [`show`]: the launcher that runs monitor, navigator and generator as child processes;
 //! - [`tables`]: `generator eval`, the paper's tables through that launcher.
@@ -18,7 +18,6 @@
 //! node::run(&ipc, &config, Box::new(source)).expect("the show ran");
 //! ```
 
-pub mod assign;
 pub mod data;
 pub mod evaluate;
 pub mod field;

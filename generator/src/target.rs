@@ -26,9 +26,9 @@ use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::points;
 
 use crate::Result;
-use crate::assign::optimal_assignment;
 use crate::field::FieldSource;
 use crate::shapes;
+use genswarms_common::assign::optimal_assignment;
 
 /// CFM (or goal-directed) field toward a target cloud.
 #[derive(Debug, Clone)]
