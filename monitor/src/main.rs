@@ -80,10 +80,12 @@ enum Cmd {
     /// ground. The recorded frames play at one period; a take-off, hold or landing steps as
     /// fast as the limits allow, each step on its own.
     Export {
-        /// The recording (show.mcap)
-        #[arg(value_name = "RUN.mcap")]
-        run: PathBuf,
-        /// Episode to export (default: the recording's first)
+        /// The recording (show.mcap); several recordings make one show of several shapes, in
+        /// the order given: after each shape the swarm flies to the next with ORCA-3D, each
+        /// drone paired with a drone of the next shape by the least total squared distance
+        #[arg(value_name = "RUN.mcap", required = true)]
+        runs: Vec<PathBuf>,
+        /// Episode to export from each recording (default: each recording's first)
         #[arg(long, value_name = "N")]
         episode: Option<u64>,
         /// Metres per model unit (default: the recording's metrics.scale_m, 33.3 in the paper
@@ -170,7 +172,7 @@ enum Cmd {
 
 fn run(args: Args) -> anyhow::Result<u8> {
     if let Some(Cmd::Export {
-        run,
+        runs,
         episode,
         scale,
         min_altitude,
@@ -214,7 +216,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
             lights,
             out,
         };
-        let summary = export::export(&run, &options).map_err(genswarms_monitor::Error::from)?;
+        let summary = export::export(&runs, &options).map_err(genswarms_monitor::Error::from)?;
         if json {
             println!("{}", serde_json::to_string_pretty(&summary)?);
         } else {

@@ -1,7 +1,8 @@
 //! Flights between the ground and a formation, for shows that must start and end on the ground
 //! (show-formats.md §1: a generated show starts from a random cloud in the air and ends on a
 //! formation): a take-off from a ground grid up to a formation, and a landing from a formation
-//! down to a ground grid.
+//! down to a ground grid; and, for a show of several shapes, the flight from one formation to
+//! the next.
 //!
 //! The grid is square, under the formation (or around a given centre). Each drone takes the
 //! spot of the same rank in a planar sort (formation points sorted by x into rows of the grid,
@@ -197,6 +198,13 @@ pub fn land(formation: &[V3], velocities: &[V3], o: &GroundOptions) -> GroundFli
             Some(lowest),
         )
     })
+}
+
+/// Flies from one formation, `start`, where the drones move at `velocities` (empty: at rest),
+/// to another, `goals` (drone i to goal i): a show's transition between two shapes.
+pub fn between(start: &[V3], velocities: &[V3], goals: &[V3], o: &GroundOptions) -> GroundFlight {
+    let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(goals));
+    fly(start.to_vec(), velocities, goals, centre_xy, o, o.max_steps)
 }
 
 /// The least height above the ground of a drone flying with ORCA (m): closer, the flight is
@@ -488,6 +496,50 @@ mod tests {
         // 30 m up at 2 m/s with braking: more than 15 s, well under the cap.
         let secs = (t.frames.len() - 1) as f32 * o.dt;
         assert!((15.0..200.0).contains(&secs), "{secs} s");
+    }
+
+    #[test]
+    fn a_swarm_flies_from_one_formation_to_another_apart() {
+        // A 3 × 3 × 3 block 2.5 m apart flies to the same block 15 m east, turned upside down
+        // (the bottom layer to the top): the middle layers cross paths.
+        let block = |x0: f32, flip: bool| -> Vec<V3> {
+            (0..27)
+                .map(|i| {
+                    let (a, b, c) = ((i % 3) as f32, ((i / 3) % 3) as f32, (i / 9) as f32);
+                    let c = if flip { 2.0 - c } else { c };
+                    [x0 + 2.5 * a, 2.5 * b, 20.0 + 2.5 * c]
+                })
+                .collect()
+        };
+        let (from, to) = (block(0.0, false), block(15.0, true));
+        let o = GroundOptions {
+            radius_m: 1.2,
+            ..options()
+        };
+        let t = between(&from, &[], &to, &o);
+        assert!(t.arrived, "{} drones did not arrive", t.stragglers);
+        assert_eq!(t.frames[0], from);
+        assert_eq!(t.frames.last().unwrap(), &to);
+        let mut closest = f32::INFINITY;
+        for (k, f) in t.frames.iter().enumerate() {
+            for i in 0..f.len() {
+                for j in 0..i {
+                    closest = closest.min(vec3::abs(vec3::sub(f[i], f[j])));
+                }
+            }
+            if k > 0 {
+                for (a, b) in t.frames[k - 1].iter().zip(f) {
+                    let speed = vec3::abs(vec3::sub(*b, *a)) / o.dt;
+                    assert!(speed <= o.max_speed * 1.001, "frame {k}: {speed} m/s");
+                }
+            }
+        }
+        // Crossing at coarse steps, ORCA lets pairs come closer than 2·radius: within the
+        // 15 % by which the export sets the radius beyond κ.
+        assert!(
+            closest >= 2.0 * o.radius_m / 1.15,
+            "closest pair {closest} m"
+        );
     }
 
     #[test]

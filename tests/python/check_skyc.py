@@ -4,8 +4,9 @@
 Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` and the Blender
 CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
-export.json says; with a take-off, the keypoints before the recorded show start on the
-ground, with a hold the formation is held still, and with a landing the ones after it end
+export.json says, each part of a show of several shapes against its own recording in the drone
+order export.json lists; with a take-off, the keypoints before the recorded show start on the
+ground, with a hold each formation is held still, and with a landing the ones after it end
 there), keypoint times (the segments'
 durations export.json lists, the recorded show at one period), control lists, the light programs' opcodes and colours, the speeds and
 accelerations along the cubic Bézier segments, sampled densely, and with --crazyswarm every
@@ -181,18 +182,42 @@ def check_crazyswarm(path, expected, durations, report, errors):
 def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None):
     summary = json.load(open(export_path))
     errors = []
-    frames, config = recorded_frames(mcap_path, summary["episode"])
-    factor = summary["scale_m"] / config["metrics"]["scale_m"]
-    recorded = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
-    # With a take-off, keypoint `lead` is recorded frame `first` and the ones before it fly
-    # up from the ground grid; recorded frame `last` is followed, with a hold, by itself again
-    # (the still segment), and with a landing by the keypoints that fly down to the ground.
-    takeoff, hold, landing = summary.get("takeoff"), summary.get("hold"), summary.get("landing")
-    lead, first = (takeoff["keypoints"] - 1, takeoff["replaced_frames"]) if takeoff else (0, 0)
-    after = (landing or hold or {"replaced_frames": 0})["replaced_frames"]
-    last = len(recorded) - 1 - after
-    shown = last - first + 1
-    keypoints = lead + shown + (1 if hold else 0) + (landing["keypoints"] - 1 if landing else 0)
+    # Each recorded part (the first from `mcap_path`, the others from the recordings export.json
+    # names), scaled, lifted and in physical drone order. Its frames `first..=last` are the
+    # keypoints from its `keypoint` on; with a hold, frame `last` again follows (the still
+    # segment). With a take-off, the keypoints before the first part's fly up from the
+    # ground grid; between parts, a transition flies from one shape to the next; with a
+    # landing, the last keypoints fly down to the ground.
+    parts = []
+    for p, part in enumerate(summary["parts"]):
+        frames, config = recorded_frames(mcap_path if p == 0 else part["recording"],
+                                         part["episode"])
+        factor = summary["scale_m"] / config["metrics"]["scale_m"]
+        recorded = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
+        if part["order"] is not None:
+            if sorted(part["order"]) != list(range(recorded.shape[1])):
+                errors.append(f"part {p}: its drone order is not a permutation")
+                return {"errors": errors}
+            recorded = recorded[:, part["order"]]
+        first, last = part["frames"]
+        parts.append({"recorded": recorded, "first": first, "last": last,
+                      "at": part["keypoint"], "shown": last - first + 1, "hold": part["hold"]})
+    takeoff, landing = summary.get("takeoff"), summary.get("landing")
+    recorded = parts[0]["recorded"]
+    if takeoff and (takeoff["keypoints"] - 1 != parts[0]["at"] or
+                    takeoff["replaced_frames"] != parts[0]["first"]):
+        errors.append(f"the take-off {takeoff} does not end where the first part starts")
+    end = parts[-1]["at"] + parts[-1]["shown"] - 1 + (1 if parts[-1]["hold"] else 0)
+    keypoints = end + 1 + (landing["keypoints"] - 1 if landing else 0)
+    # The phases follow one another, each starting where the one before ends.
+    at = 0
+    for phase in summary["phases"]:
+        if phase["keypoints"][0] != at:
+            errors.append(f"phase {phase['label']} starts at keypoint {phase['keypoints'][0]}, "
+                          f"not {at}")
+        at = phase["keypoints"][1]
+    if at != keypoints - 1:
+        errors.append(f"the phases end at keypoint {at}, not {keypoints - 1}")
     # Segment durations (s), as export.json lists them; the phases' shortest and longest must
     # bound their segments, and the recorded show plays at one pace.
     durations = np.array(summary["profile"]["segment_ms"], dtype=float) / 1000.0
@@ -240,8 +265,11 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             errors.append(f"drone {i}: version or first control list wrong")
         pos = np.array([p[1] for p in points])
         played[:, i] = pos
-        err = np.linalg.norm(pos[lead:lead + shown] - recorded[first:last + 1, i], axis=1).max()
-        report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
+        for part in parts:
+            a, rec = part["at"], part["recorded"]
+            err = np.linalg.norm(pos[a:a + part["shown"]] - rec[part["first"]:part["last"] + 1, i],
+                                 axis=1).max()
+            report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
         times = np.array([p[0] for p in points])
         if np.abs(times - expected_times).max() > 1e-6:
             errors.append(f"drone {i}: keypoint times are not the segments' durations")
@@ -250,12 +278,12 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             errors.append(f"drone {i}: a segment without two control points")
             break
         c = np.array(controls, dtype=float)                # [segment, 2, axis]
-        if hold:
-            # The still segment, from the last recorded keypoint to the next: both ends and
-            # both control points on the recorded formation.
-            k = lead + shown
+        for part in (q for q in parts if q["hold"]):
+            # The still segment, from the part's last recorded keypoint to the next: both
+            # ends and both control points on the recorded formation.
+            k = part["at"] + part["shown"]
             ends = np.vstack([pos[k - 1:k + 1], c[k - 1]])
-            moved = np.linalg.norm(ends - recorded[last, i], axis=1).max()
+            moved = np.linalg.norm(ends - part["recorded"][part["last"], i], axis=1).max()
             report["hold_still_m"] = max(report["hold_still_m"] or 0.0, float(moved))
         e = bezier_extremes(pos[:-1], c[:, 0], c[:, 1], pos[1:], durations)
         for key, v in zip(("speed_xy", "speed_z_up", "speed_z_down", "accel"), e):
@@ -267,7 +295,7 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
     segments = show["meta"]["segments"]
     for phase in summary["phases"]:
         a, b = phase["keypoints"]
-        span = segments.get(phase["name"])
+        span = segments.get(phase["label"])
         if span is None or abs(span[0] - expected_times[a]) > 1e-3 or \
                 abs(span[1] - expected_times[b]) > 1e-3:
             errors.append(f"meta.segments {segments} do not match the phase {phase}")
@@ -284,7 +312,7 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             spacing.append(float(gap.min()))
     if spacing:
         report["ground_spacing_m"] = min(spacing)
-    if hold and report["hold_still_m"] > 1e-3:
+    if report["hold_still_m"] is not None and report["hold_still_m"] > 1e-3:
         errors.append(f"the hold moves {report['hold_still_m']} m off the formation")
     report["lowest_m"] = float(played[..., 2].min())
 
@@ -302,8 +330,9 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
         report["max_light_error"] = max(report["max_light_error"], err)
     if report["max_light_error"] > 3.0:
         errors.append(f"blender.zip colours are {report['max_light_error']} from the light programs")
-    # How many colours the final formation shows, where the recorded show ends.
-    show_end_ms = 1000 * expected_times[lead + shown - 1]
+    # How many colours the final formation shows, where the last recorded show ends.
+    last_show = [ph for ph in summary["phases"] if ph["name"] == "show"][-1]
+    show_end_ms = 1000 * expected_times[last_show["keypoints"][1]]
     report["colours"] = len({tuple(p(show_end_ms)) for p in programs})
     rows = list(csv.reader(io.TextIOWrapper(b.open("drone_0001.csv"), "ascii")))
     if rows[0][0] != "Time_msec" or len(rows) != keypoints + 1:

@@ -392,6 +392,58 @@ fn monitor_export_writes_show_files_that_an_independent_reader_measures_within_t
     assert!(py["hold_still_m"].as_f64().unwrap() < 1e-3, "{py}");
     assert!(py["colours"].as_u64().unwrap() > 100, "{py}");
     assert!(py["max_light_error"].as_f64().unwrap() <= 3.0, "{py}");
+    // A show of two shapes (here the same recording twice): each held, and a transition from
+    // the first to the second, whose drones are paired with the physical ones; the Python
+    // check reads each part against its recording in that order.
+    let (done, out) = export(
+        "export-two",
+        &[
+            "--scale",
+            "20",
+            "--hold",
+            "4",
+            "--lights",
+            "height",
+            "--crazyswarm",
+            rec.to_str().unwrap(),
+        ],
+    );
+    let two: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    done.assert_code(if two["ok"] == true { 0 } else { 1 });
+    let labels: Vec<&str> = two["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        labels,
+        ["show 1", "hold 1", "transition 1", "show 2", "hold 2"]
+    );
+    assert_eq!(two["parts"].as_array().unwrap().len(), 2);
+    assert!(two["parts"][0]["order"].is_null());
+    let order: Vec<u64> = two["parts"][1]["order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i.as_u64().unwrap())
+        .collect();
+    let mut sorted = order.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..2048).collect::<Vec<u64>>());
+    assert!(order.iter().enumerate().any(|(i, &j)| i as u64 != j));
+    assert_eq!(two["transitions"].as_array().unwrap().len(), 1);
+    for name in limits {
+        let c = check(&two, name);
+        assert_eq!(c["ok"], true, "{name}: {c}");
+    }
+    let py = python_export_check(s, &out);
+    assert_eq!(py["keypoints"], two["keypoints"]);
+    assert!(py["max_position_error_m"].as_f64().unwrap() < 1e-3, "{py}");
+    assert!(py["hold_still_m"].as_f64().unwrap() < 1e-3, "{py}");
+    // White, the first shape's colours, white over the transition, the second's.
+    assert_eq!(py["light_ops"], 6, "{py}");
+
     let (done, _) = export("export-hold-duration", &["--hold", "5", "--duration", "60"]);
     done.assert_code(2);
     assert!(

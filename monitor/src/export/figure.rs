@@ -89,11 +89,17 @@ fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
         .phases
         .iter()
         .map(|ph| {
-            let name = ph.name.as_str().replace("takeoff", "take-off");
+            let name = ph.label.replace("takeoff", "take-off");
             format!("{name} {:.0}–{:.0}", ph.start_s, ph.start_s + ph.duration_s)
         })
         .collect();
-    let x_desc = format!("show time (s): {}", spans.join(", "));
+    // The phases fit under the panels up to a take-off, a show, a hold and a landing; a show
+    // of several shapes has too many, and export.json lists them.
+    let x_desc = if f.phases.len() <= 4 {
+        format!("show time (s): {}", spans.join(", "))
+    } else {
+        "show time (s); grey lines part the phases (export.json lists them)".to_string()
+    };
     let grey = RGBColor(150, 150, 150);
     let chart = |area, caption: &str, top: f64, y: &str| {
         let mut c = ChartBuilder::on(area)

@@ -118,55 +118,62 @@ impl Light {
     }
 }
 
-/// When the phases of a show start and end (ms).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ShowTimes {
-    /// The recorded show's start (the take-off's end, or 0).
-    pub show_start_ms: u64,
-    /// The recorded show's end (the hold's or landing's start, or the end).
-    pub show_end_ms: u64,
-    /// The end of the hold of the final formation (the show's end when there is none).
-    pub hold_end_ms: u64,
-    /// The end of the whole show.
-    pub end_ms: u64,
+/// One shape of a show, as lit: when its recorded show starts and ends, when its hold ends
+/// (ms; the show's end when there is none), and its formation (m), whose altitudes colour
+/// [`LightDesign::Height`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shape<'a> {
+    /// The recorded show's start (the end of the take-off or transition before it, or 0).
+    pub start_ms: u64,
+    /// The recorded show's end: the shape is formed.
+    pub lit_ms: u64,
+    /// The end of its hold.
+    pub until_ms: u64,
+    /// Its formation, one position per drone.
+    pub formation: &'a [[f64; 3]],
 }
 
-/// Every drone's light under `design`; `formation` is the final recorded formation (m), whose
-/// altitudes colour [`LightDesign::Height`].
-pub fn design(design: LightDesign, formation: &[[f64; 3]], times: ShowTimes) -> Vec<Light> {
-    let ShowTimes {
-        show_start_ms,
-        show_end_ms,
-        hold_end_ms,
-        end_ms,
-    } = times;
+/// Every drone's light under `design`, for a show of `shapes` that ends at `end_ms`. With
+/// [`LightDesign::Height`] each drone fades from white to its colour in a shape over that
+/// shape's recorded show, keeps it through the hold, and fades back to white over what follows
+/// (a transition, a landing), or keeps it to the end.
+pub fn design(design: LightDesign, shapes: &[Shape<'_>], end_ms: u64) -> Vec<Light> {
+    let drones = shapes.first().map_or(0, |s| s.formation.len());
     let solid = |c| Light {
         keys: vec![(0, c), (end_ms, c)],
     };
     match design {
-        LightDesign::White => vec![solid(WHITE); formation.len()],
-        LightDesign::Solid(c) => vec![solid(c); formation.len()],
+        LightDesign::White => vec![solid(WHITE); drones],
+        LightDesign::Solid(c) => vec![solid(c); drones],
         LightDesign::Height => {
-            let lo = formation.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min);
-            let hi = formation
+            let colours: Vec<Vec<[u8; 3]>> = shapes
                 .iter()
-                .map(|p| p[2])
-                .fold(f64::NEG_INFINITY, f64::max);
-            let span = (hi - lo).max(1e-9);
-            formation
-                .iter()
-                .map(|p| {
-                    let c = colour_map(&HEIGHT_MAP, (p[2] - lo) / span);
+                .map(|s| {
+                    let z = s.formation.iter().map(|p| p[2]);
+                    let lo = z.clone().fold(f64::INFINITY, f64::min);
+                    let hi = z.fold(f64::NEG_INFINITY, f64::max);
+                    let span = (hi - lo).max(1e-9);
+                    s.formation
+                        .iter()
+                        .map(|p| colour_map(&HEIGHT_MAP, (p[2] - lo) / span))
+                        .collect()
+                })
+                .collect();
+            (0..drones)
+                .map(|i| {
                     let mut keys = vec![(0, WHITE)];
-                    if show_start_ms > 0 {
-                        keys.push((show_start_ms, WHITE));
+                    for (s, c) in shapes.iter().zip(&colours) {
+                        let now = keys.last().map_or(0, |k| k.0);
+                        if s.start_ms > now {
+                            keys.push((s.start_ms, WHITE));
+                        }
+                        let lit = s.lit_ms.max(s.start_ms.max(now) + 1);
+                        keys.push((lit, c[i]));
+                        if s.until_ms > lit {
+                            keys.push((s.until_ms, c[i]));
+                        }
                     }
-                    let lit = show_end_ms.max(show_start_ms + 1);
-                    keys.push((lit, c));
-                    if hold_end_ms > lit {
-                        keys.push((hold_end_ms, c));
-                    }
-                    if end_ms > hold_end_ms.max(lit) {
+                    if end_ms > keys.last().map_or(0, |k| k.0) {
                         keys.push((end_ms, WHITE));
                     }
                     Light { keys }
@@ -248,13 +255,13 @@ mod tests {
     #[test]
     fn the_height_design_colours_the_final_formation_bottom_blue_top_red() {
         let formation = [[0.0, 0.0, 10.0], [0.0, 0.0, 30.0], [0.0, 0.0, 20.0]];
-        let times = ShowTimes {
-            show_start_ms: 100_000,
-            show_end_ms: 160_000,
-            hold_end_ms: 160_000,
-            end_ms: 220_000,
+        let shape = Shape {
+            start_ms: 100_000,
+            lit_ms: 160_000,
+            until_ms: 160_000,
+            formation: &formation,
         };
-        let lights = design(LightDesign::Height, &formation, times);
+        let lights = design(LightDesign::Height, &[shape], 220_000);
         assert_eq!(lights[0].at(160_000), HEIGHT_MAP[0]);
         assert_eq!(lights[1].at(160_000), HEIGHT_MAP[4]);
         assert_eq!(lights[2].at(160_000), HEIGHT_MAP[2]);
@@ -263,23 +270,20 @@ mod tests {
             assert_eq!(l.at(220_000), WHITE, "white again on the ground");
         }
         // Without flights the colour fades in from frame 0 and holds at the end.
-        let bare = ShowTimes {
-            show_start_ms: 0,
-            show_end_ms: 60_000,
-            hold_end_ms: 60_000,
-            end_ms: 60_000,
+        let bare = Shape {
+            start_ms: 0,
+            lit_ms: 60_000,
+            until_ms: 60_000,
+            formation: &formation,
         };
-        let lights = design(LightDesign::Height, &formation, bare);
+        let lights = design(LightDesign::Height, &[bare], 60_000);
         assert_eq!(lights[1].keys, [(0, WHITE), (60_000, HEIGHT_MAP[4])]);
         // A hold keeps the colours until the landing, which fades them back to white.
-        let held = design(
-            LightDesign::Height,
-            &formation,
-            ShowTimes {
-                hold_end_ms: 180_000,
-                ..times
-            },
-        );
+        let held = Shape {
+            until_ms: 180_000,
+            ..shape
+        };
+        let held = design(LightDesign::Height, &[held], 220_000);
         assert_eq!(held[1].at(180_000), HEIGHT_MAP[4]);
         assert_eq!(held[1].at(220_000), WHITE);
         assert_eq!(
@@ -292,7 +296,21 @@ mod tests {
                 (220_000, WHITE)
             ]
         );
-        let white = design(LightDesign::White, &formation, bare);
+        // A second shape, upside down: back to white over the transition, then the drone's
+        // colour in the second shape.
+        let flipped = [[0.0, 0.0, 30.0], [0.0, 0.0, 10.0], [0.0, 0.0, 20.0]];
+        let second = Shape {
+            start_ms: 200_000,
+            lit_ms: 260_000,
+            until_ms: 270_000,
+            formation: &flipped,
+        };
+        let two = design(LightDesign::Height, &[shape, second], 300_000);
+        assert_eq!(two[1].at(160_000), HEIGHT_MAP[4]);
+        assert_eq!(two[1].at(200_000), WHITE);
+        assert_eq!(two[1].at(265_000), HEIGHT_MAP[0]);
+        assert_eq!(two[1].at(300_000), WHITE);
+        let white = design(LightDesign::White, &[bare], 60_000);
         assert_eq!(white[0].bytecode(), [4, 255, 255, 255, 0xB8, 0x17, 0]);
     }
 }

@@ -33,7 +33,7 @@ use genswarms_navigator::ground::{self, GroundOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
 use crate::report::{nearest_distances, read_recording};
-use lights::{LightDesign, ShowTimes};
+use lights::LightDesign;
 
 pub use curve::{
     CurveExtremes, Pace, TimedPhase, Track, curve_extremes, limit_ratio, milli, segment_extremes,
@@ -137,10 +137,10 @@ pub enum ExportError {
         /// The rule.
         expected: &'static str,
     },
-    /// A take-off or landing could not be flown.
+    /// A take-off, transition or landing could not be flown.
     #[error("{phase}: {message}")]
     Flight {
-        /// `take-off` or `landing`.
+        /// `take-off`, `transition` or `landing`.
         phase: &'static str,
         /// What failed.
         message: String,
@@ -230,6 +230,8 @@ pub enum PhaseName {
     Show,
     /// The last recorded frames eased to rest on the formation, and the formation held still.
     Hold,
+    /// From a part's last formation to the next part's first.
+    Transition,
     /// From the last recorded formation to the ground grid.
     Landing,
 }
@@ -241,6 +243,7 @@ impl PhaseName {
             Self::Takeoff => "takeoff",
             Self::Show => "show",
             Self::Hold => "hold",
+            Self::Transition => "transition",
             Self::Landing => "landing",
         }
     }
@@ -252,6 +255,11 @@ impl PhaseName {
 pub struct Phase {
     /// Which.
     pub name: PhaseName,
+    /// The recorded part it shows, holds or leaves (0 for a one-recording show).
+    pub part: usize,
+    /// Its key in `meta.segments`: the name, numbered by part when the show has several
+    /// (`show 2`, `transition 1`).
+    pub label: String,
     /// Its first and last keypoint (the last is the next phase's first).
     pub keypoints: [usize; 2],
     /// How its segments are timed.
@@ -303,13 +311,46 @@ pub struct Hold {
     pub still_s: f64,
 }
 
+/// A recorded episode the show flies.
+#[derive(Debug, Clone, Serialize)]
+pub struct PartSummary {
+    /// Its recording.
+    pub recording: PathBuf,
+    /// Its episode.
+    pub episode: u64,
+    /// What it shows: the category, or `target flight`.
+    pub subject: String,
+    /// The first and last recorded frame flown; the keypoints between them are these frames.
+    pub frames: [usize; 2],
+    /// The keypoint of its first frame flown.
+    pub keypoint: usize,
+    /// Which of its drones each physical drone flies (drone i flies drone `order[i]`); absent
+    /// for the first part, whose drones are the physical ones.
+    pub order: Option<Vec<usize>>,
+    /// Its hold, when one was added.
+    pub hold: Option<Hold>,
+}
+
+/// A flight from one part's formation to the next's.
+#[derive(Debug, Clone, Serialize)]
+pub struct Transition {
+    /// Its keypoints, both formations included.
+    pub keypoints: usize,
+    /// Its duration (s).
+    pub duration_s: f64,
+}
+
 /// What an export wrote and measured (`export.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct ExportSummary {
-    /// The recording.
+    /// The recording (the first part's).
     pub recording: PathBuf,
-    /// The episode exported.
+    /// The episode exported (the first part's).
     pub episode: u64,
+    /// The recorded episodes flown, in show order: one, or one per shape of a show of several.
+    pub parts: Vec<PartSummary>,
+    /// The flights from each part to the next.
+    pub transitions: Vec<Transition>,
     /// Drones.
     pub drones: usize,
     /// Keypoints per drone (the recorded frames).
@@ -340,7 +381,7 @@ pub struct ExportSummary {
     pub checks: Vec<Check>,
     /// The take-off, when one was added.
     pub takeoff: Option<GroundFlight>,
-    /// The hold, when one was added.
+    /// The hold of the last part, when one was added.
     pub hold: Option<Hold>,
     /// The landing, when one was added.
     pub landing: Option<GroundFlight>,
@@ -445,50 +486,69 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 /// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip`,
 /// `export.png`, `export.json` (and `crazyswarm.zip`) into `options.out`, reads the `.skyc`
 /// back with the format's checker and compares it with the recording (1 mm at every keypoint).
-pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, ExportError> {
+pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
-    let rec = read_recording(path)?;
-    let config = ShowConfig::from_toml(
-        rec.metadata.get("config_toml").map_or("", String::as_str),
-        path,
-    )
-    .map_err(|e| input(path, format!("no usable show config in the metadata ({e})")))?;
-    let episode = whole_episode(path, &rec, &config, options.episode)?;
-    let drones = episode.frames[0].len();
-
-    let recorded_scale = f64::from(config.metrics.scale_m);
-    let scale_m = options.scale_m.unwrap_or(recorded_scale);
-    let kappa_m = f64::from(config.metrics.kappa) * scale_m;
-    let (lifted, offset) = place(
-        &episode.frames,
-        scale_m / recorded_scale,
-        options.min_altitude_m,
-    );
-    // The track holds what the files store: millimetres.
-    let recorded = Track::uniform(
-        lifted
-            .iter()
-            .map(|f| f.iter().map(|p| p.map(milli)).collect())
-            .collect(),
-        1,
-    );
+    let parts = paths
+        .iter()
+        .map(|path| Part::read(path, options.episode))
+        .collect::<Result<Vec<_>, _>>()?;
+    let Some(part0) = parts.first() else {
+        return Err(ExportError::Option {
+            option: "RUN.mcap",
+            value: 0.0,
+            expected: "at least one recording to export",
+        });
+    };
+    let drones = part0.frames[0].len();
+    if let Some(p) = parts.iter().find(|p| p.frames[0].len() != drones) {
+        return Err(input(
+            &p.path,
+            format!(
+                "{} drones, where {} has {drones}: the parts of one show fly the same swarm",
+                p.frames[0].len(),
+                part0.path.display()
+            ),
+        ));
+    }
+    let path = part0.path.as_path();
+    let config = &part0.config;
+    let scale_m = options.scale_m.unwrap_or(f64::from(config.metrics.scale_m));
+    // The strictest part's κ holds for the whole show.
+    let kappa_m = parts
+        .iter()
+        .map(|p| f64::from(p.config.metrics.kappa) * scale_m)
+        .fold(0.0, f64::max);
+    let (mut lifted, offset) = place(&parts, scale_m, options.min_altitude_m);
+    // The tracks hold what the files store: millimetres.
+    let mut recorded: Vec<Track> = lifted
+        .iter()
+        .map(|frames| {
+            Track::uniform(
+                frames
+                    .iter()
+                    .map(|f| f.iter().map(|p| p.map(milli)).collect())
+                    .collect(),
+                1,
+            )
+        })
+        .collect();
     let l = &options.limits;
-    let flights = Flights::plan(path, episode.episode, &recorded, kappa_m, options)?;
-    let (first, last) = (flights.first, flights.last);
+    let flights = Flights::plan(&parts, &mut recorded, &mut lifted, kappa_m, options)?;
+    let (first, last) = (flights.spans[0].first, flights.spans[parts.len() - 1].last);
     let (frames, expected, phase_keypoints) = flights.assemble(&recorded, &lifted);
     let mut track = Track::uniform(frames, 1);
     let timed: Vec<TimedPhase> = phase_keypoints
         .iter()
-        .map(|&(name, k)| TimedPhase {
+        .map(|&(name, _, k)| TimedPhase {
             segments: k[0]..k[1],
             pace: match name {
                 PhaseName::Show => Pace::Even,
-                PhaseName::Takeoff | PhaseName::Landing => Pace::Free,
+                PhaseName::Takeoff | PhaseName::Transition | PhaseName::Landing => Pace::Free,
                 PhaseName::Hold => Pace::Hold,
             },
         })
         .collect();
-    if let Some(&(_, [_, end])) = phase_keypoints.iter().find(|p| p.0 == PhaseName::Hold) {
+    for &(_, _, [_, end]) in phase_keypoints.iter().filter(|p| p.0 == PhaseName::Hold) {
         // The still segment, the hold's last: its duration is the one asked.
         track.segment_ms[end - 1] = ((options.hold_s * 1000.0).round() as u64).max(1);
     }
@@ -501,10 +561,19 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     let phases: Vec<Phase> = phase_keypoints
         .iter()
         .zip(&timed)
-        .map(|(&(name, keypoints), t)| {
+        .map(|(&(name, part, keypoints), t)| {
             let h = &track.segment_ms[t.segments.clone()];
             Phase {
                 name,
+                part,
+                label: if parts.len() > 1
+                    && name != PhaseName::Takeoff
+                    && name != PhaseName::Landing
+                {
+                    format!("{} {}", name.as_str(), part + 1)
+                } else {
+                    name.as_str().to_string()
+                },
                 keypoints,
                 pace: t.pace,
                 segment_ms: [
@@ -529,17 +598,49 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         })
     };
     let takeoff = flight(PhaseName::Takeoff, &flights.takeoff, first);
-    let after_last = recorded.frames.len() - 1 - last;
+    let after = |p: usize| recorded[p].frames.len() - 1 - flights.spans[p].last;
+    let after_last = after(parts.len() - 1);
     let landing = flight(PhaseName::Landing, &flights.landing, after_last);
-    let hold = phases.iter().find(|p| p.name == PhaseName::Hold).map(|p| {
-        let still_ms = track.segment_ms[p.keypoints[1] - 1];
-        Hold {
-            replaced_frames: after_last,
-            braking_segments: p.keypoints[1] - p.keypoints[0] - 1,
-            braking_s: p.duration_s - still_ms as f64 / 1000.0,
-            still_s: still_ms as f64 / 1000.0,
-        }
-    });
+    let hold_of = |part: usize| {
+        phases
+            .iter()
+            .find(|p| p.name == PhaseName::Hold && p.part == part)
+            .map(|p| {
+                let still_ms = track.segment_ms[p.keypoints[1] - 1];
+                Hold {
+                    replaced_frames: after(part),
+                    braking_segments: p.keypoints[1] - p.keypoints[0] - 1,
+                    braking_s: p.duration_s - still_ms as f64 / 1000.0,
+                    still_s: still_ms as f64 / 1000.0,
+                }
+            })
+    };
+    let hold = hold_of(parts.len() - 1);
+    let part_summaries: Vec<PartSummary> = parts
+        .iter()
+        .zip(&flights.spans)
+        .enumerate()
+        .map(|(p, (part, span))| PartSummary {
+            recording: part.path.clone(),
+            episode: part.episode,
+            subject: part.subject().to_string(),
+            frames: [span.first, span.last],
+            keypoint: phases
+                .iter()
+                .find(|ph| ph.name == PhaseName::Show && ph.part == p)
+                .map_or(0, |ph| ph.keypoints[0]),
+            order: (p > 0).then(|| span.order.clone()),
+            hold: hold_of(p),
+        })
+        .collect();
+    let transitions: Vec<Transition> = phases
+        .iter()
+        .filter(|p| p.name == PhaseName::Transition)
+        .map(|p| Transition {
+            keypoints: p.keypoints[1] - p.keypoints[0] + 1,
+            duration_s: p.duration_s,
+        })
+        .collect();
     let show_period_ms = phases
         .iter()
         .find(|p| p.name == PhaseName::Show)
@@ -621,8 +722,24 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
                  swarm on a ground grid instead"
             .to_string(),
     };
-    let notes = [Some(first_note), hold_note, Some(last_note)]
+    let transition_notes = transitions.iter().enumerate().map(|(p, t)| {
+        format!(
+            "{} → {}: from recorded frame {} of {} to frame {} of {}, the first without pairs \
+             closer than κ, each drone paired with a drone of the next shape by the least total \
+             squared distance, flown with ORCA-3D in {:.1} s",
+            parts[p].subject(),
+            parts[p + 1].subject(),
+            flights.spans[p].last,
+            parts[p].path.display(),
+            flights.spans[p + 1].first,
+            parts[p + 1].path.display(),
+            t.duration_s
+        )
+    });
+    let notes = [Some(first_note)]
         .into_iter()
+        .chain(transition_notes.map(Some))
+        .chain([hold_note, Some(last_note)])
         .flatten()
         .chain([
         format!(
@@ -646,31 +763,42 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
         path: options.out.clone(),
         message: e.to_string(),
     })?;
-    let title = format!(
-        "genswarms: {}, episode {} of {}",
-        config.field.category.as_deref().unwrap_or("target flight"),
-        episode.episode,
-        path.display()
-    );
-    let show = phases
-        .iter()
-        .find(|p| p.name == PhaseName::Show)
-        .expect("every export has a show phase");
-    let show_end_ms = times_ms[show.keypoints[1]];
-    let light_times = ShowTimes {
-        show_start_ms: times_ms[show.keypoints[0]],
-        show_end_ms,
-        hold_end_ms: phases
-            .iter()
-            .find(|p| p.name == PhaseName::Hold)
-            .map_or(show_end_ms, |p| times_ms[p.keypoints[1]]),
-        end_ms: *times_ms.last().expect("a track has keypoints"),
+    let title = match parts.as_slice() {
+        [one] => format!(
+            "genswarms: {}, episode {} of {}",
+            one.subject(),
+            one.episode,
+            one.path.display()
+        ),
+        many => format!(
+            "genswarms: {}",
+            many.iter()
+                .map(Part::subject)
+                .collect::<Vec<_>>()
+                .join(" → ")
+        ),
     };
-    let lights = lights::design(
-        options.lights,
-        &track.frames[show.keypoints[1]],
-        light_times,
-    );
+    // Each part's shape: formed at the end of its show phase, held to the end of its hold.
+    let shapes: Vec<lights::Shape<'_>> = phases
+        .iter()
+        .filter(|p| p.name == PhaseName::Show)
+        .map(|show| {
+            let lit = show.keypoints[1];
+            let until = phases
+                .iter()
+                .find(|h| h.name == PhaseName::Hold && h.part == show.part)
+                .map_or(lit, |h| h.keypoints[1]);
+            lights::Shape {
+                start_ms: times_ms[show.keypoints[0]],
+                lit_ms: times_ms[lit],
+                until_ms: times_ms[until],
+                formation: &track.frames[lit],
+            }
+        })
+        .collect();
+    let end_ms = *times_ms.last().expect("a track has keypoints");
+    let lights = lights::design(options.lights, &shapes, end_ms);
+    let final_shape = *shapes.last().expect("every export has a show phase");
     let skyc_path = options.out.join("show.skyc");
     let info = skyc::ShowInfo {
         lights: &lights,
@@ -703,10 +831,10 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
             limits: l,
             kappa_m,
             title: &title,
-            formation: &track.frames[show.keypoints[1]],
+            formation: final_shape.formation,
             colours: &lights
                 .iter()
-                .map(|light| light.at(light_times.show_end_ms))
+                .map(|light| light.at(final_shape.lit_ms))
                 .collect::<Vec<_>>(),
         },
     )?;
@@ -723,7 +851,9 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     let json_path = options.out.join("export.json");
     let summary = ExportSummary {
         recording: path.to_path_buf(),
-        episode: episode.episode,
+        episode: part0.episode,
+        parts: part_summaries,
+        transitions,
         drones,
         keypoints: track.frames.len(),
         scale_m,
@@ -769,125 +899,234 @@ pub fn export(path: &Path, options: &ExportOptions) -> Result<ExportSummary, Exp
     Ok(summary)
 }
 
-/// The take-off, hold and landing put around the recorded frames `first..=last`.
-struct Flights {
-    /// From the ground grid to recorded frame `first`, and its hover height (m).
-    takeoff: Option<(Frames, f64)>,
-    /// The recorded frame from which the drones brake along their paths to rest on frame
-    /// `last`, which they then hold.
-    hold: Option<usize>,
-    /// From recorded frame `last` to the ground grid, and its hover height (m).
-    landing: Option<(Frames, f64)>,
+/// Where the show flies each recorded part: the frames `first..=last` of its recording, and,
+/// with a hold, the braking stretch from frame `hold` on.
+#[derive(Debug, Clone)]
+struct Span {
     first: usize,
     last: usize,
+    hold: Option<usize>,
+    /// Which of the part's drones each physical drone flies (identity for the first part).
+    order: Vec<usize>,
+}
+
+/// The flights put around and between the recorded parts: a take-off before the first, a
+/// hold of each, a transition from each to the next, a landing after the last.
+struct Flights {
+    /// From the ground grid to the first part's frame `first`, and its hover height (m).
+    takeoff: Option<(Frames, f64)>,
+    /// Each part's span, in show order.
+    spans: Vec<Span>,
+    /// From part p's frame `last` to part p + 1's frame `first`, in physical drone order.
+    transitions: Vec<Frames>,
+    /// From the last part's frame `last` to the ground grid, and its hover height (m).
+    landing: Option<(Frames, f64)>,
 }
 
 impl Flights {
-    /// Plans the flights `options` asks for: a take-off to the first recorded frame without
-    /// pairs closer than κ; a hold of the last, and a landing from it (on the take-off's
-    /// grid, when both).
+    /// Plans the flights `options` asks for: a take-off to the first part's first frame
+    /// without pairs closer than κ; a hold of each part's last such frame, and from it a
+    /// transition to the next part's first (its drones paired with the physical drones by the
+    /// least total squared distance) or, after the last part, a landing (on the take-off's
+    /// grid, when both). Each part after the first is reordered into physical drone order.
     fn plan(
-        path: &Path,
-        episode: u64,
-        recorded: &Track,
+        parts: &[Part],
+        recorded: &mut [Track],
+        lifted: &mut [Frames],
         kappa_m: f64,
         options: &ExportOptions,
     ) -> Result<Self, ExportError> {
-        let n = recorded.frames.len();
+        let holding = options.hold_s > 0.0;
         let mut flights = Self {
             takeoff: None,
-            hold: None,
+            spans: recorded
+                .iter()
+                .map(|t| Span {
+                    first: 0,
+                    last: t.frames.len() - 1,
+                    hold: None,
+                    order: (0..t.drones()).collect(),
+                })
+                .collect(),
+            transitions: Vec::new(),
             landing: None,
-            first: 0,
-            last: n - 1,
         };
-        let holding = options.hold_s > 0.0;
-        if !(options.takeoff || options.landing || holding) {
+        if !(options.takeoff || options.landing || holding || parts.len() > 1) {
             return Ok(flights);
         }
-        // The flights step at the recorded show's own period (at least 0.1 s, so that a short
-        // --duration does not make them crawl).
-        let mut alone = recorded.clone();
+        // The flights step at the first recorded show's own period (at least 0.1 s, so that a
+        // short --duration does not make them crawl).
+        let mut alone = recorded[0].clone();
         let whole = TimedPhase {
             segments: 0..alone.segment_ms.len(),
             pace: Pace::Even,
         };
         Timing::of(&mut alone, options, std::slice::from_ref(&whole));
         let dt = alone.segment_s(0).max(0.1);
-        let no_formation = |which: &str| {
+        let no_formation = |p: usize, which: &str| {
             input(
-                path,
+                &parts[p].path,
                 format!(
-                    "no frame of episode {episode} is free of pairs closer than κ = \
-                     {kappa_m:.2} m: there is no formation to {which}"
+                    "no frame of episode {} is free of pairs closer than κ = {kappa_m:.2} m: \
+                     there is no formation to {which}",
+                    parts[p].episode
                 ),
             )
         };
-        let fly = |way, k: usize, closest, centre, arriving| {
+        let mut centre = None;
+        if options.takeoff {
+            let n = recorded[0].frames.len();
+            let (k, closest) = clear_frame(&recorded[0], kappa_m, 0..n)
+                .ok_or_else(|| no_formation(0, "take off to"))?;
             let from = Formation {
                 k,
                 closest,
-                arriving,
+                arriving: false,
             };
-            fly_ground(way, recorded, from, options, kappa_m, dt, centre)
-        };
-        let mut centre = None;
-        if options.takeoff {
-            let (k, closest) =
-                clear_frame(recorded, kappa_m, 0..n).ok_or_else(|| no_formation("take off to"))?;
-            let (frames, c, hover_m) = fly(Ground::TakeOff, k, closest, None, false)?;
-            (flights.first, flights.takeoff, centre) = (k, Some((frames, hover_m)), Some(c));
+            let (frames, c, hover_m) = fly_ground(
+                Ground::TakeOff,
+                &recorded[0],
+                from,
+                options,
+                kappa_m,
+                dt,
+                None,
+            )?;
+            (flights.spans[0].first, flights.takeoff, centre) =
+                (k, Some((frames, hover_m)), Some(c));
         }
-        if options.landing || holding {
-            let (k, closest) = clear_frame(recorded, kappa_m, (0..n).rev())
-                .ok_or_else(|| no_formation(if options.landing { "land from" } else { "hold" }))?;
-            flights.last = k;
-            if holding {
-                flights.hold = Some(k.saturating_sub(BRAKING_SEGMENTS).max(flights.first));
+        for p in 0..parts.len() {
+            let next = p + 1 < parts.len();
+            if !(next || options.landing || holding) {
+                continue;
             }
-            if options.landing {
-                // After a hold the drones set off at rest.
-                let (frames, _, hover_m) = fly(Ground::Land, k, closest, centre, !holding)?;
+            let n = recorded[p].frames.len();
+            let leave = if next {
+                "fly on from"
+            } else if options.landing {
+                "land from"
+            } else {
+                "hold"
+            };
+            let (k, closest) = clear_frame(&recorded[p], kappa_m, (0..n).rev())
+                .ok_or_else(|| no_formation(p, leave))?;
+            let span = &mut flights.spans[p];
+            span.last = k;
+            if holding {
+                span.hold = Some(k.saturating_sub(BRAKING_SEGMENTS).max(span.first));
+            }
+            // After a hold the drones set off at rest.
+            let from = Formation {
+                k,
+                closest,
+                arriving: !holding,
+            };
+            if next {
+                let m = recorded[p + 1].frames.len();
+                let (j, closest_next) = clear_frame(&recorded[p + 1], kappa_m, 0..m)
+                    .ok_or_else(|| no_formation(p + 1, "fly to"))?;
+                // Pair the next part's drones with the physical drones, where they are, and
+                // put that part in physical order.
+                let here: Vec<[f32; 3]> = recorded[p].frames[k]
+                    .iter()
+                    .map(|q| q.map(|c| c as f32))
+                    .collect();
+                let there: Vec<[f32; 3]> = recorded[p + 1].frames[j]
+                    .iter()
+                    .map(|q| q.map(|c| c as f32))
+                    .collect();
+                let order = genswarms_common::assign::optimal_assignment(&here, &there);
+                permute(&mut recorded[p + 1].frames, &order);
+                permute(lifted[p + 1].as_mut_slice(), &order);
+                flights.spans[p + 1].first = j;
+                flights.spans[p + 1].order = order;
+                let from = Formation {
+                    closest: closest.min(closest_next),
+                    ..from
+                };
+                let goals = recorded[p + 1].frames[j].clone();
+                let (frames, _, _) = fly_ground(
+                    Ground::Between(&goals),
+                    &recorded[p],
+                    from,
+                    options,
+                    kappa_m,
+                    dt,
+                    None,
+                )?;
+                flights.transitions.push(frames);
+            } else if options.landing {
+                let (frames, _, hover_m) = fly_ground(
+                    Ground::Land,
+                    &recorded[p],
+                    from,
+                    options,
+                    kappa_m,
+                    dt,
+                    centre,
+                )?;
                 flights.landing = Some((frames, hover_m));
             }
         }
         Ok(flights)
     }
 
-    /// The show's keypoints: the take-off up to recorded frame `first`, the recorded frames
-    /// to `last` (with a hold, the last few of them its braking stretch, and then `last` again
-    /// at the end of the still segment), the landing from there; what the `.skyc` must read
-    /// back as (`lifted` for the recorded frames); and each phase's first and last keypoint.
+    /// The show's keypoints: the take-off up to the first part's frame `first`; each part's
+    /// frames to `last` (with a hold, the last few of them its braking stretch, and then `last`
+    /// again at the end of the still segment), then the transition to the next part; the
+    /// landing after the last; what the `.skyc` must read back as (`lifted` for the recorded
+    /// frames); and each phase (with its part) and its first and last keypoint.
     fn assemble(
         &self,
-        recorded: &Track,
-        lifted: &Frames,
-    ) -> (Frames, Frames, Vec<(PhaseName, [usize; 2])>) {
+        recorded: &[Track],
+        lifted: &[Frames],
+    ) -> (Frames, Frames, Vec<PhaseSpan>) {
         let mut frames = Vec::new();
         let mut expected = Vec::new();
         let mut phases = Vec::new();
         if let Some((f, _)) = &self.takeoff {
-            phases.push((PhaseName::Takeoff, [0, f.len() - 1]));
+            phases.push((PhaseName::Takeoff, 0, [0, f.len() - 1]));
             frames.extend(f[..f.len() - 1].iter().cloned());
             expected.extend(f[..f.len() - 1].iter().cloned());
         }
-        let show_start = frames.len();
-        frames.extend(recorded.frames[self.first..=self.last].iter().cloned());
-        expected.extend(lifted[self.first..=self.last].iter().cloned());
-        let show_end = frames.len() - 1 - self.hold.map_or(0, |from| self.last - from);
-        phases.push((PhaseName::Show, [show_start, show_end]));
-        if self.hold.is_some() {
-            frames.push(recorded.frames[self.last].clone());
-            expected.push(lifted[self.last].clone());
-            phases.push((PhaseName::Hold, [show_end, frames.len() - 1]));
+        for (p, span) in self.spans.iter().enumerate() {
+            let shown = span.first..=span.last;
+            let show_start = frames.len();
+            frames.extend(recorded[p].frames[shown.clone()].iter().cloned());
+            expected.extend(lifted[p][shown].iter().cloned());
+            let show_end = frames.len() - 1 - span.hold.map_or(0, |from| span.last - from);
+            phases.push((PhaseName::Show, p, [show_start, show_end]));
+            if span.hold.is_some() {
+                frames.push(recorded[p].frames[span.last].clone());
+                expected.push(lifted[p][span.last].clone());
+                phases.push((PhaseName::Hold, p, [show_end, frames.len() - 1]));
+            }
+            if let Some(t) = self.transitions.get(p) {
+                // Its last frame is the next part's first.
+                let start = frames.len() - 1;
+                frames.extend(t[1..t.len() - 1].iter().cloned());
+                expected.extend(t[1..t.len() - 1].iter().cloned());
+                phases.push((PhaseName::Transition, p, [start, frames.len()]));
+            }
         }
         if let Some((f, _)) = &self.landing {
             let start = frames.len() - 1;
             frames.extend(f[1..].iter().cloned());
             expected.extend(f[1..].iter().cloned());
-            phases.push((PhaseName::Landing, [start, frames.len() - 1]));
+            let part = self.spans.len() - 1;
+            phases.push((PhaseName::Landing, part, [start, frames.len() - 1]));
         }
         (frames, expected, phases)
+    }
+}
+
+/// A phase as assembled: which, the part it belongs to, and its first and last keypoint.
+type PhaseSpan = (PhaseName, usize, [usize; 2]);
+
+/// Reorders every frame so that drone i takes the place of drone `order[i]`.
+fn permute<T: Clone>(frames: &mut [Vec<T>], order: &[usize]) {
+    for f in frames {
+        *f = order.iter().map(|&j| f[j].clone()).collect();
     }
 }
 
@@ -970,13 +1209,15 @@ const BRAKING_SEGMENTS: usize = 5;
 /// corrections take the rest.
 const TAKEOFF_ACCEL_SHARE: f64 = 0.5;
 
-/// Which way a ground flight goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Ground {
+/// Which way a flight goes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Ground<'a> {
     /// From the grid up to the formation.
     TakeOff,
     /// From the formation down to the grid.
     Land,
+    /// From the formation to the next part's (these goals, drone by drone).
+    Between(&'a [[f64; 3]]),
 }
 
 /// The recorded formation a flight starts or ends at.
@@ -992,11 +1233,12 @@ struct Formation {
 }
 
 /// A flight between a ground grid at altitude 0 (centred at `centre`, or under the formation)
-/// and the recorded formation `from`, one step per `dt`, keeping drones κ apart, at the
-/// slowest vertical or horizontal speed limit. Returns millimetre keypoints in flight order,
-/// the formation exactly at its end, the grid's centre and the hover height flown.
+/// and the recorded formation `from`, or from it to the next part's, one step per `dt`,
+/// keeping drones κ apart, at the slowest vertical or horizontal speed limit. Returns
+/// millimetre keypoints in flight order, the formations exactly at its ends, the grid's
+/// centre and the hover height flown.
 fn fly_ground(
-    way: Ground,
+    way: Ground<'_>,
     recorded: &Track,
     from: Formation,
     options: &ExportOptions,
@@ -1012,7 +1254,15 @@ fn fly_ground(
     let (l, spacing_m) = (&options.limits, options.ground_spacing_m);
     let formation = &recorded.frames[k];
     let max_speed = l.max_speed_xy.min(l.max_speed_z_up).min(l.max_speed_z_down);
-    let top = formation.iter().map(|p| p[2]).fold(0.0f64, f64::max);
+    let goals = match way {
+        Ground::Between(goals) => goals,
+        Ground::TakeOff | Ground::Land => &[],
+    };
+    let top = formation
+        .iter()
+        .chain(goals)
+        .map(|p| p[2])
+        .fold(0.0f64, f64::max);
     // ORCA lets a pair in contact come slightly closer than 2·radius, and its corrections
     // change velocities faster than the preferred velocities do: keep margins on both. The
     // drones are kept 15 % beyond κ, or at the warning distance, but no farther apart than
@@ -1042,14 +1292,20 @@ fn fly_ground(
             .collect(),
         None => Vec::new(),
     };
+    let goals32: Vec<[f32; 3]> = goals.iter().map(|p| p.map(|c| c as f32)).collect();
     let (flight, phase) = match way {
         Ground::TakeOff => (ground::take_off(&formation32, &o), "take-off"),
         Ground::Land => (ground::land(&formation32, &velocities, &o), "landing"),
+        Ground::Between(_) => (
+            ground::between(&formation32, &velocities, &goals32, &o),
+            "transition",
+        ),
     };
     if !flight.arrived {
         let to = match way {
             Ground::TakeOff => "the formation",
             Ground::Land => "the ground",
+            Ground::Between(_) => "the next formation",
         };
         return Err(ExportError::Flight {
             phase,
@@ -1066,12 +1322,16 @@ fn fly_ground(
         .iter()
         .map(|f| f.iter().map(|p| p.map(|c| milli(f64::from(c)))).collect())
         .collect();
-    // The formation exactly, where the recorded show meets the flight.
-    let end = match way {
-        Ground::TakeOff => frames.len() - 1,
-        Ground::Land => 0,
-    };
-    frames[end] = formation.to_vec();
+    // The formations exactly, where the recorded shows meet the flight.
+    let last = frames.len() - 1;
+    match way {
+        Ground::TakeOff => frames[last] = formation.to_vec(),
+        Ground::Land => frames[0] = formation.to_vec(),
+        Ground::Between(goals) => {
+            frames[0] = formation.to_vec();
+            frames[last] = goals.to_vec();
+        }
+    }
     Ok((frames, flight.centre_xy, f64::from(flight.hover_m)))
 }
 
@@ -1079,6 +1339,46 @@ fn input(path: &Path, message: String) -> ExportError {
     ExportError::Input {
         path: path.to_path_buf(),
         message,
+    }
+}
+
+/// One recorded episode of the show, read and checked.
+struct Part {
+    /// The recording.
+    path: PathBuf,
+    /// The episode.
+    episode: u64,
+    /// The config the recording was made with.
+    config: ShowConfig,
+    /// Its frames (m, Z up), as recorded.
+    frames: Vec<Vec<[f32; 3]>>,
+}
+
+impl Part {
+    /// Reads episode `episode` (default: the first) of the recording at `path`.
+    fn read(path: &Path, episode: Option<u64>) -> Result<Self, ExportError> {
+        let rec = read_recording(path)?;
+        let config = ShowConfig::from_toml(
+            rec.metadata.get("config_toml").map_or("", String::as_str),
+            path,
+        )
+        .map_err(|e| input(path, format!("no usable show config in the metadata ({e})")))?;
+        let ep = whole_episode(path, &rec, &config, episode)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            episode: ep.episode,
+            frames: ep.frames.clone(),
+            config,
+        })
+    }
+
+    /// What it shows: the category, or the target flight.
+    fn subject(&self) -> &str {
+        self.config
+            .field
+            .category
+            .as_deref()
+            .unwrap_or("target flight")
     }
 }
 
@@ -1156,15 +1456,27 @@ fn highest(f: &[[f64; 3]]) -> f64 {
     f.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// The recorded frames scaled by `factor` and lifted so that the lowest drone of the whole
-/// show is at `min_altitude_m`; returns them and the height added.
-fn place(frames: &[Vec<[f32; 3]>], factor: f64, min_altitude_m: f64) -> (Vec<Vec<[f64; 3]>>, f64) {
-    let mut out: Vec<Vec<[f64; 3]>> = frames
+/// Every part's recorded frames scaled to `scale_m` metres per model unit and lifted, all by
+/// one height, so that the lowest drone of the whole show is at `min_altitude_m`; returns them
+/// and the height added.
+fn place(parts: &[Part], scale_m: f64, min_altitude_m: f64) -> (Vec<Frames>, f64) {
+    let mut out: Vec<Frames> = parts
         .iter()
-        .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
+        .map(|part| {
+            let factor = scale_m / f64::from(part.config.metrics.scale_m);
+            part.frames
+                .iter()
+                .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
+                .collect()
+        })
         .collect();
-    let offset = min_altitude_m - out.iter().map(|f| lowest(f)).fold(f64::INFINITY, f64::min);
-    for p in out.iter_mut().flatten() {
+    let low = out
+        .iter()
+        .flatten()
+        .map(|f| lowest(f))
+        .fold(f64::INFINITY, f64::min);
+    let offset = min_altitude_m - low;
+    for p in out.iter_mut().flatten().flatten() {
         p[2] += offset;
     }
     (out, offset)
@@ -1322,19 +1634,15 @@ pub fn render(s: &ExportSummary) -> String {
     let phases: Vec<String> = s
         .phases
         .iter()
-        .map(|p| match (p.segment_ms, &s.hold) {
+        .map(|p| match (p.segment_ms, &s.parts[p.part].hold) {
             (_, Some(h)) if p.name == PhaseName::Hold => format!(
-                "hold {:.1} s ({:.1} s braking over {} recorded segments, {:.1} s still)",
-                p.duration_s, h.braking_s, h.braking_segments, h.still_s
+                "{} {:.1} s ({:.1} s braking over {} recorded segments, {:.1} s still)",
+                p.label, p.duration_s, h.braking_s, h.braking_segments, h.still_s
             ),
             ([a, b], _) if a == b => {
-                format!("{} {:.1} s every {a} ms", p.name.as_str(), p.duration_s)
+                format!("{} {:.1} s every {a} ms", p.label, p.duration_s)
             }
-            ([a, b], _) => format!(
-                "{} {:.1} s in steps of {a}–{b} ms",
-                p.name.as_str(),
-                p.duration_s
-            ),
+            ([a, b], _) => format!("{} {:.1} s in steps of {a}–{b} ms", p.label, p.duration_s),
         })
         .collect();
     let mut out = format!(

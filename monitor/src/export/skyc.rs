@@ -166,7 +166,7 @@ pub fn write<W: Write + Seek>(
         .iter()
         .map(|p| {
             let span = [milli(p.start_s), milli(p.start_s + p.duration_s)];
-            (p.name.as_str().to_string(), json!(span))
+            (p.label.clone(), json!(span))
         })
         .collect();
     let show = json!({

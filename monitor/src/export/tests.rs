@@ -70,6 +70,8 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
     let limits = Limits::default();
     let show = Phase {
         name: PhaseName::Show,
+        part: 0,
+        label: "show".into(),
         keypoints: [0, 5],
         pace: Pace::Even,
         segment_ms: [250, 250],
@@ -78,13 +80,13 @@ fn a_skyc_reads_back_with_its_keypoints_limits_and_lights() {
     };
     let white = lights::design(
         LightDesign::White,
-        &t.frames[5],
-        ShowTimes {
-            show_start_ms: 0,
-            show_end_ms: 1250,
-            hold_end_ms: 1250,
-            end_ms: 1250,
-        },
+        &[lights::Shape {
+            start_ms: 0,
+            lit_ms: 1250,
+            until_ms: 1250,
+            formation: &t.frames[5],
+        }],
+        1250,
     );
     let info = skyc::ShowInfo {
         lights: &white,
