@@ -973,6 +973,9 @@ impl Flights {
                 ),
             )
         };
+        let fly = |way: Ground<'_>, track: &Track, from, centre| {
+            fly_ground(way, track, from, options, kappa_m, dt, centre)
+        };
         let mut centre = None;
         if options.takeoff {
             let n = recorded[0].frames.len();
@@ -983,15 +986,7 @@ impl Flights {
                 closest,
                 arriving: false,
             };
-            let (frames, c, hover_m) = fly_ground(
-                Ground::TakeOff,
-                &recorded[0],
-                from,
-                options,
-                kappa_m,
-                dt,
-                None,
-            )?;
+            let (frames, c, hover_m) = fly(Ground::TakeOff, &recorded[0], from, None)?;
             (flights.spans[0].first, flights.takeoff, centre) =
                 (k, Some((frames, hover_m)), Some(c));
         }
@@ -1045,26 +1040,10 @@ impl Flights {
                     ..from
                 };
                 let goals = recorded[p + 1].frames[j].clone();
-                let (frames, _, _) = fly_ground(
-                    Ground::Between(&goals),
-                    &recorded[p],
-                    from,
-                    options,
-                    kappa_m,
-                    dt,
-                    None,
-                )?;
+                let (frames, _, _) = fly(Ground::Between(&goals), &recorded[p], from, None)?;
                 flights.transitions.push(frames);
             } else if options.landing {
-                let (frames, _, hover_m) = fly_ground(
-                    Ground::Land,
-                    &recorded[p],
-                    from,
-                    options,
-                    kappa_m,
-                    dt,
-                    centre,
-                )?;
+                let (frames, _, hover_m) = fly(Ground::Land, &recorded[p], from, centre)?;
                 flights.landing = Some((frames, hover_m));
             }
         }
@@ -1076,11 +1055,7 @@ impl Flights {
     /// again at the end of the still segment), then the transition to the next part; the
     /// landing after the last; what the `.skyc` must read back as (`lifted` for the recorded
     /// frames); and each phase (with its part) and its first and last keypoint.
-    fn assemble(
-        &self,
-        recorded: &[Track],
-        lifted: &[Frames],
-    ) -> (Frames, Frames, Vec<PhaseSpan>) {
+    fn assemble(&self, recorded: &[Track], lifted: &[Frames]) -> (Frames, Frames, Vec<PhaseSpan>) {
         let mut frames = Vec::new();
         let mut expected = Vec::new();
         let mut phases = Vec::new();
