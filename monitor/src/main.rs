@@ -64,10 +64,10 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
-    /// Export a recorded episode for real show tools: a Skybrush compiled show (show.skyc) and
-    /// a Skybrush Studio for Blender animation archive (blender.zip, one CSV per drone), with
-    /// export.json (every value measured) and export.png (closest pair, speeds and altitude
-    /// over show time, against the limits).
+    /// Export a recorded episode, or several as one show of several shapes, for real show
+    /// tools: a Skybrush compiled show (show.skyc) and a Skybrush Studio for Blender animation
+    /// archive (blender.zip, one CSV per drone), with export.json (every value measured) and
+    /// export.png (closest pair, speeds and altitude over show time, against the limits).
     ///
     /// The swarm is lifted so that its lowest drone is at --min-altitude and timed so that the
     /// smooth trajectory between the recorded frames keeps the speed and acceleration limits
@@ -76,9 +76,9 @@ enum Cmd {
     /// smaller --scale lowers the show and shrinks κ with it. Exits 1 when an error-level check
     /// fails (the files are still written, for inspection). Frame 0 is the generator's random
     /// cloud in the air, with pairs closer than κ: --takeoff starts the show on the ground
-    /// instead, --hold holds the final formation at rest, and --landing ends the show on the
-    /// ground. The recorded frames play at one period; a take-off, hold or landing steps as
-    /// fast as the limits allow, each step on its own.
+    /// instead, --hold holds each formation at rest, and --landing ends the show on the
+    /// ground. The recorded frames play at one period; a take-off, hold, transition or landing
+    /// steps as fast as the limits allow, each step on its own.
     Export {
         /// The recording (show.mcap); several recordings make one show of several shapes, in
         /// the order given: after each shape the swarm flies to the next with ORCA-3D, each

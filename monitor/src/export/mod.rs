@@ -1,17 +1,17 @@
-//! `monitor export`: one recorded episode as files that drone-show tools load
-//! (show-formats.md): a Skybrush compiled show (`show.skyc`, §3) and Skybrush Studio for
-//! Blender's animation CSV ZIP (`blender.zip`, §4), with `export.json` saying how it was timed
-//! and which real-show limits (§6) hold.
+//! `monitor export`: one recorded episode, or several as one show of several shapes, as files
+//! that drone-show tools load (show-formats.md): a Skybrush compiled show (`show.skyc`, §3) and
+//! Skybrush Studio for Blender's animation CSV ZIP (`blender.zip`, §4), with `export.json`
+//! saying how it was timed and which real-show limits (§6) hold.
 //!
 //! A recording is already in show metres, Z up. The export optionally rescales it (metres per
 //! model unit), lifts it so that the lowest drone over the whole show is at `min_altitude_m`,
 //! and times it (§1): keypoint k is frame k, the frame period is the shortest whole number of
 //! milliseconds at which the smooth trajectory played between the keypoints (cubic Hermite,
 //! §3.3) keeps the speed and acceleration limits. A take-off from a ground grid and a landing
-//! on one can be put before and after the recorded frames, and a hold of the final formation
-//! (the last recorded frames eased to rest on it, then still) before the landing; each of these
-//! phases is timed on its own. Distance and altitude do not change with time, so they are checked and reported,
-//! never fixed silently.
+//! on one can be put before and after the recorded frames, a hold of each formation (its last
+//! recorded frames eased to rest on it, then still) after it, and an ORCA-3D transition from
+//! each recorded part to the next; each of these phases is timed on its own. Distance and
+//! altitude do not change with time, so they are checked and reported, never fixed silently.
 
 pub mod blender;
 pub mod crazyswarm;
@@ -483,9 +483,10 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
     Ok(())
 }
 
-/// Exports an episode of the recording at `path`: writes `show.skyc`, `blender.zip`,
-/// `export.png`, `export.json` (and `crazyswarm.zip`) into `options.out`, reads the `.skyc`
-/// back with the format's checker and compares it with the recording (1 mm at every keypoint).
+/// Exports an episode of each recording in `paths`, one part of the show each, in order:
+/// writes `show.skyc`, `blender.zip`, `export.png`, `export.json` (and `crazyswarm.zip`) into
+/// `options.out`, reads the `.skyc` back with the format's checker and compares it with the
+/// recordings (1 mm at every keypoint).
 pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
     let parts = paths
