@@ -603,18 +603,15 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     let after_last = after(parts.len() - 1);
     let landing = flight(PhaseName::Landing, &flights.landing, after_last);
     let hold_of = |part: usize| {
-        phases
-            .iter()
-            .find(|p| p.name == PhaseName::Hold && p.part == part)
-            .map(|p| {
-                let still_ms = track.segment_ms[p.keypoints[1] - 1];
-                Hold {
-                    replaced_frames: after(part),
-                    braking_segments: p.keypoints[1] - p.keypoints[0] - 1,
-                    braking_s: p.duration_s - still_ms as f64 / 1000.0,
-                    still_s: still_ms as f64 / 1000.0,
-                }
-            })
+        phase_of(&phases, PhaseName::Hold, part).map(|p| {
+            let still_ms = track.segment_ms[p.keypoints[1] - 1];
+            Hold {
+                replaced_frames: after(part),
+                braking_segments: p.keypoints[1] - p.keypoints[0] - 1,
+                braking_s: p.duration_s - still_ms as f64 / 1000.0,
+                still_s: still_ms as f64 / 1000.0,
+            }
+        })
     };
     let hold = hold_of(parts.len() - 1);
     let part_summaries: Vec<PartSummary> = parts
@@ -626,11 +623,8 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
             episode: part.episode,
             subject: part.subject().to_string(),
             frames: [span.first, span.last],
-            keypoint: phases
-                .iter()
-                .find(|ph| ph.name == PhaseName::Show && ph.part == p)
-                .map_or(0, |ph| ph.keypoints[0]),
-            order: (p > 0).then(|| span.order.clone()),
+            keypoint: phase_of(&phases, PhaseName::Show, p).map_or(0, |ph| ph.keypoints[0]),
+            order: span.order.clone(),
             hold: hold_of(p),
         })
         .collect();
@@ -785,10 +779,8 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
         .filter(|p| p.name == PhaseName::Show)
         .map(|show| {
             let lit = show.keypoints[1];
-            let until = phases
-                .iter()
-                .find(|h| h.name == PhaseName::Hold && h.part == show.part)
-                .map_or(lit, |h| h.keypoints[1]);
+            let until =
+                phase_of(&phases, PhaseName::Hold, show.part).map_or(lit, |h| h.keypoints[1]);
             lights::Shape {
                 start_ms: times_ms[show.keypoints[0]],
                 lit_ms: times_ms[lit],
@@ -907,8 +899,9 @@ struct Span {
     first: usize,
     last: usize,
     hold: Option<usize>,
-    /// Which of the part's drones each physical drone flies (identity for the first part).
-    order: Vec<usize>,
+    /// Which of the part's drones each physical drone flies (`None`: drone i flies drone i,
+    /// as in the first part).
+    order: Option<Vec<usize>>,
 }
 
 /// The flights put around and between the recorded parts: a take-off before the first, a
@@ -946,7 +939,7 @@ impl Flights {
                     first: 0,
                     last: t.frames.len() - 1,
                     hold: None,
-                    order: (0..t.drones()).collect(),
+                    order: None,
                 })
                 .collect(),
             transitions: Vec::new(),
@@ -1035,7 +1028,7 @@ impl Flights {
                 permute(&mut recorded[p + 1].frames, &order);
                 permute(lifted[p + 1].as_mut_slice(), &order);
                 flights.spans[p + 1].first = j;
-                flights.spans[p + 1].order = order;
+                flights.spans[p + 1].order = Some(order);
                 let from = Formation {
                     closest: closest.min(closest_next),
                     ..from
@@ -1094,6 +1087,11 @@ impl Flights {
         }
         (frames, expected, phases)
     }
+}
+
+/// The phase `name` of recorded part `part`, if the show has one.
+fn phase_of(phases: &[Phase], name: PhaseName, part: usize) -> Option<&Phase> {
+    phases.iter().find(|p| p.name == name && p.part == part)
 }
 
 /// A phase as assembled: which, the part it belongs to, and its first and last keypoint.
@@ -1339,11 +1337,18 @@ impl Part {
             path,
         )
         .map_err(|e| input(path, format!("no usable show config in the metadata ({e})")))?;
-        let ep = whole_episode(path, &rec, &config, episode)?;
+        let episode = whole_episode(path, &rec, &config, episode)?.episode;
+        // Its frames move out of the recording, which is dropped.
+        let frames = rec
+            .episodes
+            .into_iter()
+            .find(|x| x.episode == episode)
+            .map(|x| x.frames)
+            .expect("whole_episode found it");
         Ok(Self {
             path: path.to_path_buf(),
-            episode: ep.episode,
-            frames: ep.frames.clone(),
+            episode,
+            frames,
             config,
         })
     }
