@@ -82,6 +82,11 @@ pub struct ConfigArgs {
     /// Collision-avoidance stage of the navigator
     #[arg(long, value_enum)]
     pub avoidance: Option<Avoidance>,
+    /// Transition mode (method-spec §5.5): from the second episode on, the drones fly from
+    /// where the last episode ended to the next X_T (goal-directed, through the avoidance
+    /// stage) instead of jumping there; the flights are recorded before each episode's tick 0
+    #[arg(long)]
+    pub transition: bool,
     /// Do not wait for a monitor before starting
     #[arg(long)]
     pub no_monitor: bool,
@@ -115,6 +120,9 @@ impl ConfigArgs {
         }
         if let Some(v) = self.episodes {
             c.episodes = v;
+        }
+        if self.transition {
+            c.sample.transition = true;
         }
         if let Some(v) = &self.target {
             c.field.target = Some(v.clone());

@@ -164,6 +164,39 @@ pub struct SampleConfig {
     pub grid: Grid,
     /// CFM minimum noise σ_min (default 1e-4).
     pub sigma_min: f32,
+    /// Transition mode (method-spec §5.5; off in both profiles): every episode after a run's
+    /// first starts where the one before it ended, and the drones fly from there to the
+    /// episode's own X_T (goal-directed, through the avoidance stage) before the field takes
+    /// over, instead of jumping to it. Left out of the config text and hash while off, so
+    /// configs and recordings from before it keep their hashes.
+    #[serde(skip_serializing_if = "is_false")]
+    pub transition: bool,
+    /// The transition ends once ‖g − X‖_F ≤ this, over all M × 3 coordinates in model units
+    /// (method-spec §5.5: 5).
+    #[serde(skip_serializing_if = "is_default_transition_tolerance")]
+    pub transition_tolerance: f32,
+    /// Most steps a transition may take (a jammed swarm stops there, apart, and the episode
+    /// starts from where it is).
+    #[serde(skip_serializing_if = "is_default_transition_max_steps")]
+    pub transition_max_steps: u32,
+}
+
+/// The transition tolerance of method-spec §5.5.
+pub const TRANSITION_TOLERANCE: f32 = 5.0;
+/// The default cap on a transition's steps: 20 units of flow time at K = 100, seven times
+/// what an unobstructed 2048-drone transition takes.
+pub const TRANSITION_MAX_STEPS: u32 = 2000;
+
+fn is_false(v: &bool) -> bool {
+    !*v
+}
+
+fn is_default_transition_tolerance(v: &f32) -> bool {
+    *v == TRANSITION_TOLERANCE
+}
+
+fn is_default_transition_max_steps(v: &u32) -> bool {
+    *v == TRANSITION_MAX_STEPS
 }
 
 impl Default for SampleConfig {
@@ -171,6 +204,9 @@ impl Default for SampleConfig {
         Self {
             grid: Grid::Paper,
             sigma_min: 1e-4,
+            transition: false,
+            transition_tolerance: TRANSITION_TOLERANCE,
+            transition_max_steps: TRANSITION_MAX_STEPS,
         }
     }
 }
@@ -500,6 +536,13 @@ impl ShowConfig {
         if !(s.is_finite() && s > 0.0 && s < 1.0) {
             return Err(bad("sample.sigma_min", s, "must be in (0, 1)"));
         }
+        positive(
+            "sample.transition_tolerance",
+            self.sample.transition_tolerance,
+        )?;
+        if self.sample.transition_max_steps == 0 {
+            return Err(bad("sample.transition_max_steps", 0, "must be ≥ 1"));
+        }
         // A model only samples a category: without one the generator flies to --shape/--target
         // with the CFM-to-target field, and a model or the diffusion objective would be ignored.
         if self.field.category.is_none() {
@@ -594,6 +637,25 @@ mod tests {
         let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
         assert_eq!(back, c);
         assert_eq!(back.hash(), c.hash());
+    }
+
+    /// Transition mode is left out of the text (and so of the hash) while off, so configs and
+    /// recordings from before it keep their hashes; on, it round-trips and changes the hash.
+    #[test]
+    fn transition_mode_is_absent_while_off_and_round_trips_when_on() {
+        let off = ShowConfig::default();
+        assert!(!off.to_toml().contains("transition"), "{}", off.to_toml());
+        let mut on = off.clone();
+        on.sample.transition = true;
+        on.sample.transition_max_steps = 50;
+        let text = on.to_toml();
+        assert!(text.contains("transition = true"), "{text}");
+        let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
+        assert_eq!(back, on);
+        assert_ne!(on.hash(), off.hash());
+        on.sample.transition_tolerance = 0.0;
+        let e = on.validate().unwrap_err().to_string();
+        assert!(e.starts_with("sample.transition_tolerance = 0"), "{e}");
     }
 
     #[test]

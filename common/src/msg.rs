@@ -18,6 +18,10 @@ pub mod flags {
     pub const HELD: u32 = 1 << 2;
     /// The frame is the initial cloud X_T (tick 0 of the state topic).
     pub const INITIAL: u32 = 1 << 3;
+    /// The frame is step `tick` (from 1) of the transition that flies the drones from the
+    /// previous episode's last state to this episode's X_T (method-spec §5.5, transition mode).
+    /// It precedes the episode's tick 0 and asks for no field.
+    pub const TRANSITION: u32 = 1 << 4;
 }
 
 /// The stages of one tick whose timestamps travel in [`FrameHeader::stamps`], in

@@ -263,6 +263,15 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<u8> {
         Some(path) => {
             let c = genswarms_common::config::ShowConfig::load(path)?;
             c.validate()?;
+            if c.sample.transition {
+                // Each table row is an independent sample from its own X_T.
+                return Err(genswarms_common::Error::Config {
+                    field: "sample.transition",
+                    value: "true".into(),
+                    expected: "must be off for `generator eval`: method-spec §5.5 keeps transition mode out of the paper's tables",
+                }
+                .into());
+            }
             c
         }
         None => genswarms_common::config::ShowConfig::default(),

@@ -91,8 +91,8 @@ pub fn run(
             report.ignored += 1;
             return Ok(());
         }
-        if h.tick >= h.steps {
-            return Ok(()); // the final state needs no field
+        if h.tick >= h.steps || h.has(flags::TRANSITION) {
+            return Ok(()); // the final state and transition flights need no field
         }
         let n = h.n as usize;
         let data = sample.payload();

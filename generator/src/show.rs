@@ -83,12 +83,34 @@ pub struct ShowSummary {
     pub min_distance_m: Option<f32>,
     /// Drones quarantined for non-finite field values.
     pub quarantined: u64,
+    /// Transition mode's flights (method-spec §5.5), one per episode after the first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub transitions: Vec<TransitionOutcome>,
     /// The child processes.
     pub children: Vec<ChildOutcome>,
     /// The recording.
     pub mcap: PathBuf,
     /// The resolved config.
     pub config: PathBuf,
+}
+
+/// One transition flight: how the navigator flew it and what the monitor measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TransitionOutcome {
+    /// The episode it led into.
+    pub episode: u64,
+    /// Steps flown (the last state is the episode's X_T).
+    pub steps: u64,
+    /// ‖g − X‖_F at the end (model units).
+    pub distance: f64,
+    /// Whether it reached `sample.transition_tolerance` (false: the step cap ended it).
+    pub reached: bool,
+    /// Transition frames the monitor recorded (`steps − 1` when none was lost).
+    pub frames_recorded: u64,
+    /// Recorded frames with a drone closer than κ to its nearest neighbour.
+    pub frames_with_collisions: u64,
+    /// Smallest distance between two drones over the flight (m).
+    pub min_distance_m: Option<f32>,
 }
 
 struct Running {
@@ -320,6 +342,23 @@ fn summarise(
         .filter_map(|e| e["min_distance_m"].as_f64())
         .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |x| x.min(d))))
         .map(|d| d as f32);
+    let transitions = transition_outcomes(&nav, &eps);
+    for t in &transitions {
+        if t.frames_with_collisions > 0 {
+            failed.push(format!(
+                "the transition into episode {} had {} frames with drones closer than κ",
+                t.episode, t.frames_with_collisions
+            ));
+        }
+        if config.ipc.require_monitor && t.frames_recorded + 1 != t.steps.max(1) {
+            failed.push(format!(
+                "the monitor recorded {} of the {} frames of the transition into episode {}",
+                t.frames_recorded,
+                t.steps.saturating_sub(1),
+                t.episode
+            ));
+        }
+    }
     Ok(ShowSummary {
         ok: failed.is_empty(),
         failed_checks: failed,
@@ -336,6 +375,7 @@ fn summarise(
         fin_pct: fin,
         min_distance_m,
         quarantined: u(&nav, "quarantined"),
+        transitions,
         children: children
             .iter()
             .map(|c| ChildOutcome {
@@ -346,6 +386,39 @@ fn summarise(
         mcap: paths.mcap.clone(),
         config: paths.config.clone(),
     })
+}
+
+/// The navigator's transition reports joined with the monitor's transition summaries.
+fn transition_outcomes(
+    nav: &Option<serde_json::Value>,
+    eps: &[serde_json::Value],
+) -> Vec<TransitionOutcome> {
+    let flights = nav
+        .as_ref()
+        .and_then(|n| n["transitions"].as_array().cloned())
+        .unwrap_or_default();
+    flights
+        .iter()
+        .map(|t| {
+            let episode = t["episode"].as_u64().unwrap_or(0);
+            let recorded = eps
+                .iter()
+                .find(|e| e["episode"].as_u64() == Some(episode))
+                .map(|e| &e["transition"]);
+            let r = |k: &str| recorded.and_then(|v| v[k].as_u64()).unwrap_or(0);
+            TransitionOutcome {
+                episode,
+                steps: t["steps"].as_u64().unwrap_or(0),
+                distance: t["distance"].as_f64().unwrap_or(f64::NAN),
+                reached: t["reached"].as_bool().unwrap_or(false),
+                frames_recorded: r("frames"),
+                frames_with_collisions: r("frames_with_collisions"),
+                min_distance_m: recorded
+                    .and_then(|v| v["min_distance_m"].as_f64())
+                    .map(|d| d as f32),
+            }
+        })
+        .collect()
 }
 
 /// The one-screen text summary.
@@ -373,6 +446,26 @@ pub fn render(s: &ShowSummary) -> String {
         opt(s.fin_pct, " %"),
         opt(s.min_distance_m.map(f64::from), " m")
     ));
+    if !s.transitions.is_empty() {
+        let steps: u64 = s.transitions.iter().map(|t| t.steps).sum();
+        let min = s
+            .transitions
+            .iter()
+            .filter_map(|t| t.min_distance_m)
+            .fold(None, |m: Option<f32>, d| Some(m.map_or(d, |x| x.min(d))));
+        out.push_str(&format!(
+            "  transitions {} flights, {} steps, min distance {}\n",
+            s.transitions.len(),
+            steps,
+            opt(min.map(f64::from), " m")
+        ));
+        for t in s.transitions.iter().filter(|t| !t.reached) {
+            out.push_str(&format!(
+                "  transition  into episode {} stopped at the step cap, ‖g − X‖ = {:.2}\n",
+                t.episode, t.distance
+            ));
+        }
+    }
     if s.quarantined > 0 {
         out.push_str(&format!(
             "  quarantined {} drone-ticks (non-finite field)\n",

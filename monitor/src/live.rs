@@ -5,7 +5,7 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 
-use genswarms_common::msg::{FrameHeader, Stage};
+use genswarms_common::msg::{FrameHeader, Stage, flags};
 use genswarms_common::planes::Planes;
 use serde::Serialize;
 
@@ -74,6 +74,23 @@ pub struct EpisodeSummary {
     pub quarantined: u64,
     /// ACC, JERK, DIR, DIST of the recorded frames (method-spec §8.5; per frame, metres).
     pub smoothness: SmoothnessMetrics,
+    /// Transition mode's flight into the episode (method-spec §5.5), if one was recorded. Its
+    /// frames count in none of the figures above.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub transition: Option<TransitionSummary>,
+}
+
+/// Safety of one transition flight (its recorded frames, X_T not included).
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct TransitionSummary {
+    /// Transition frames recorded.
+    pub frames: u64,
+    /// Frames with at least one drone closer than κ to its nearest neighbour.
+    pub frames_with_collisions: u64,
+    /// Largest collision percentage of any frame.
+    pub max_collision_pct: f64,
+    /// Smallest distance between two drones over the flight (m).
+    pub min_distance_m: Option<f32>,
 }
 
 /// The summary file of a monitor run.
@@ -101,6 +118,8 @@ struct Active {
     /// Fields that arrived before their states, oldest first.
     pending_fields: VecDeque<(FrameHeader, Vec<f32>)>,
     frame_base: u64,
+    /// Transition frames before tick 0: the episode's ticks follow them on the timeline.
+    transition_frames: u64,
     config_hash: u64,
     smooth: Smoothness,
 }
@@ -207,6 +226,7 @@ impl Worker {
                     recent: VecDeque::with_capacity(RECENT_STATES + 1),
                     pending_fields: VecDeque::new(),
                     frame_base: self.frames_written,
+                    transition_frames: 0,
                     config_hash,
                     smooth: Smoothness::default(),
                 });
@@ -242,12 +262,16 @@ impl Worker {
         m.quarantined = h.quarantined;
         m.dropped_frames = ep.summary.dropped_frames;
         m.latency_us = latency(&h);
+        if h.has(flags::TRANSITION) {
+            m.transition = true;
+            return self.transition_state(&h, data, m);
+        }
         ep.smooth
             .push((0..n).map(|i| [positions.x[i], positions.y[i], positions.z[i]]));
         let sm = ep.smooth.metrics();
         m.acc = sm.acc;
         m.jerk = sm.jerk;
-        let frame = ep.frame_base + h.tick as u64;
+        let frame = ep.frame_base + ep.transition_frames + h.tick as u64;
         let kappa = ep.kappa_m;
         let nn = &self.nn_out;
         self.recorder
@@ -287,6 +311,40 @@ impl Worker {
         Ok(oldest.flatten().map(|(_, buf)| buf))
     }
 
+    /// Records step `h.tick` of the transition into the episode: on the timeline before its
+    /// tick 0, in the transition's summary, in no episode metric.
+    fn transition_state(
+        &mut self,
+        h: &FrameHeader,
+        data: Vec<f32>,
+        m: crate::metrics::TickMetrics,
+    ) -> Result<Option<Vec<f32>>, RecordError> {
+        let Some(ep) = self.active.as_mut() else {
+            return Ok(Some(data));
+        };
+        let n = h.n as usize;
+        let positions = Planes::new(&data[..3 * n], n).expect("length checked on receive");
+        let velocities = Planes::new(&data[3 * n..], n).expect("length checked on receive");
+        let step = (h.tick as u64).max(1);
+        let frame = ep.frame_base + step - 1;
+        ep.transition_frames = ep.transition_frames.max(step);
+        let kappa = ep.kappa_m;
+        let nn = &self.nn_out;
+        self.recorder
+            .points(frame, positions, velocities, |i| nn[i] < kappa)?;
+        self.recorder.metrics(frame, &m)?;
+        let t = ep.summary.transition.get_or_insert_with(Default::default);
+        t.frames += 1;
+        t.frames_with_collisions += (m.collisions > 0) as u64;
+        t.max_collision_pct = t.max_collision_pct.max(m.collision_pct);
+        if let Some(d) = m.min_distance_m {
+            t.min_distance_m = Some(t.min_distance_m.map_or(d, |x| x.min(d)));
+        }
+        self.frames_written = self.frames_written.max(frame + 1);
+        self.recorder.flush()?;
+        Ok(Some(data))
+    }
+
     fn field(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
         let Some(ep) = self.active.as_mut() else {
             return Ok(Some(data));
@@ -318,7 +376,7 @@ impl Worker {
             return Ok(());
         };
         let n = h.n as usize;
-        let frame = ep.frame_base + h.tick as u64;
+        let frame = ep.frame_base + ep.transition_frames + h.tick as u64;
         match ep.recent.iter().find(|(tick, _)| *tick == h.tick) {
             Some((_, state)) if state.len() == 6 * n => {
                 let positions = Planes::new(&state[..3 * n], n).expect("6·n state values");

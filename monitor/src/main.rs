@@ -37,7 +37,8 @@ struct Args {
 enum Cmd {
     /// Measure recorded shows: the paper's table (COV, MMD, TRAJ, FIN, ACC, JERK, DIR, DIST)
     /// as report.md and report.json, and figures per run (final shape with collisions in red,
-    /// x/y/z over time, trajectories coloured by time, collisions and speed over time).
+    /// x/y/z over time, trajectories coloured by time, collisions and speed over time; and
+    /// transition mode's first flight between episodes, when the show has one).
     ///
     /// Reads only the files; runs are rows, labelled by file name.
     Report {

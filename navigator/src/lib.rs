@@ -7,7 +7,8 @@
 //! - [`avoidance`]: the stage between the field and the integrator;
 //! - [`node`]: the lockstep iceoryx2 loop that drives episodes;
 //! - [`fly`], [`ground`]: ORCA-3D flights without a generator (formation flight, take-off and
-//!   landing).
+//!   landing);
+//! - [`transition`]: transition mode's flight from one episode's end to the next X_T.
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -25,6 +26,7 @@ pub mod node;
 pub mod orca;
 pub mod step;
 pub mod swarm;
+pub mod transition;
 
 /// Errors of the navigator library.
 #[derive(Debug, thiserror::Error)]

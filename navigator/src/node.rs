@@ -19,6 +19,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::step::Stepper;
 use crate::swarm::Swarm;
+use crate::transition::{Transition, TransitionEnd};
 use crate::{Error, Result};
 
 /// What the navigator did, for the launcher's summary.
@@ -45,6 +46,20 @@ pub struct NavReport {
     pub median_step_us: f64,
     /// Whether the run was stopped by a signal before it completed.
     pub interrupted: bool,
+    /// Transition mode's flights (method-spec §5.5), one per episode after the first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub transitions: Vec<TransitionReport>,
+}
+
+/// One transition flight, for the launcher's summary. It published `steps − 1` frames (its
+/// last state is the episode's tick 0), which [`NavReport::ticks`] does not count.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TransitionReport {
+    /// The episode it led into.
+    pub episode: u64,
+    /// How it ended.
+    #[serde(flatten)]
+    pub end: TransitionEnd,
 }
 
 enum Wait {
@@ -103,6 +118,8 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     let mut waits = Vec::with_capacity(config.steps as usize);
     let mut steps_ns = Vec::with_capacity(config.steps as usize);
     let started = Instant::now();
+    // Where the last episode ended: transition mode flies from there.
+    let mut last_state: Option<Vec<f32>> = None;
     let episodes = config.first_episode..config.first_episode + config.episodes as u64;
     'episodes: for episode in episodes {
         let seed = episode_seed(config.seed, episode);
@@ -113,7 +130,32 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             }
             other => other?,
         }
-        let mut swarm = Swarm::new(&initial_positions(config, episode)?);
+        let start = initial_positions(config, episode)?;
+        let mut swarm = match last_state.take() {
+            Some(from) if config.sample.transition => {
+                let (swarm, end) = fly_transition(
+                    config,
+                    &mut stepper,
+                    &mut states,
+                    (episode, hash),
+                    &from,
+                    start,
+                )?;
+                if !end.reached {
+                    log::warn!(
+                        "episode {episode}: the transition stopped after {} steps \
+                         (sample.transition_max_steps) at ‖g − X‖ = {:.2}, above \
+                         sample.transition_tolerance = {}; the episode starts from there",
+                        end.steps,
+                        end.distance,
+                        config.sample.transition_tolerance
+                    );
+                }
+                report.transitions.push(TransitionReport { episode, end });
+                swarm
+            }
+            _ => Swarm::new(&start),
+        };
         stepper.begin_episode(&swarm);
         let mut header = FrameHeader {
             episode,
@@ -132,6 +174,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             states.publish(header, swarm.frame())?;
             report.ticks += 1;
             if k == config.steps {
+                last_state = Some(swarm.frame()[..3 * swarm.len()].to_vec());
                 break;
             }
             // Tick 0 may include the generator's per-episode setup (an assignment, a latent draw).
@@ -201,6 +244,42 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     report.median_step_us = median(&mut steps_ns);
     session.shutdown()?;
     Ok(report)
+}
+
+/// Flies transition mode's flight from `from` to the episode's X_T `goal`, publishing every
+/// state but the last as a [`flags::TRANSITION`] frame numbered from 1; the last is where the
+/// episode starts (returned, at rest, as the episode's swarm, so it is published as tick 0).
+fn fly_transition(
+    config: &ShowConfig,
+    stepper: &mut Stepper,
+    states: &mut genswarms_common::topic::FramePublisher,
+    (episode, hash): (u64, u64),
+    from: &[f32],
+    goal: Vec<f32>,
+) -> Result<(Swarm, TransitionEnd)> {
+    let mut swarm = Swarm::new(from);
+    stepper.begin_episode(&swarm);
+    let mut transition = Transition::new(config, goal);
+    let mut header = FrameHeader {
+        episode,
+        config_hash: hash,
+        steps: config.steps,
+        t_flow: config.t_flow(0),
+        flags: flags::TRANSITION,
+        ..FrameHeader::default()
+    };
+    let mut pending = false;
+    while !transition.done(&swarm) {
+        if pending {
+            header.tick += 1;
+            header.stamp(Stage::StatePublished);
+            states.publish(header, swarm.frame())?;
+        }
+        transition.step(stepper, &mut swarm);
+        pending = true;
+    }
+    let end = transition.end(&swarm, config.metrics.scale_m);
+    Ok((Swarm::new(&swarm.frame()[..3 * swarm.len()]), end))
 }
 
 /// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are

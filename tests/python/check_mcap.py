@@ -5,7 +5,10 @@ Reads the file with CRC validation, validates every JSON message against the JSO
 embedded for its channel, and prints a JSON report on stdout:
 
     {"complete": true, "messages": {"/swarm/points": 101, ...},
-     "ticks": {"0": [0, 1, ...]}, "schema_errors": [], "metadata": {...}, "error": null}
+     "ticks": {"0": [0, 1, ...]}, "transition_ticks": {"1": [1, 2, ...]},
+     "schema_errors": [], "metadata": {...}, "error": null}
+
+("transition_ticks": the steps of transition mode's flight into each episode, before its X_T.)
 
 With --truncated the file may lack its summary and footer (a killed monitor): it is read
 record by record up to the last complete one. Exit code 0 when the file reads and every
@@ -28,6 +31,7 @@ def check(path, truncated):
         "complete": False,
         "messages": {},
         "ticks": {},
+        "transition_ticks": {},
         "schema_errors": [],
         "metadata": {},
         "error": None,
@@ -35,6 +39,7 @@ def check(path, truncated):
     schemas, channels, validators = {}, {}, {}
     counts = Counter()
     ticks = defaultdict(list)
+    transition_ticks = defaultdict(list)
 
     def on_message(channel, message):
         counts[channel.topic] += 1
@@ -54,7 +59,8 @@ def check(path, truncated):
                 f"{channel.topic}#{message.sequence}: {errors[0].message}"
             )
         if channel.topic == "/swarm/metrics":
-            ticks[str(doc["episode"])].append(doc["tick"])
+            into = transition_ticks if doc.get("transition") else ticks
+            into[str(doc["episode"])].append(doc["tick"])
 
     footer = False
     with open(path, "rb") as f:
@@ -89,6 +95,7 @@ def check(path, truncated):
 
     report["messages"] = dict(counts)
     report["ticks"] = {k: sorted(v) for k, v in ticks.items()}
+    report["transition_ticks"] = {k: sorted(v) for k, v in transition_ticks.items()}
     return report
 
 

@@ -262,8 +262,10 @@ pub fn wait_until(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool)
 pub struct RecordedFrame {
     /// Episode.
     pub episode: u64,
-    /// Tick.
+    /// Tick (the step, from 1, of a transition frame).
     pub tick: u64,
+    /// Whether the frame is a step of transition mode's flight into the episode.
+    pub transition: bool,
     /// Positions, one `[x, y, z]` per drone.
     pub positions: Vec<[f32; 3]>,
 }
@@ -294,6 +296,7 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
             "/swarm/metrics" => ticks.push((
                 doc["episode"].as_u64().expect("episode"),
                 doc["tick"].as_u64().expect("tick"),
+                doc["transition"].as_bool().expect("transition"),
             )),
             _ => {}
         }
@@ -306,9 +309,10 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
     clouds
         .into_iter()
         .zip(ticks)
-        .map(|(positions, (episode, tick))| RecordedFrame {
+        .map(|(positions, (episode, tick, transition))| RecordedFrame {
             episode,
             tick,
+            transition,
             positions,
         })
         .collect()
@@ -340,13 +344,30 @@ pub fn in_process(
     config: &genswarms_common::config::ShowConfig,
     field: &mut dyn genswarms_generator::field::FieldSource,
 ) -> Vec<Vec<[f32; 3]>> {
-    use genswarms_common::episode::{episode_seed, initial_positions};
+    let start = genswarms_common::episode::initial_positions(config, 0).expect("initial cloud");
+    in_process_episode(config, field, 0, &start)
+}
+
+/// Episode `episode` of `config` computed in this process from `start` (3·M show-frame planes,
+/// metres; at rest), as [`in_process`] does for episode 0.
+pub fn in_process_episode(
+    config: &genswarms_common::config::ShowConfig,
+    field: &mut dyn genswarms_generator::field::FieldSource,
+    episode: u64,
+    start: &[f32],
+) -> Vec<Vec<[f32; 3]>> {
+    use genswarms_common::episode::episode_seed;
     use genswarms_common::planes::{Planes, PlanesMut, from_planes};
     use genswarms_navigator::{step::Stepper, swarm::Swarm};
     let m = config.drones as usize;
-    let mut swarm = Swarm::new(&initial_positions(config, 0).expect("initial cloud"));
+    let mut swarm = Swarm::new(start);
     field
-        .begin_episode(config, 0, episode_seed(config.seed, 0), swarm.positions())
+        .begin_episode(
+            config,
+            episode,
+            episode_seed(config.seed, episode),
+            swarm.positions(),
+        )
         .expect("episode starts");
     let mut stepper = Stepper::new(config);
     stepper.begin_episode(&swarm);

@@ -37,6 +37,9 @@ pub struct TickMetrics {
     pub jerk: f64,
     /// Stage latencies of the cycle that produced this frame (µs), when known.
     pub latency_us: Option<Latency>,
+    /// Whether the frame is step `tick` (from 1) of transition mode's flight into the episode
+    /// (method-spec §5.5), before its X_T; such frames count in no episode metric.
+    pub transition: bool,
 }
 
 /// Where one tick's time went (µs), from the stage stamps.

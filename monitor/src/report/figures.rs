@@ -62,6 +62,38 @@ pub fn run_figures(
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
 /// Which drones of `frame` have a neighbour closer than `kappa_m`.
+/// Draws transition mode's flight into `ep` (from `from`, the last frame of the episode before,
+/// through its transition frames to its X_T) as `<name>-transition.png`, coloured by time like
+/// the trajectories; `None` without a flight.
+pub fn transition_figure(
+    dir: &Path,
+    name: &str,
+    from: &[[f32; 3]],
+    ep: &EpisodeFrames,
+) -> Result<Option<PathBuf>, FigureError> {
+    let Some(x_t) = ep.frames.first().filter(|_| !ep.transition.is_empty()) else {
+        return Ok(None);
+    };
+    ensure_font();
+    let path = dir.join(format!("{name}-transition.png"));
+    let mut frames = vec![from.to_vec()];
+    frames.extend(ep.transition.iter().cloned());
+    frames.push(x_t.clone());
+    let flight = EpisodeFrames {
+        episode: ep.episode,
+        ticks: (0..frames.len() as u64).collect(),
+        frames,
+        transition: Vec::new(),
+    };
+    let title = format!(
+        "{name}, transition into episode {} ({} steps)",
+        ep.episode,
+        flight.frames.len() - 1
+    );
+    trajectories(&path, &title, &flight).map_err(|e| FigureError::new(&path, e))?;
+    Ok(Some(path))
+}
+
 fn colliding(frame: &[[f32; 3]], kappa_m: f64) -> Vec<bool> {
     let mut d = Vec::new();
     super::nearest_distances(&mut Default::default(), frame, &mut d);

@@ -261,6 +261,7 @@ pub fn profile_frames(
                 episode: ep.episode,
                 ticks,
                 frames,
+                transition: Vec::new(),
             };
             (Cow::Owned(frames), 2.0)
         }
@@ -369,6 +370,17 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             && let (Some(ep), Some(m)) = (rec.episodes.first(), metrics.first())
         {
             figs = figures::run_figures(&options.out, &name, ep, m, show_kappa as f64)?;
+        }
+        // The first transition flight, from the end of the episode before it.
+        let flight = rec
+            .episodes
+            .windows(2)
+            .find(|w| !w[1].transition.is_empty());
+        if options.figures
+            && let Some([before, ep]) = flight
+            && let Some(from) = before.frames.last()
+        {
+            figs.extend(figures::transition_figure(&options.out, &name, from, ep)?);
         }
         rows.push(RunReport {
             method: method_of(&config),

@@ -16,6 +16,9 @@ pub struct EpisodeFrames {
     pub ticks: Vec<u64>,
     /// Positions per frame (show frame, metres).
     pub frames: Vec<Vec<[f32; 3]>>,
+    /// Transition mode's flight into the episode, step by step, before tick 0 (method-spec
+    /// §5.5); empty without one.
+    pub transition: Vec<Vec<[f32; 3]>>,
 }
 
 /// A recording, decoded.
@@ -70,7 +73,8 @@ struct Decoder<'p> {
     path: &'p Path,
     channels: BTreeMap<u16, String>,
     clouds: Vec<Vec<[f32; 3]>>,
-    ticks: Vec<(u64, u64)>,
+    /// Episode, tick and whether the frame is a transition step, per metrics message.
+    ticks: Vec<(u64, u64, bool)>,
     metadata: BTreeMap<String, String>,
 }
 
@@ -101,7 +105,8 @@ impl Decoder<'_> {
                     "a /swarm/metrics message lacks episode/tick",
                 ));
             };
-            self.ticks.push((e, t));
+            let transition = doc["transition"].as_bool().unwrap_or(false);
+            self.ticks.push((e, t, transition));
         }
         Ok(())
     }
@@ -170,7 +175,7 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
     };
     // A cloud is complete with its metrics message (written right after it).
     let n = d.clouds.len().min(d.ticks.len());
-    for (cloud, (episode, tick)) in d.clouds.into_iter().take(n).zip(d.ticks) {
+    for (cloud, (episode, tick, transition)) in d.clouds.into_iter().take(n).zip(d.ticks) {
         if rec.episodes.last().is_none_or(|e| e.episode != episode) {
             rec.episodes.push(EpisodeFrames {
                 episode,
@@ -178,8 +183,12 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
             });
         }
         let ep = rec.episodes.last_mut().expect("pushed above");
-        ep.ticks.push(tick);
-        ep.frames.push(cloud);
+        if transition {
+            ep.transition.push(cloud);
+        } else {
+            ep.ticks.push(tick);
+            ep.frames.push(cloud);
+        }
     }
     if rec.episodes.is_empty() {
         return Err(err(path, "the recording holds no complete frame"));

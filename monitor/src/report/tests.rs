@@ -5,6 +5,7 @@ fn episode(frames: Vec<Vec<[f32; 3]>>) -> EpisodeFrames {
         episode: 0,
         ticks: (0..frames.len() as u64).collect(),
         frames,
+        transition: Vec::new(),
     }
 }
 

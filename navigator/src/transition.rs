@@ -1,0 +1,266 @@
+//! Transition mode (method-spec §5.5): the flight from where one episode ended to the next
+//! episode's X_T, so a run of several episodes is one continuous show instead of drones that
+//! jump from a finished shape to a fresh random cloud.
+//!
+//! The flight is the navigator's own tick ([`Stepper`]: intake → avoidance → Euler, Δt = 1/K)
+//! with a goal-directed preferred velocity in place of the generator's field:
+//! - through ORCA, `g − x` (unit gain), capped at `orca.max_speed` (the rule of the CFM+ORCA
+//!   baseline, method-spec §7.3);
+//! - without avoidance, `orca.max_speed` along the unit vector to the goal (the spec's rule),
+//!   shortened on the last step so that a drone stops on its goal instead of jumping across it.
+//!
+//! It ends once ‖g − X‖_F ≤ `sample.transition_tolerance` over all M × 3 coordinates in model
+//! units, or after `sample.transition_max_steps` steps (a jammed swarm then starts the episode
+//! from where it is, still kept apart).
+
+use genswarms_common::config::{Avoidance, ShowConfig};
+use genswarms_common::planes::Planes;
+
+use crate::step::Stepper;
+use crate::swarm::Swarm;
+
+/// A transition in progress: the goal and the preferred-velocity rule, stepped by the caller
+/// so that each state can be published as soon as it exists.
+#[derive(Debug)]
+pub struct Transition {
+    goal: Vec<f32>,
+    preferred: Vec<f32>,
+    /// Largest preferred speed (m per unit flow time).
+    max_speed: f32,
+    /// Whether the avoidance stage is ORCA (unit gain) or none (constant speed).
+    through_orca: bool,
+    dt: f32,
+    tolerance_m: f32,
+    max_steps: u32,
+    steps: u32,
+}
+
+/// How a transition ended.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct TransitionEnd {
+    /// Steps flown.
+    pub steps: u32,
+    /// ‖g − X‖_F at the end, in model units.
+    pub distance: f32,
+    /// Whether the distance reached `sample.transition_tolerance` (false: the step cap ended it).
+    pub reached: bool,
+}
+
+/// ‖a − b‖_F over all coordinates of two equal-length plane buffers.
+fn frobenius(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| ((x - y) as f64).powi(2))
+        .sum::<f64>()
+        .sqrt() as f32
+}
+
+impl Transition {
+    /// A transition of `config` to `goal` (3·M show-frame planes, metres).
+    pub fn new(config: &ShowConfig, goal: Vec<f32>) -> Self {
+        let scale = config.metrics.scale_m;
+        Self {
+            preferred: vec![0.0; goal.len()],
+            goal,
+            max_speed: config.orca.max_speed * scale,
+            through_orca: config.navigator.avoidance == Avoidance::Orca,
+            dt: config.dt(),
+            tolerance_m: config.sample.transition_tolerance * scale,
+            max_steps: config.sample.transition_max_steps,
+            steps: 0,
+        }
+    }
+
+    /// ‖g − X‖_F of `swarm` in metres.
+    fn distance_m(&self, swarm: &Swarm) -> f32 {
+        frobenius(&swarm.frame()[..self.goal.len()], &self.goal)
+    }
+
+    /// Whether `swarm` is done: within the tolerance, or at the step cap.
+    pub fn done(&self, swarm: &Swarm) -> bool {
+        self.steps >= self.max_steps || self.distance_m(swarm) <= self.tolerance_m
+    }
+
+    /// Flies one step. Call only while not [`Self::done`].
+    pub fn step(&mut self, stepper: &mut Stepper, swarm: &mut Swarm) {
+        let m = swarm.len();
+        let pos = &swarm.frame()[..3 * m];
+        for i in 0..m {
+            let d = [
+                self.goal[i] - pos[i],
+                self.goal[m + i] - pos[m + i],
+                self.goal[2 * m + i] - pos[2 * m + i],
+            ];
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let speed = if self.through_orca {
+                len.min(self.max_speed)
+            } else {
+                self.max_speed.min(len / self.dt)
+            };
+            let gain = if len > 0.0 { speed / len } else { 0.0 };
+            for (axis, di) in d.iter().enumerate() {
+                self.preferred[axis * m + i] = gain * di;
+            }
+        }
+        stepper.step(
+            swarm,
+            Planes::new(&self.preferred, m).expect("3·M preferred planes"),
+        );
+        self.steps += 1;
+    }
+
+    /// The end of the flight, for `swarm` as it stands.
+    pub fn end(&self, swarm: &Swarm, scale_m: f32) -> TransitionEnd {
+        let d = self.distance_m(swarm);
+        TransitionEnd {
+            steps: self.steps,
+            distance: d / scale_m,
+            reached: d <= self.tolerance_m,
+        }
+    }
+}
+
+/// Flies the whole transition of `config` from `from` (3·M planes, metres) to `goal` and
+/// returns every state after `from`, in order (the last is where the episode starts), with
+/// how it ended. The node steps a [`Transition`] itself to publish as it goes; this is the same
+/// flight for tests and in-process references.
+pub fn fly(config: &ShowConfig, from: &[f32], goal: Vec<f32>) -> (Vec<Vec<f32>>, TransitionEnd) {
+    let mut stepper = Stepper::new(config);
+    let mut swarm = Swarm::new(from);
+    stepper.begin_episode(&swarm);
+    let mut t = Transition::new(config, goal);
+    let mut states = Vec::new();
+    while !t.done(&swarm) {
+        t.step(&mut stepper, &mut swarm);
+        states.push(swarm.frame().to_vec());
+    }
+    (states, t.end(&swarm, config.metrics.scale_m))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use genswarms_common::episode::initial_positions;
+    use genswarms_common::nearest::NearestNeighbours;
+
+    fn config(avoidance: Avoidance) -> ShowConfig {
+        let mut c = ShowConfig {
+            drones: 128,
+            ..ShowConfig::default()
+        };
+        c.navigator.avoidance = avoidance;
+        c.navigator.threads = 1;
+        c.sample.transition = true;
+        c
+    }
+
+    /// A packed start: every drone on a small sphere shell, as a finished shape leaves them.
+    fn shell(m: usize, scale: f32) -> Vec<f32> {
+        let mut p = vec![0.0f32; 3 * m];
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        for i in 0..m {
+            let y = 1.0 - 2.0 * (i as f32 + 0.5) / m as f32;
+            let r = (1.0 - y * y).sqrt();
+            let a = golden * i as f32;
+            p[i] = 0.5 * scale * r * a.cos();
+            p[m + i] = 0.5 * scale * y;
+            p[2 * m + i] = 0.5 * scale * r * a.sin();
+        }
+        p
+    }
+
+    fn min_distance(nn: &mut NearestNeighbours, planes: &[f32], m: usize) -> f32 {
+        let mut d = vec![0.0; m];
+        nn.distances(Planes::new(&planes[..3 * m], m).unwrap(), &mut d);
+        d.into_iter().fold(f32::INFINITY, f32::min)
+    }
+
+    /// Through ORCA the swarm reaches the spec's tolerance and no pair comes closer than κ on
+    /// the way (the start shell is κ-clear).
+    #[test]
+    fn an_orca_transition_reaches_the_tolerance_and_keeps_pairs_apart() {
+        let c = config(Avoidance::Orca);
+        let m = c.drones as usize;
+        let scale = c.metrics.scale_m;
+        let from = shell(m, scale);
+        let goal = initial_positions(&c, 1).unwrap();
+        let mut nn = NearestNeighbours::default();
+        let kappa = c.metrics.kappa_m();
+        assert!(min_distance(&mut nn, &from, m) > kappa);
+        let start = frobenius(&from, &goal) / scale;
+        assert!(start > 10.0, "the flight has somewhere to go: {start}");
+        let (states, end) = fly(&c, &from, goal.clone());
+        assert!(end.reached, "{end:?}");
+        assert!(end.distance <= 5.0, "{end:?}");
+        assert_eq!(states.len(), end.steps as usize);
+        let last = states.last().unwrap();
+        assert!((frobenius(&last[..3 * m], &goal) / scale - end.distance).abs() < 1e-4);
+        for (j, s) in states.iter().enumerate() {
+            let d = min_distance(&mut nn, s, m);
+            assert!(d >= kappa, "step {}: pair at {d} m < κ = {kappa} m", j + 1);
+        }
+        // ORCA keeps every velocity within its speed limit.
+        let vmax = c.orca.max_speed * scale * 1.0001;
+        for s in &states {
+            for i in 0..m {
+                let v = (s[3 * m + i].powi(2) + s[4 * m + i].powi(2) + s[5 * m + i].powi(2)).sqrt();
+                assert!(v <= vmax, "{v} > {vmax}");
+            }
+        }
+        // The same inputs fly the same flight.
+        assert_eq!(fly(&c, &from, goal).0, states);
+    }
+
+    /// Without avoidance every drone flies at the speed limit straight at its goal and stops on
+    /// it: no step is longer than max_speed · Δt, and none overshoots.
+    #[test]
+    fn an_open_loop_transition_flies_at_the_speed_limit_and_stops_on_the_goal() {
+        let mut c = config(Avoidance::None);
+        c.sample.transition_tolerance = 1e-3;
+        let m = c.drones as usize;
+        let scale = c.metrics.scale_m;
+        let from = shell(m, scale);
+        let goal = initial_positions(&c, 1).unwrap();
+        let (states, end) = fly(&c, &from, goal.clone());
+        assert!(end.reached && end.distance <= 1e-3, "{end:?}");
+        let reach = c.orca.max_speed * scale * c.dt();
+        let longest_gap = (0..m)
+            .map(|i| {
+                (0..3)
+                    .map(|a| (goal[a * m + i] - from[a * m + i]).powi(2))
+                    .sum::<f32>()
+                    .sqrt()
+            })
+            .fold(0.0f32, f32::max);
+        // Constant speed: the flight takes as many steps as the farthest drone needs (or one
+        // fewer, when its last stretch is already within the tolerance).
+        let needed = (longest_gap / reach).ceil() as u32;
+        assert!(
+            (needed - 1..=needed).contains(&end.steps),
+            "{end:?}, {needed}"
+        );
+        let mut prev = from.clone();
+        for s in &states {
+            for i in 0..m {
+                let step = (0..3)
+                    .map(|a| (s[a * m + i] - prev[a * m + i]).powi(2))
+                    .sum::<f32>()
+                    .sqrt();
+                assert!(step <= reach * 1.0001, "{step} > {reach}");
+            }
+            prev = s[..3 * m].to_vec();
+        }
+    }
+
+    /// A cap of a few steps ends the flight early and says so.
+    #[test]
+    fn the_step_cap_ends_a_transition_that_has_not_arrived() {
+        let mut c = config(Avoidance::Orca);
+        c.sample.transition_max_steps = 3;
+        let m = c.drones as usize;
+        let from = shell(m, c.metrics.scale_m);
+        let (states, end) = fly(&c, &from, initial_positions(&c, 1).unwrap());
+        assert_eq!((states.len(), end.steps, end.reached), (3, 3, false));
+        assert!(end.distance > 5.0);
+    }
+}

@@ -1,0 +1,200 @@
+//! Transition mode (method-spec §5.5) through the three processes: each episode after the
+//! first starts where the one before it ended, and the recorded flight to its X_T is the
+//! navigator's own, bit for bit.
+
+use std::time::Duration;
+
+use genswarms_common::config::ShowConfig;
+use genswarms_common::episode::initial_positions;
+use genswarms_common::planes::to_planes;
+use genswarms_generator::target::TargetField;
+use genswarms_navigator::transition;
+use genswarms_tests::{TestRun, in_process_episode, python_check, recorded_frames, run};
+
+fn show(t: &TestRun, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["show", "--shape", "sphere", "--json"];
+    args.extend(extra);
+    let mut cmd = t.command("generator", &args, false);
+    cmd.arg("--out")
+        .arg(t.path("out"))
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    let done = run(t, "show", cmd, Duration::from_secs(120));
+    done.assert_code(0);
+    serde_json::from_str(&done.stdout).expect("--json prints the summary")
+}
+
+fn bits(frame: &[[f32; 3]]) -> Vec<[u32; 3]> {
+    frame.iter().map(|p| p.map(f32::to_bits)).collect()
+}
+
+fn positions(state: &[f32], m: usize) -> Vec<[f32; 3]> {
+    (0..m)
+        .map(|i| [state[i], state[m + i], state[2 * m + i]])
+        .collect()
+}
+
+#[test]
+fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_bit() {
+    let t = TestRun::new("transition");
+    let summary = show(&t, &["--drones", "256", "--episodes", "3", "--transition"]);
+    assert_eq!(summary["ok"], true, "{summary}");
+    let config = ShowConfig::load(&t.path("out/show.toml")).expect("the resolved config");
+    assert!(config.sample.transition);
+    let m = config.drones as usize;
+    let scale = config.metrics.scale_m;
+
+    let frames = recorded_frames(&t.path("out/show.mcap"));
+    let flights = summary["transitions"].as_array().expect("transitions");
+    assert_eq!(flights.len(), 2, "{summary}");
+    let mut field = TargetField::from_config(&config).unwrap();
+    let mut at = 0usize;
+    let mut last_end: Option<Vec<[f32; 3]>> = None;
+    for episode in 0..3u64 {
+        let start = match &last_end {
+            None => initial_positions(&config, episode).unwrap(),
+            Some(end) => {
+                // The navigator's flight, recomputed here from the recorded end of the last
+                // episode to this episode's own X_T draw.
+                let goal = initial_positions(&config, episode).unwrap();
+                let (states, end_of_flight) = transition::fly(&config, &to_planes(end), goal);
+                assert!(end_of_flight.reached, "{end_of_flight:?}");
+                let flight = &flights[episode as usize - 1];
+                assert_eq!(flight["episode"], episode);
+                assert_eq!(flight["steps"], end_of_flight.steps as u64);
+                assert_eq!(flight["reached"], true);
+                assert_eq!(flight["frames_recorded"], end_of_flight.steps as u64 - 1);
+                assert_eq!(flight["frames_with_collisions"], 0);
+                assert!(
+                    flight["min_distance_m"].as_f64().unwrap() >= 2.0,
+                    "{flight}"
+                );
+                for (j, state) in states[..states.len() - 1].iter().enumerate() {
+                    let f = &frames[at];
+                    assert!(f.transition && f.episode == episode, "frame {at}");
+                    assert_eq!(f.tick, j as u64 + 1);
+                    assert_eq!(bits(&f.positions), bits(&positions(state, m)), "step {j}");
+                    at += 1;
+                }
+                states.last().unwrap()[..3 * m].to_vec()
+            }
+        };
+        // The episode starts where the flight ended (or at X_T), at rest, and flies as the
+        // navigator would from there.
+        let expected = in_process_episode(&config, &mut field, episode, &start);
+        for (k, e) in expected.iter().enumerate() {
+            let f = &frames[at];
+            assert!(!f.transition && f.episode == episode && f.tick == k as u64);
+            assert_eq!(bits(&f.positions), bits(e), "episode {episode} tick {k}");
+            at += 1;
+        }
+        if episode > 0 {
+            // ‖g − X_T‖_F ≤ 5 in model units (method-spec §5.5).
+            let goal = initial_positions(&config, episode).unwrap();
+            let d: f64 = to_planes(&expected[0])
+                .iter()
+                .zip(&goal)
+                .map(|(a, b)| ((a - b) as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            assert!(d / scale as f64 <= 5.0, "{}", d / scale as f64);
+        }
+        last_end = Some(expected.last().unwrap().clone());
+    }
+    assert_eq!(at, frames.len(), "nothing else was recorded");
+
+    // The episodes' own figures leave the flights out.
+    assert_eq!(summary["ticks"], 303);
+    assert_eq!(summary["ticks_recorded"], 303);
+    let (report, ok) = python_check(&t.path("out/show.mcap"), false);
+    assert!(ok, "{report:#}");
+    for episode in ["1", "2"] {
+        let steps: Vec<u64> = report["transition_ticks"][episode]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        assert_eq!(steps, (1..=steps.len() as u64).collect::<Vec<_>>());
+        assert_eq!(report["ticks"][episode].as_array().unwrap().len(), 101);
+    }
+    assert!(report["transition_ticks"].get("0").is_none());
+
+    // `monitor report` keeps the flights out of the episodes' frames and draws the first one.
+    let out = t.path("report");
+    let mut cmd = t.command("monitor", &["report", "--json", "--out"], false);
+    cmd.arg(&out).arg(t.path("out/show.mcap"));
+    let done = run(&t, "report", cmd, Duration::from_secs(120));
+    done.assert_code(0);
+    let rows: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON rows");
+    assert_eq!(rows[0]["episodes"], 3);
+    let png = std::fs::read(out.join("show-transition.png")).expect("the transition figure");
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so() {
+    let t = TestRun::new("transition-cap");
+    let mut config = ShowConfig {
+        drones: 256,
+        episodes: 2,
+        ..ShowConfig::default()
+    };
+    config.sample.transition = true;
+    config.sample.transition_max_steps = 5;
+    let path = t.write("show.toml", &config.to_toml());
+    let p = path.to_str().unwrap();
+    let summary = show(&t, &["--config", p]);
+    assert_eq!(summary["ok"], true, "{summary}");
+    let flight = &summary["transitions"][0];
+    assert_eq!(flight["steps"], 5);
+    assert_eq!(flight["reached"], false);
+    assert!(flight["distance"].as_f64().unwrap() > 5.0, "{flight}");
+    assert_eq!(flight["frames_recorded"], 4);
+    // Without --json the summary names the stop.
+    let mut cmd = t.command(
+        "generator",
+        &["show", "--shape", "sphere", "--config", p],
+        false,
+    );
+    cmd.arg("--out")
+        .arg(t.path("out-text"))
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    let done = run(&t, "show-text", cmd, Duration::from_secs(120));
+    done.assert_code(0);
+    assert!(
+        done.stdout
+            .contains("transition  into episode 1 stopped at the step cap"),
+        "{}",
+        done.stdout
+    );
+}
+
+#[test]
+fn transition_mode_is_refused_by_the_tables_and_a_bad_tolerance_by_every_show() {
+    let t = TestRun::new("transition-bad");
+    let on = t.write("on.toml", "[sample]\ntransition = true\n");
+    let mut cmd = t.command("generator", &["eval", "--samples", "2", "--config"], false);
+    cmd.arg(&on).arg("--out").arg(t.path("eval"));
+    let done = run(&t, "eval", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(
+        done.stderr.contains("sample.transition = true") && done.stderr.contains("§5.5"),
+        "{}",
+        done.stderr
+    );
+    let bad = t.write(
+        "bad.toml",
+        "[sample]\ntransition = true\ntransition_tolerance = -1.0\n",
+    );
+    let mut cmd = t.command("generator", &["show", "--config"], false);
+    cmd.arg(&bad);
+    let done = run(&t, "show", cmd, Duration::from_secs(60));
+    done.assert_code(2);
+    assert!(
+        done.stderr.contains("sample.transition_tolerance = -1"),
+        "{}",
+        done.stderr
+    );
+}
