@@ -105,6 +105,8 @@ pub struct TransitionOutcome {
     pub distance: f64,
     /// Whether it reached `sample.transition_tolerance` (false: the step cap ended it).
     pub reached: bool,
+    /// The navigator's wall time for the flight, publication included (ms).
+    pub wall_ms: f64,
     /// Transition frames the monitor recorded (`steps − 1` when none was lost).
     pub frames_recorded: u64,
     /// Recorded frames with a drone closer than κ to its nearest neighbour.
@@ -411,6 +413,7 @@ fn transition_outcomes(
                 steps: t["steps"].as_u64().unwrap_or(0),
                 distance: t["distance"].as_f64().unwrap_or(f64::NAN),
                 reached: t["reached"].as_bool().unwrap_or(false),
+                wall_ms: t["wall_ms"].as_f64().unwrap_or(0.0),
                 frames_recorded: r("frames"),
                 frames_with_collisions: r("frames_with_collisions"),
                 min_distance_m: recorded
@@ -448,15 +451,17 @@ pub fn render(s: &ShowSummary) -> String {
     ));
     if !s.transitions.is_empty() {
         let steps: u64 = s.transitions.iter().map(|t| t.steps).sum();
+        let wall_s: f64 = s.transitions.iter().map(|t| t.wall_ms).sum::<f64>() / 1e3;
         let min = s
             .transitions
             .iter()
             .filter_map(|t| t.min_distance_m)
             .fold(None, |m: Option<f32>, d| Some(m.map_or(d, |x| x.min(d))));
         out.push_str(&format!(
-            "  transitions {} flights, {} steps, min distance {}\n",
+            "  transitions {} flights, {} steps in {:.2} s, min distance {}\n",
             s.transitions.len(),
             steps,
+            wall_s,
             opt(min.map(f64::from), " m")
         ));
         for t in s.transitions.iter().filter(|t| !t.reached) {

@@ -60,6 +60,8 @@ pub struct TransitionReport {
     /// How it ended.
     #[serde(flatten)]
     pub end: TransitionEnd,
+    /// Wall time of the flight, publication included (ms).
+    pub wall_ms: f64,
 }
 
 enum Wait {
@@ -133,6 +135,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         let start = initial_positions(config, episode)?;
         let mut swarm = match last_state.take() {
             Some(from) if config.sample.transition => {
+                let flown = Instant::now();
                 let (swarm, end) = fly_transition(
                     config,
                     &mut stepper,
@@ -151,7 +154,11 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                         config.sample.transition_tolerance
                     );
                 }
-                report.transitions.push(TransitionReport { episode, end });
+                report.transitions.push(TransitionReport {
+                    episode,
+                    end,
+                    wall_ms: flown.elapsed().as_secs_f64() * 1e3,
+                });
                 swarm
             }
             _ => Swarm::new(&start),
