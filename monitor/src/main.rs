@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
-use genswarms_monitor::export::{self, ExportOptions, Limits};
+use genswarms_monitor::export::{self, Episodes, ExportOptions, Limits};
 use genswarms_monitor::node::{MonitorOptions, run as run_monitor};
 
 /// Runs the monitor of a genswarms show: it subscribes to the swarm state and the velocity
@@ -86,9 +86,10 @@ enum Cmd {
         /// drone paired with a drone of the next shape by the least total squared distance
         #[arg(value_name = "RUN.mcap", required = true)]
         runs: Vec<PathBuf>,
-        /// Episode to export from each recording (default: each recording's first)
-        #[arg(long, value_name = "N")]
-        episode: Option<u64>,
+        /// Episodes to export from each recording, one shape each, in order: N, a list N,M,…
+        /// or all (a show flown with --transition, say); default: each recording's first
+        #[arg(long, value_name = "N|N,M,…|all")]
+        episode: Option<Episodes>,
         /// Metres per model unit (default: the recording's metrics.scale_m, 33.3 in the paper
         /// profile)
         #[arg(long, value_name = "M")]
@@ -196,7 +197,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
     }) = args.command
     {
         let options = ExportOptions {
-            episode,
+            episodes: episode.unwrap_or_default(),
             scale_m: scale,
             min_altitude_m: min_altitude,
             duration_s: duration,

@@ -55,9 +55,10 @@ def recorded_frames(path, episode):
                 rows = data.reshape(-1, stride)[:, :12].copy().view("<f4").reshape(-1, 3)
                 clouds.append(rows.astype(np.float64))
             else:
-                ticks.append((doc["episode"], doc["tick"]))
-    for cloud, (ep, _) in zip(clouds, ticks):
-        if ep == episode:
+                ticks.append((doc["episode"], doc.get("transition", False)))
+    # Transition mode's flights into an episode are not part of its frames.
+    for cloud, (ep, transition) in zip(clouds, ticks):
+        if ep == episode and not transition:
             frames.append(cloud)
     return np.stack(frames), config
 

@@ -2,6 +2,7 @@
 //! first starts where the one before it ended, and the recorded flight to its X_T is the
 //! navigator's own, bit for bit.
 
+use std::sync::OnceLock;
 use std::time::Duration;
 
 use genswarms_common::config::ShowConfig;
@@ -9,7 +10,9 @@ use genswarms_common::episode::initial_positions;
 use genswarms_common::planes::to_planes;
 use genswarms_generator::target::TargetField;
 use genswarms_navigator::transition;
-use genswarms_tests::{TestRun, in_process_episode, python_check, recorded_frames, run};
+use genswarms_tests::{
+    TestRun, in_process_episode, python, python_check, recorded_frames, run, workspace,
+};
 
 fn show(t: &TestRun, extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["show", "--shape", "sphere", "--json"];
@@ -34,10 +37,19 @@ fn positions(state: &[f32], m: usize) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// A three-episode transition-mode show shared by the tests of this module.
+fn transition_show() -> &'static (TestRun, serde_json::Value) {
+    static SHOW: OnceLock<(TestRun, serde_json::Value)> = OnceLock::new();
+    SHOW.get_or_init(|| {
+        let t = TestRun::new("transition");
+        let summary = show(&t, &["--drones", "256", "--episodes", "3", "--transition"]);
+        (t, summary)
+    })
+}
+
 #[test]
 fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_bit() {
-    let t = TestRun::new("transition");
-    let summary = show(&t, &["--drones", "256", "--episodes", "3", "--transition"]);
+    let (t, summary) = transition_show();
     assert_eq!(summary["ok"], true, "{summary}");
     let config = ShowConfig::load(&t.path("out/show.toml")).expect("the resolved config");
     assert!(config.sample.transition);
@@ -124,12 +136,75 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
     let out = t.path("report");
     let mut cmd = t.command("monitor", &["report", "--json", "--out"], false);
     cmd.arg(&out).arg(t.path("out/show.mcap"));
-    let done = run(&t, "report", cmd, Duration::from_secs(120));
+    let done = run(t, "report", cmd, Duration::from_secs(120));
     done.assert_code(0);
     let rows: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON rows");
     assert_eq!(rows[0]["episodes"], 3);
     let png = std::fs::read(out.join("show-transition.png")).expect("the transition figure");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+/// `monitor export --episode all` makes the whole continuous show one exported show: every
+/// episode a shape, joined by the export's own ORCA transitions.
+#[test]
+fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
+    let (t, _) = transition_show();
+    let rec = t.path("out/show.mcap");
+    let out = t.path("export-all");
+    let mut cmd = t.command(
+        "monitor",
+        &[
+            "export",
+            "--json",
+            "--episode",
+            "all",
+            "--hold",
+            "2",
+            "--scale",
+            "20",
+        ],
+        false,
+    );
+    cmd.arg("--out").arg(&out).arg(&rec);
+    let done = run(t, "export", cmd, Duration::from_secs(300));
+    done.assert_code(0);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("export.json")).unwrap()).unwrap();
+    let episodes: Vec<u64> = summary["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["episode"].as_u64().unwrap())
+        .collect();
+    assert_eq!(episodes, [0, 1, 2]);
+    assert_eq!(summary["transitions"].as_array().unwrap().len(), 2);
+    // In transition mode each later episode's X_T is already clear of pairs closer than κ, so
+    // the show flies all of it.
+    for part in &summary["parts"].as_array().unwrap()[1..] {
+        assert_eq!(part["frames"][0], 0, "{part}");
+    }
+    let output = std::process::Command::new(python())
+        .arg(workspace().join("tests/python/check_skyc.py"))
+        .arg(out.join("show.skyc"))
+        .arg(out.join("blender.zip"))
+        .arg(&rec)
+        .arg(out.join("export.json"))
+        .output()
+        .expect("running check_skyc.py");
+    assert!(
+        output.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    // An episode the recording lacks, or a malformed list, is bad input naming it.
+    for (arg, says) in [("0,7", "no episode 7"), ("0,x", "not an episode number")] {
+        let mut cmd = t.command("monitor", &["export", "--episode", arg], false);
+        cmd.arg("--out").arg(t.path("export-bad")).arg(&rec);
+        let done = run(t, "export-bad", cmd, Duration::from_secs(60));
+        done.assert_code(2);
+        assert!(done.stderr.contains(says), "{}", done.stderr);
+    }
 }
 
 #[test]

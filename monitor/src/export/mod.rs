@@ -75,11 +75,43 @@ impl Default for Limits {
     }
 }
 
+/// Which recorded episodes the show flies, from each recording.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum Episodes {
+    /// Each recording's first.
+    #[default]
+    First,
+    /// These, in this order, from each recording.
+    These(Vec<u64>),
+    /// Every episode of each recording, in recording order (a show flown in transition
+    /// mode, say).
+    All,
+}
+
+impl std::str::FromStr for Episodes {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.trim() == "all" {
+            return Ok(Self::All);
+        }
+        let list = s
+            .split(',')
+            .map(|e| {
+                e.trim().parse::<u64>().map_err(|_| {
+                    format!("{e:?} is not an episode number: expected N, N,M,… or all")
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self::These(list))
+    }
+}
+
 /// What to export and how.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
-    /// The episode (default: the recording's first).
-    pub episode: Option<u64>,
+    /// The episodes flown from each recording (default: its first).
+    pub episodes: Episodes,
     /// Metres per model unit (default: the recording's `metrics.scale_m`).
     pub scale_m: Option<f64>,
     /// Altitude of the lowest drone over the whole show (m).
@@ -489,10 +521,10 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 /// recordings (1 mm at every keypoint).
 pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
-    let parts = paths
-        .iter()
-        .map(|path| Part::read(path, options.episode))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut parts = Vec::new();
+    for path in paths {
+        parts.extend(Part::read(path, &options.episodes)?);
+    }
     let Some(part0) = parts.first() else {
         return Err(ExportError::Option {
             option: "RUN.mcap",
@@ -719,14 +751,16 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     };
     let transition_notes = transitions.iter().enumerate().map(|(p, t)| {
         format!(
-            "{} → {}: from recorded frame {} of {} to frame {} of {}, the first without pairs \
-             closer than κ, each drone paired with a drone of the next shape by the least total \
-             squared distance, flown with ORCA-3D in {:.1} s",
+            "{} → {}: from recorded frame {} of episode {} of {} to frame {} of episode {} of \
+             {}, the first without pairs closer than κ, each drone paired with a drone of the \
+             next shape by the least total squared distance, flown with ORCA-3D in {:.1} s",
             parts[p].subject(),
             parts[p + 1].subject(),
             flights.spans[p].last,
+            parts[p].episode,
             parts[p].path.display(),
             flights.spans[p + 1].first,
+            parts[p + 1].episode,
             parts[p + 1].path.display(),
             t.duration_s
         )
@@ -1329,28 +1363,45 @@ struct Part {
 }
 
 impl Part {
-    /// Reads episode `episode` (default: the first) of the recording at `path`.
-    fn read(path: &Path, episode: Option<u64>) -> Result<Self, ExportError> {
-        let rec = read_recording(path)?;
+    /// Reads the chosen episodes of the recording at `path`, one part each, in order.
+    fn read(path: &Path, episodes: &Episodes) -> Result<Vec<Self>, ExportError> {
+        let mut rec = read_recording(path)?;
         let config = ShowConfig::from_toml(
             rec.metadata.get("config_toml").map_or("", String::as_str),
             path,
         )
         .map_err(|e| input(path, format!("no usable show config in the metadata ({e})")))?;
-        let episode = whole_episode(path, &rec, &config, episode)?.episode;
-        // Its frames move out of the recording, which is dropped.
-        let frames = rec
-            .episodes
-            .into_iter()
-            .find(|x| x.episode == episode)
-            .map(|x| x.frames)
-            .expect("whole_episode found it");
-        Ok(Self {
-            path: path.to_path_buf(),
-            episode,
-            frames,
-            config,
-        })
+        let chosen: Vec<Option<u64>> = match episodes {
+            Episodes::First => vec![None],
+            Episodes::These(list) => list.iter().copied().map(Some).collect(),
+            Episodes::All => rec.episodes.iter().map(|e| Some(e.episode)).collect(),
+        };
+        let mut at = Vec::with_capacity(chosen.len());
+        for e in chosen {
+            let episode = whole_episode(path, &rec, &config, e)?.episode;
+            let index = rec
+                .episodes
+                .iter()
+                .position(|x| x.episode == episode)
+                .expect("whole_episode found it");
+            at.push((episode, index));
+        }
+        // Each episode's frames move out of the recording (which is dropped), on their first
+        // use; an episode chosen twice is copied.
+        let mut parts: Vec<Self> = Vec::with_capacity(at.len());
+        for (n, &(episode, index)) in at.iter().enumerate() {
+            let frames = match at[..n].iter().position(|&(_, i)| i == index) {
+                Some(earlier) => parts[earlier].frames.clone(),
+                None => std::mem::take(&mut rec.episodes[index].frames),
+            };
+            parts.push(Self {
+                path: path.to_path_buf(),
+                episode,
+                frames,
+                config: config.clone(),
+            });
+        }
+        Ok(parts)
     }
 
     /// What it shows: the category, or the target flight.

@@ -424,3 +424,16 @@ fn a_hold_brakes_along_the_recorded_path_and_keeps_its_still_segment() {
     }
     assert!(steps[steps.len() - 1] > 300, "{steps:?}");
 }
+
+#[test]
+fn episode_choices_parse_one_a_list_or_all_and_name_a_bad_entry() {
+    assert_eq!("3".parse::<Episodes>(), Ok(Episodes::These(vec![3])));
+    assert_eq!(
+        "0, 2,1".parse::<Episodes>(),
+        Ok(Episodes::These(vec![0, 2, 1]))
+    );
+    assert_eq!("all".parse::<Episodes>(), Ok(Episodes::All));
+    let e = "0,two".parse::<Episodes>().unwrap_err();
+    assert!(e.contains("\"two\" is not an episode number"), "{e}");
+    assert_eq!(Episodes::default(), Episodes::First);
+}
