@@ -136,14 +136,19 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         let mut swarm = match last_state.take() {
             Some(from) if config.sample.transition => {
                 let flown = Instant::now();
-                let (swarm, end) = fly_transition(
+                let Some((swarm, end)) = fly_transition(
+                    &node,
                     config,
                     &mut stepper,
                     &mut states,
                     (episode, hash),
                     &from,
                     start,
-                )?;
+                )?
+                else {
+                    report.interrupted = true;
+                    break 'episodes;
+                };
                 if !end.reached {
                     log::warn!(
                         "episode {episode}: the transition stopped after {} steps \
@@ -256,14 +261,17 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
 /// Flies transition mode's flight from `from` to the episode's X_T `goal`, publishing every
 /// state but the last as a [`flags::TRANSITION`] frame numbered from 1; the last is where the
 /// episode starts (returned, at rest, as the episode's swarm, so it is published as tick 0).
+/// `None` when SIGINT or SIGTERM stopped it (nothing waits during the flight, so each step
+/// looks).
 fn fly_transition(
+    node: &Node<ipc::Service>,
     config: &ShowConfig,
     stepper: &mut Stepper,
     states: &mut genswarms_common::topic::FramePublisher,
     (episode, hash): (u64, u64),
     from: &[f32],
     goal: Vec<f32>,
-) -> Result<(Swarm, TransitionEnd)> {
+) -> Result<Option<(Swarm, TransitionEnd)>> {
     let mut swarm = Swarm::new(from);
     stepper.begin_episode(&swarm);
     let mut transition = Transition::new(config, goal);
@@ -277,6 +285,9 @@ fn fly_transition(
     };
     let mut pending = false;
     while !transition.done(&swarm) {
+        if node.wait(Duration::ZERO).is_err() {
+            return Ok(None);
+        }
         if pending {
             header.tick += 1;
             header.stamp(Stage::StatePublished);
@@ -286,7 +297,7 @@ fn fly_transition(
         pending = true;
     }
     let end = transition.end(&swarm, config.metrics.scale_m);
-    Ok((Swarm::new(&swarm.frame()[..3 * swarm.len()]), end))
+    Ok(Some((Swarm::new(&swarm.frame()[..3 * swarm.len()]), end)))
 }
 
 /// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are

@@ -11,7 +11,8 @@ use genswarms_common::planes::to_planes;
 use genswarms_generator::target::TargetField;
 use genswarms_navigator::transition;
 use genswarms_tests::{
-    TestRun, in_process_episode, python, python_check, recorded_frames, run, workspace,
+    Proc, TestRun, in_process_episode, python, python_check, recorded_frames, run, wait_until,
+    workspace,
 };
 
 fn show(t: &TestRun, extra: &[&str]) -> serde_json::Value {
@@ -271,5 +272,50 @@ fn transition_mode_is_refused_by_the_tables_and_a_bad_tolerance_by_every_show() 
         done.stderr.contains("sample.transition_tolerance = -1"),
         "{}",
         done.stderr
+    );
+}
+
+/// Nothing waits during a flight, so the navigator looks for SIGINT/SIGTERM at every step: a
+/// flight that cannot arrive still stops cleanly, with its frames so far recorded.
+#[test]
+fn sigterm_stops_a_transition_cleanly_and_finalises_the_recording() {
+    let t = TestRun::new("transition-sigterm");
+    let mut config = ShowConfig {
+        drones: 64,
+        steps: 10,
+        episodes: 2,
+        ..ShowConfig::default()
+    };
+    config.sample.transition = true;
+    config.sample.transition_tolerance = 1e-9; // never reached
+    config.sample.transition_max_steps = u32::MAX;
+    let path = t.write("show.toml", &config.to_toml());
+    let out = t.path("out");
+    let mut cmd = t.command("generator", &["show", "--json", "--config"], false);
+    cmd.arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    let show = Proc::spawn(&t, "show", cmd);
+    let mcap = out.join("show.mcap");
+    wait_until("the flight to be recorded", Duration::from_secs(60), || {
+        std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 300_000)
+    });
+    show.signal(libc::SIGTERM);
+    let done = show.wait(Duration::from_secs(60));
+    done.assert_code(1);
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    assert!(
+        summary["failed_checks"].to_string().contains("interrupted"),
+        "{summary:#}"
+    );
+    let (report, ok) = python_check(&mcap, false);
+    assert!(ok, "the interrupted recording is finalised: {report:#}");
+    assert!(
+        !report["transition_ticks"]["1"]
+            .as_array()
+            .unwrap()
+            .is_empty()
     );
 }
