@@ -64,7 +64,8 @@ pub struct ConfigArgs {
     #[arg(long, value_name = "FILE")]
     pub start: Option<PathBuf>,
     /// Sample this shape category from the Gen-Swarms network (airplane, car, chair, table,
-    /// guitar) instead of flying to --shape/--target
+    /// guitar) instead of flying to --shape/--target; several, comma-separated, take turns
+    /// over the episodes (with --transition, one continuous show of several shapes)
     #[arg(long, value_name = "NAME", conflicts_with_all = ["shape", "target"])]
     pub category: Option<String>,
     /// Model folder for --category (model.toml + model.safetensors); default: the bundled model

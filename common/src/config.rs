@@ -132,13 +132,31 @@ pub struct FieldConfig {
     /// How drones approach their target points.
     pub approach: Approach,
     /// Sample this category from the Gen-Swarms network instead of flying to a target
-    /// (`airplane`, `car`, `chair`, `table`, `guitar` with the bundled model).
+    /// (`airplane`, `car`, `chair`, `table`, `guitar` with the bundled model). Several,
+    /// separated by commas, take turns: episode e samples the (e mod n)-th, so a run in
+    /// transition mode is one continuous show of several shapes.
     pub category: Option<String>,
     /// Model folder (`model.toml` + `model.safetensors`) for `category`; default: the
     /// bundled model of `objective`.
     pub model: Option<PathBuf>,
     /// What the model predicts; the generator checks it against the model it loads.
     pub objective: Objective,
+}
+
+impl FieldConfig {
+    /// The categories of `category`, in turn order (empty without one).
+    pub fn categories(&self) -> Vec<&str> {
+        self.category
+            .as_deref()
+            .map(|c| c.split(',').map(str::trim).collect())
+            .unwrap_or_default()
+    }
+
+    /// The category episode `episode` samples, if the show samples any.
+    pub fn category_of(&self, episode: u64) -> Option<&str> {
+        let all = self.categories();
+        (!all.is_empty()).then(|| all[(episode % all.len() as u64) as usize])
+    }
 }
 
 impl Default for FieldConfig {
@@ -561,6 +579,15 @@ impl ShowConfig {
                 ));
             }
         }
+        if let Some(c) = &self.field.category
+            && self.field.categories().iter().any(|name| name.is_empty())
+        {
+            return Err(bad(
+                "field.category",
+                c,
+                "must name one category, or several separated by commas",
+            ));
+        }
         if let (Some(_), Some(target)) = (&self.field.category, &self.field.target) {
             return Err(bad(
                 "field.target",
@@ -723,6 +750,20 @@ mod tests {
             e.starts_with("field.target = goals.npy: conflicts with field.category"),
             "{e}"
         );
+    }
+
+    /// Several categories take turns over the episodes; an empty name is refused.
+    #[test]
+    fn categories_take_turns_over_the_episodes() {
+        let mut c = ShowConfig::default();
+        assert_eq!(c.field.category_of(0), None);
+        c.field.category = Some("airplane, chair,guitar".into());
+        c.validate().unwrap();
+        let turns: Vec<_> = (0..5).map(|e| c.field.category_of(e).unwrap()).collect();
+        assert_eq!(turns, ["airplane", "chair", "guitar", "airplane", "chair"]);
+        c.field.category = Some("airplane,,chair".into());
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.starts_with("field.category = airplane,,chair"), "{e}");
     }
 
     /// The optimal assignment's drone limit binds target flights only: a category show pairs

@@ -141,6 +141,9 @@ pub fn parse_category(name: &str, served: &[Category]) -> crate::Result<Category
 pub struct NetworkField {
     config: ModelConfig,
     model: GenSwarms,
+    /// The categories the episodes take turns at (`field.category`).
+    categories: Vec<Category>,
+    /// The current episode's.
     category: Category,
     scale_m: f32,
     z: Option<Tensor<2>>,
@@ -158,9 +161,13 @@ struct DiffusionSampler {
 }
 
 impl NetworkField {
-    /// The field of `config.field.category` from `config.field.model` (or the bundled model).
+    /// The field of `config.field.category` (one category, or several that take turns over
+    /// the episodes) from `config.field.model` (or the bundled model).
     pub fn from_config(config: &ShowConfig) -> crate::Result<Self> {
-        let name = config.field.category.as_deref().unwrap_or("airplane");
+        let names = match config.field.categories() {
+            names if names.is_empty() => vec!["airplane"],
+            names => names,
+        };
         let objective = config.field.objective;
         let (model_config, model) = load_model_for(config.field.model.as_deref(), objective)?;
         if model_config.objective != objective {
@@ -175,7 +182,10 @@ impl NetworkField {
             }
             .into());
         }
-        let category = parse_category(name, &model_config.categories)?;
+        let categories = names
+            .iter()
+            .map(|name| parse_category(name, &model_config.categories))
+            .collect::<crate::Result<Vec<_>>>()?;
         let diffusion = match objective {
             Objective::Cfm => None,
             Objective::Diffusion => {
@@ -206,7 +216,8 @@ impl NetworkField {
         Ok(Self {
             config: model_config,
             model,
-            category,
+            category: categories[0],
+            categories,
             scale_m: config.metrics.scale_m,
             z: None,
             input: Vec::new(),
@@ -266,10 +277,11 @@ impl FieldSource for NetworkField {
     fn begin_episode(
         &mut self,
         _config: &ShowConfig,
-        _episode: u64,
+        episode: u64,
         seed: u64,
         _initial: Planes<'_>,
     ) -> crate::Result<()> {
+        self.category = self.categories[(episode % self.categories.len() as u64) as usize];
         self.z = Some(self.latent(seed));
         if let Some(d) = &mut self.diffusion {
             d.noise = rng(seed, Stream::Diffusion);

@@ -403,3 +403,52 @@ fn a_warm_start_grows_a_compact_model_into_the_paper_preset() {
     done.assert_code(2);
     assert!(done.stderr.contains("cannot grow"), "{}", done.stderr);
 }
+
+/// Several categories take turns over the episodes: episode e of `airplane,chair` is episode e
+/// of a show of its own category (same X_T, same latent draw), frame for frame.
+#[test]
+fn comma_separated_categories_take_turns_over_the_episodes() {
+    let show = |name: &str, category: &str| {
+        let t = TestRun::new(name);
+        let mut cmd = t.command(
+            "generator",
+            &[
+                "show",
+                "--category",
+                category,
+                "--drones",
+                "512",
+                "--steps",
+                "30",
+                "--episodes",
+                "2",
+                "--json",
+            ],
+            false,
+        );
+        cmd.arg("--out")
+            .arg(t.path("out"))
+            .arg("--ipc-root")
+            .arg(t.ipc_root());
+        run(&t, name, cmd, Duration::from_secs(300)).assert_code(0);
+        let frames = recorded_frames(&t.path("out/show.mcap"));
+        let episode = |e: u64| -> Vec<Vec<[f32; 3]>> {
+            frames
+                .iter()
+                .filter(|f| f.episode == e)
+                .map(|f| f.positions.clone())
+                .collect()
+        };
+        (episode(0), episode(1))
+    };
+    let (turns0, turns1) = show("model-turns", "airplane,chair");
+    let (chair0, chair1) = show("model-chair", "chair");
+    assert_eq!(turns1.len(), 31);
+    assert_eq!(turns1, chair1, "episode 1 samples the chair");
+    assert_eq!(turns0[0], chair0[0], "the same X_T");
+    assert_ne!(
+        turns0.last(),
+        chair0.last(),
+        "episode 0 samples the airplane"
+    );
+}

@@ -1404,12 +1404,11 @@ impl Part {
         Ok(parts)
     }
 
-    /// What it shows: the category, or the target flight.
+    /// What it shows: its episode's category, or the target flight.
     fn subject(&self) -> &str {
         self.config
             .field
-            .category
-            .as_deref()
+            .category_of(self.episode)
             .unwrap_or("target flight")
     }
 }
