@@ -83,6 +83,8 @@ pub struct ShowSummary {
     pub min_distance_m: Option<f32>,
     /// Drones quarantined for non-finite field values.
     pub quarantined: u64,
+    /// Each episode's safety figures, in recording order.
+    pub per_episode: Vec<EpisodeOutcome>,
     /// Transition mode's flights (method-spec §5.5), one per episode after the first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub transitions: Vec<TransitionOutcome>,
@@ -92,6 +94,21 @@ pub struct ShowSummary {
     pub mcap: PathBuf,
     /// The resolved config.
     pub config: PathBuf,
+}
+
+/// One episode's safety figures, from the monitor's summary.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EpisodeOutcome {
+    /// The episode.
+    pub episode: u64,
+    /// What it flew: its category, or the target flight.
+    pub subject: String,
+    /// Mean collision share over its frames (%, X_T included).
+    pub traj_pct: Option<f64>,
+    /// Collision share of its final frame (%).
+    pub fin_pct: Option<f64>,
+    /// Smallest distance between two drones in the episode (m).
+    pub min_distance_m: Option<f32>,
 }
 
 /// One transition flight: how the navigator flew it and what the monitor measured.
@@ -332,12 +349,44 @@ fn summarise(
     }
     let last = eps.last();
     let fin = last.and_then(|e| e["fin_pct"].as_f64());
-    if let Some(f) = fin
-        && f > 0.0
-    {
-        failed.push(format!(
-            "{f:.3}% of the drones are closer than κ at the final frame"
-        ));
+    let per_episode: Vec<EpisodeOutcome> = eps
+        .iter()
+        .map(|e| {
+            let episode = e["episode"].as_u64().unwrap_or(0);
+            EpisodeOutcome {
+                episode,
+                subject: config
+                    .field
+                    .category_of(episode)
+                    .unwrap_or("target flight")
+                    .to_string(),
+                traj_pct: e["traj_pct"].as_f64(),
+                fin_pct: e["fin_pct"].as_f64(),
+                min_distance_m: e["min_distance_m"].as_f64().map(|d| d as f32),
+            }
+        })
+        .collect();
+    // Every episode's final frame is checked, not only the last one's.
+    let unsafe_ends: Vec<&EpisodeOutcome> = per_episode
+        .iter()
+        .filter(|e| e.fin_pct.is_some_and(|f| f > 0.0))
+        .collect();
+    match unsafe_ends.as_slice() {
+        [] => {}
+        [one] if per_episode.len() == 1 => failed.push(format!(
+            "{:.3}% of the drones are closer than κ at the final frame",
+            one.fin_pct.unwrap_or(0.0)
+        )),
+        some => {
+            let listed: Vec<String> = some.iter().take(8).map(|e| e.episode.to_string()).collect();
+            failed.push(format!(
+                "{} of {} episodes end with drones closer than κ at the final frame (episode {}{})",
+                some.len(),
+                per_episode.len(),
+                listed.join(", "),
+                if some.len() > 8 { ", …" } else { "" }
+            ));
+        }
     }
     let min_distance_m = eps
         .iter()
@@ -377,6 +426,7 @@ fn summarise(
         fin_pct: fin,
         min_distance_m,
         quarantined: u(&nav, "quarantined"),
+        per_episode,
         transitions,
         children: children
             .iter()
@@ -444,11 +494,29 @@ pub fn render(s: &ShowSummary) -> String {
         s.wall_s, s.median_field_wait_us
     ));
     out.push_str(&format!(
-        "  collisions  TRAJ {}  FIN {}  min distance {}\n",
+        "  collisions  TRAJ {}  FIN {}  min distance {}{}\n",
         opt(s.traj_pct, " %"),
         opt(s.fin_pct, " %"),
-        opt(s.min_distance_m.map(f64::from), " m")
+        opt(s.min_distance_m.map(f64::from), " m"),
+        if s.per_episode.len() > 1 {
+            "  (TRAJ, FIN: the last episode)"
+        } else {
+            ""
+        }
     ));
+    // A few episodes get a line each; an evaluation's hundreds do not.
+    if (2..=12).contains(&s.per_episode.len()) {
+        for e in &s.per_episode {
+            out.push_str(&format!(
+                "  episode {:<3} {:<13} TRAJ {}  FIN {}  min distance {}\n",
+                e.episode,
+                e.subject,
+                opt(e.traj_pct, " %"),
+                opt(e.fin_pct, " %"),
+                opt(e.min_distance_m.map(f64::from), " m")
+            ));
+        }
+    }
     if !s.transitions.is_empty() {
         let steps: u64 = s.transitions.iter().map(|t| t.steps).sum();
         let wall_s: f64 = s.transitions.iter().map(|t| t.wall_ms).sum::<f64>() / 1e3;

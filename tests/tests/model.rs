@@ -452,3 +452,32 @@ fn comma_separated_categories_take_turns_over_the_episodes() {
         "episode 0 samples the airplane"
     );
 }
+
+/// Every episode's final frame is checked, and the summary has a row per episode.
+#[test]
+fn every_episode_final_frame_is_checked_not_only_the_last_one() {
+    let t = TestRun::new("model-cfm-episodes");
+    let (summary, _) = model_show(&t, &["--method", "cfm", "--episodes", "2"], 1);
+    let rows = summary["per_episode"].as_array().expect("per_episode");
+    assert_eq!(rows.len(), 2);
+    let unsafe_ends: Vec<u64> = rows
+        .iter()
+        .filter(|r| r["fin_pct"].as_f64().unwrap() > 0.0)
+        .map(|r| r["episode"].as_u64().unwrap())
+        .collect();
+    assert!(
+        !unsafe_ends.is_empty(),
+        "open loop ends with collisions: {summary}"
+    );
+    let listed: Vec<String> = unsafe_ends.iter().map(u64::to_string).collect();
+    let expected = format!(
+        "{} of 2 episodes end with drones closer than κ at the final frame (episode {})",
+        unsafe_ends.len(),
+        listed.join(", ")
+    );
+    assert!(
+        summary["failed_checks"].to_string().contains(&expected),
+        "{summary}"
+    );
+    assert!(rows.iter().all(|r| r["subject"] == "airplane"));
+}
