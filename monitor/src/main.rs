@@ -136,12 +136,18 @@ enum Cmd {
         /// straight down from a 3D formation would bring drones onto the ones below them
         #[arg(long)]
         landing: bool,
-        /// Hold the final formation for this many seconds: the drones brake with ORCA-3D
-        /// (kept at least κ apart) from the speeds they arrive at back onto the last recorded
-        /// frame without pairs closer than κ, and stay still there, lit, before the landing
-        /// or the end. 0: no hold, the show ends (or lands) as the recording arrives
-        #[arg(long, value_name = "S", default_value_t = 0.0)]
-        hold: f64,
+        /// Hold each shape for this many seconds: the drones brake along their recorded paths
+        /// (its last 5 segments slowed) onto the last recorded frame without pairs closer than
+        /// κ, and stay still there, lit, before the next shape, the landing or the end. One
+        /// value for every shape, or one per shape (8,4,12). 0: no hold, the show goes on as
+        /// the recording arrives
+        #[arg(
+            long,
+            value_name = "S[,S…]",
+            value_delimiter = ',',
+            default_value = "0"
+        )]
+        hold: Vec<f64>,
         /// Spacing of the ground grid of --takeoff and --landing (m)
         #[arg(
             long,

@@ -160,7 +160,7 @@ fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
             "--episode",
             "all",
             "--hold",
-            "2",
+            "2,0,3",
             "--scale",
             "20",
         ],
@@ -179,6 +179,14 @@ fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
         .collect();
     assert_eq!(episodes, [0, 1, 2]);
     assert_eq!(summary["transitions"].as_array().unwrap().len(), 2);
+    // One hold per part: the second part flies on without one.
+    let still: Vec<Option<f64>> = summary["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["hold"]["still_s"].as_f64())
+        .collect();
+    assert_eq!(still, [Some(2.0), None, Some(3.0)]);
     // In transition mode each later episode's X_T is already clear of pairs closer than κ, so
     // the show flies all of it.
     for part in &summary["parts"].as_array().unwrap()[1..] {
@@ -198,9 +206,19 @@ fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
         String::from_utf8_lossy(&output.stdout),
         String::from_utf8_lossy(&output.stderr)
     );
-    // An episode the recording lacks, or a malformed list, is bad input naming it.
-    for (arg, says) in [("0,7", "no episode 7"), ("0,x", "not an episode number")] {
-        let mut cmd = t.command("monitor", &["export", "--episode", arg], false);
+    // An episode the recording lacks, a malformed list or a hold count that fits no part is bad
+    // input naming it.
+    let bad: [(&[&str], &str); 3] = [
+        (&["--episode", "0,7"], "no episode 7"),
+        (&["--episode", "0,x"], "not an episode number"),
+        (
+            &["--episode", "all", "--hold", "2,3"],
+            "2 holds for a show of 3 parts",
+        ),
+    ];
+    for (args, says) in bad {
+        let mut cmd = t.command("monitor", &["export"], false);
+        cmd.args(args);
         cmd.arg("--out").arg(t.path("export-bad")).arg(&rec);
         let done = run(t, "export-bad", cmd, Duration::from_secs(60));
         done.assert_code(2);

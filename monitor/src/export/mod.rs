@@ -75,6 +75,22 @@ impl Default for Limits {
     }
 }
 
+impl ExportOptions {
+    /// The hold of part `part`, in seconds (`hold_s` has one value for all, or one per part).
+    pub fn hold_of(&self, part: usize) -> f64 {
+        match self.hold_s.as_slice() {
+            [] => 0.0,
+            [all] => *all,
+            each => each.get(part).copied().unwrap_or(0.0),
+        }
+    }
+
+    /// Whether any part is held.
+    fn holds_any(&self) -> bool {
+        self.hold_s.iter().any(|&h| h > 0.0)
+    }
+}
+
 /// Which recorded episodes the show flies, from each recording.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub enum Episodes {
@@ -130,10 +146,10 @@ pub struct ExportOptions {
     /// End on a ground grid, landing from the last recorded frame without pairs closer than κ
     /// (on the take-off's grid, when there is one).
     pub landing: bool,
-    /// Seconds to hold the last recorded formation without pairs closer than κ, at rest, after
-    /// easing onto it along the recorded paths (0: none; the show ends, or lands, as the
-    /// recording arrives).
-    pub hold_s: f64,
+    /// Seconds to hold each part's last recorded formation without pairs closer than κ, at
+    /// rest, after easing onto it along the recorded paths: one value for every part, or one
+    /// per part (0: none; the show goes on, or ends, as the recording arrives).
+    pub hold_s: Vec<f64>,
     /// Spacing of the ground grid (m).
     pub ground_spacing_m: f64,
     /// Height above the ground at which a take-off or landing lines the drones up on the
@@ -484,17 +500,19 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
     if o.takeoff || o.landing {
         positive("--ground-spacing", o.ground_spacing_m)?;
     }
-    if !(o.hold_s.is_finite() && o.hold_s >= 0.0) {
+    if let Some(&bad) = o.hold_s.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
         return Err(ExportError::Option {
             option: "--hold",
-            value: o.hold_s,
+            value: bad,
             expected: "must be a finite number ≥ 0",
         });
     }
-    if o.hold_s > 0.0 && o.duration_s.is_some() {
+    if let Some(&held) = o.hold_s.iter().find(|&&h| h > 0.0)
+        && o.duration_s.is_some()
+    {
         return Err(ExportError::Option {
             option: "--hold",
-            value: o.hold_s,
+            value: held,
             expected: "cannot be combined with --duration, which gives every segment one period",
         });
     }
@@ -532,6 +550,17 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
             expected: "at least one recording to export",
         });
     };
+    if options.hold_s.len() > 1 && options.hold_s.len() != parts.len() {
+        return Err(input(
+            &part0.path,
+            format!(
+                "--hold gives {} holds for a show of {} parts: give one for every part, or one \
+                 per part",
+                options.hold_s.len(),
+                parts.len()
+            ),
+        ));
+    }
     let drones = part0.frames[0].len();
     if let Some(p) = parts.iter().find(|p| p.frames[0].len() != drones) {
         return Err(input(
@@ -581,9 +610,9 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
             },
         })
         .collect();
-    for &(_, _, [_, end]) in phase_keypoints.iter().filter(|p| p.0 == PhaseName::Hold) {
+    for &(_, part, [_, end]) in phase_keypoints.iter().filter(|p| p.0 == PhaseName::Hold) {
         // The still segment, the hold's last: its duration is the one asked.
-        track.segment_ms[end - 1] = ((options.hold_s * 1000.0).round() as u64).max(1);
+        track.segment_ms[end - 1] = ((options.hold_of(part) * 1000.0).round() as u64).max(1);
     }
     let Timing {
         velocities,
@@ -964,7 +993,6 @@ impl Flights {
         kappa_m: f64,
         options: &ExportOptions,
     ) -> Result<Self, ExportError> {
-        let holding = options.hold_s > 0.0;
         let mut flights = Self {
             takeoff: None,
             spans: recorded
@@ -979,7 +1007,7 @@ impl Flights {
             transitions: Vec::new(),
             landing: None,
         };
-        if !(options.takeoff || options.landing || holding || parts.len() > 1) {
+        if !(options.takeoff || options.landing || options.holds_any() || parts.len() > 1) {
             return Ok(flights);
         }
         // The flights step at the first recorded show's own period (at least 0.1 s, so that a
@@ -1020,6 +1048,7 @@ impl Flights {
         }
         for p in 0..parts.len() {
             let next = p + 1 < parts.len();
+            let holding = options.hold_of(p) > 0.0;
             if !(next || options.landing || holding) {
                 continue;
             }
