@@ -338,6 +338,23 @@ pub fn python_check(path: &Path, truncated: bool) -> (serde_json::Value, bool) {
     (report, out.status.success())
 }
 
+/// Sends SIGTERM to a running `generator show --json`, checks that it stops as interrupted
+/// (exit 1) with its recording finalised, and returns the Python reader's report of that file.
+pub fn interrupt_show(show: Proc, mcap: &Path) -> serde_json::Value {
+    show.signal(libc::SIGTERM);
+    let done = show.wait(Duration::from_secs(60));
+    done.assert_code(1); // the show did not complete
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    assert!(
+        summary["failed_checks"].to_string().contains("interrupted"),
+        "{summary:#}"
+    );
+    let (report, ok) = python_check(mcap, false);
+    assert!(ok, "the interrupted recording is finalised: {report:#}");
+    assert_eq!(report["complete"], true);
+    report
+}
+
 /// The show of `config` (episode 0) computed in this process with `field`: same initial cloud,
 /// intake, avoidance and Euler as the navigator, no IPC. Returns every frame's positions.
 pub fn in_process(

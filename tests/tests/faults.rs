@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use genswarms_tests::{Proc, TestRun, python_check, run, wait_until};
+use genswarms_tests::{Proc, TestRun, interrupt_show, python_check, run, wait_until};
 
 const LONG: Duration = Duration::from_secs(60);
 
@@ -139,17 +139,7 @@ fn sigterm_stops_all_three_cleanly_and_finalises_the_recording() {
     wait_until("the recording to grow", LONG, || {
         std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 200_000)
     });
-    show.signal(libc::SIGTERM);
-    let done = show.wait(LONG);
-    done.assert_code(1); // the show did not complete
-    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
-    assert!(
-        summary["failed_checks"].to_string().contains("interrupted"),
-        "{summary:#}"
-    );
-    let (report, ok) = python_check(&mcap, false);
-    assert!(ok, "the interrupted recording is finalised: {report:#}");
-    assert_eq!(report["complete"], true);
+    interrupt_show(show, &mcap);
 }
 
 #[test]

@@ -11,8 +11,8 @@ use genswarms_common::planes::to_planes;
 use genswarms_generator::target::TargetField;
 use genswarms_navigator::transition;
 use genswarms_tests::{
-    Proc, TestRun, in_process_episode, python, python_check, recorded_frames, run, wait_until,
-    workspace,
+    Proc, TestRun, in_process_episode, interrupt_show, python, python_check, recorded_frames, run,
+    wait_until, workspace,
 };
 
 fn show(t: &TestRun, extra: &[&str]) -> serde_json::Value {
@@ -320,16 +320,7 @@ fn sigterm_stops_a_transition_cleanly_and_finalises_the_recording() {
     wait_until("the flight to be recorded", Duration::from_secs(60), || {
         std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 300_000)
     });
-    show.signal(libc::SIGTERM);
-    let done = show.wait(Duration::from_secs(60));
-    done.assert_code(1);
-    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
-    assert!(
-        summary["failed_checks"].to_string().contains("interrupted"),
-        "{summary:#}"
-    );
-    let (report, ok) = python_check(&mcap, false);
-    assert!(ok, "the interrupted recording is finalised: {report:#}");
+    let report = interrupt_show(show, &mcap);
     assert!(
         !report["transition_ticks"]["1"]
             .as_array()
