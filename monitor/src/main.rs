@@ -137,8 +137,8 @@ enum Cmd {
         #[arg(long)]
         landing: bool,
         /// Hold each shape for this many seconds: the drones brake along their recorded paths
-        /// (its last 5 segments slowed) onto the last recorded frame without pairs closer than
-        /// κ, and stay still there, lit, before the next shape, the landing or the end. One
+        /// (the last 5 recorded segments slowed) onto the last recorded frame without pairs
+        /// closer than κ, and stay still there, lit, before the next shape, the landing or the end. One
         /// value for every shape, or one per shape (8,4,12). 0: no hold, the show goes on as
         /// the recording arrives
         #[arg(
