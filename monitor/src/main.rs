@@ -40,7 +40,9 @@ enum Cmd {
     /// x/y/z over time, trajectories coloured by time, collisions and speed over time; and
     /// transition mode's first flight between episodes, when the show has one).
     ///
-    /// Reads only the files; runs are rows, labelled by file name.
+    /// Reads only the files; runs are rows, labelled by file name, with as many of its folders
+    /// in front as it takes to tell runs apart (out/a/show.mcap and out/b/show.mcap: a-show,
+    /// b-show), which also name their figures.
     Report {
         /// Recordings (show.mcap files)
         #[arg(required = true, value_name = "RUN.mcap")]

@@ -304,6 +304,60 @@ pub struct ReportOptions {
     pub figures: bool,
 }
 
+/// A name per run, for its row and its figures' files: the file's stem (`show` for
+/// `out/a/show.mcap`), with as many of its folders in front as it takes to tell runs apart
+/// (`a-show` and `b-show`), so that no run's figures overwrite another's.
+pub fn run_names(paths: &[PathBuf]) -> Vec<String> {
+    let parts: Vec<Vec<String>> = paths
+        .iter()
+        .map(|p| {
+            let stem = p
+                .file_stem()
+                .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+            let folders = p
+                .parent()
+                .into_iter()
+                .flat_map(|d| d.components().rev())
+                .filter_map(|c| match c {
+                    std::path::Component::Normal(s) => Some(s.to_string_lossy().into_owned()),
+                    _ => None,
+                });
+            std::iter::once(stem).chain(folders).collect()
+        })
+        .collect();
+    let name = |p: &[String], depth: usize| {
+        let mut taken: Vec<&str> = p.iter().take(depth).map(String::as_str).collect();
+        taken.reverse();
+        taken.join("-")
+    };
+    let deepest = parts.iter().map(Vec::len).max().unwrap_or(1);
+    let mut names: Vec<String> = parts.iter().map(|p| name(p, 1)).collect();
+    for depth in 2..=deepest {
+        let clashing: Vec<bool> = names
+            .iter()
+            .map(|n| names.iter().filter(|m| *m == n).count() > 1)
+            .collect();
+        if !clashing.contains(&true) {
+            break;
+        }
+        for (i, p) in parts.iter().enumerate() {
+            if clashing[i] {
+                names[i] = name(p, depth);
+            }
+        }
+    }
+    // The same file twice, or paths that only differ outside their normal components.
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    for n in &mut names {
+        let k = seen.entry(n.clone()).or_default();
+        *k += 1;
+        if *k > 1 {
+            *n = format!("{n}-{k}");
+        }
+    }
+    names
+}
+
 /// The quality-scale cloud (shape_bbox, ×100) of a model-frame cloud.
 pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
     Cloud::new(&bbox_scaled(points, 100.0))
@@ -322,8 +376,9 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         None => None,
     };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let names = run_names(paths);
     let mut rows = Vec::new();
-    for path in paths {
+    for (path, name) in paths.iter().zip(names) {
         let rec = read_recording(path)?;
         let config_toml = rec.metadata.get("config_toml").cloned().unwrap_or_default();
         let config = ShowConfig::from_toml(&config_toml, path).unwrap_or_else(|e| {
@@ -345,9 +400,6 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         let stat = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
             Stat::of(&metrics.iter().map(f).collect::<Vec<_>>())
         };
-        let name = path
-            .file_stem()
-            .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
         let (mut cov, mut mmd, mut nna) = (None, None, None);
         if let Some(refs) = &references {
             let finals: Vec<Cloud> = rec

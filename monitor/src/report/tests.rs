@@ -127,3 +127,21 @@ fn the_release_profile_drops_x_t_and_rescales_every_frame() {
     let m = episode_metrics(&release, k);
     assert_eq!(m.collision_pct, [0.0, 0.0]);
 }
+
+#[test]
+fn runs_are_named_by_their_file_with_as_many_folders_as_tell_them_apart() {
+    let p = |s: &str| PathBuf::from(s);
+    assert_eq!(
+        run_names(&[p("out/a/show.mcap"), p("out/b/show.mcap"), p("cfm.mcap")]),
+        ["a-show", "b-show", "cfm"]
+    );
+    assert_eq!(
+        run_names(&[p("x/a/show.mcap"), p("y/a/show.mcap")]),
+        ["x-a-show", "y-a-show"]
+    );
+    assert_eq!(
+        run_names(&[p("show.mcap"), p("show.mcap")]),
+        ["show", "show-2"]
+    );
+    assert_eq!(run_names(&[p("/tmp/run/show.mcap")]), ["show"]);
+}
