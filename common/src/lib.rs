@@ -3,7 +3,8 @@
 //! start an episode and notice a lost peer ([`session`], [`liveness`]), the show configuration
 //! every process validates and hashes ([`config`]), the shared episode definition
 //! ([`episode`]) and the point files users hand in ([`points`]); and the geometry more than one
-//! process needs: drone-to-point pairing ([`assign`]) and nearest neighbours ([`nearest`]).
+//! process needs: drone-to-point pairing ([`assign`]), nearest neighbours ([`nearest`]) and the
+//! goal-directed velocity ([`approach`]).
 //!
 //! Only this crate names a service, lays out a payload or defines a default, so a change to the
 //! protocol is a change here and nowhere else.
@@ -18,6 +19,7 @@
 //! let state = topics.open_frames(&node, FrameTopic::State, &config.ipc).expect("state service");
 //! ```
 
+pub mod approach;
 pub mod assign;
 pub mod cli;
 pub mod clock;

@@ -179,16 +179,10 @@ impl FieldSource for TargetField {
                     (ty[i] - keep * x[1]) / denom,
                     (tz[i] - keep * x[2]) / denom,
                 ],
-                Approach::Goal => {
-                    let g = [tx[i] - x[0], ty[i] - x[1], tz[i] - x[2]];
-                    let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                    let shrink = if len > self.max_speed {
-                        self.max_speed / len
-                    } else {
-                        1.0
-                    };
-                    g.map(|c| c * shrink)
-                }
+                Approach::Goal => genswarms_common::approach::capped(
+                    [tx[i] - x[0], ty[i] - x[1], tz[i] - x[2]],
+                    self.max_speed,
+                ),
             };
             let s = model_to_show(v, self.scale_m);
             out.x[i] = s[0];

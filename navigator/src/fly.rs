@@ -7,6 +7,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use genswarms_common::approach::capped;
 use genswarms_common::nearest::NearestNeighbours;
 use genswarms_common::planes::{Planes, to_planes};
 use genswarms_common::points;
@@ -93,13 +94,7 @@ pub fn fly(opts: &FlyOptions) -> (Vec<V3>, FlySummary) {
             .zip(&positions)
             .zip(&opts.to)
         {
-            let to_goal = vec3::sub(*g, *p);
-            let len = vec3::abs(to_goal);
-            *pref = if len > v_max {
-                vec3::scale(v_max / len, to_goal)
-            } else {
-                to_goal
-            };
+            *pref = capped(vec3::sub(*g, *p), v_max);
         }
         let t0 = Instant::now();
         sim.step();

@@ -296,7 +296,7 @@ fn fly_transition(
         transition.step(stepper, &mut swarm);
         pending = true;
     }
-    let end = transition.end(&swarm, config.metrics.scale_m);
+    let end = transition.end(&swarm);
     Ok(Some((Swarm::new(&swarm.frame()[..3 * swarm.len()]), end)))
 }
 

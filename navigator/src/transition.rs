@@ -13,6 +13,7 @@
 //! units, or after `sample.transition_max_steps` steps (a jammed swarm then starts the episode
 //! from where it is, still kept apart).
 
+use genswarms_common::approach::capped;
 use genswarms_common::config::{Avoidance, ShowConfig};
 use genswarms_common::planes::Planes;
 
@@ -30,6 +31,7 @@ pub struct Transition {
     /// Whether the avoidance stage is ORCA (unit gain) or none (constant speed).
     through_orca: bool,
     dt: f32,
+    scale_m: f32,
     tolerance_m: f32,
     max_steps: u32,
     steps: u32,
@@ -65,6 +67,7 @@ impl Transition {
             max_speed: config.orca.max_speed * scale,
             through_orca: config.navigator.avoidance == Avoidance::Orca,
             dt: config.dt(),
+            scale_m: scale,
             tolerance_m: config.sample.transition_tolerance * scale,
             max_steps: config.sample.transition_max_steps,
             steps: 0,
@@ -86,20 +89,19 @@ impl Transition {
         let m = swarm.len();
         let pos = &swarm.frame()[..3 * m];
         for i in 0..m {
-            let d = [
+            let gap = [
                 self.goal[i] - pos[i],
                 self.goal[m + i] - pos[m + i],
                 self.goal[2 * m + i] - pos[2 * m + i],
             ];
-            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            let speed = if self.through_orca {
-                len.min(self.max_speed)
+            // Without avoidance: the whole gap in one step, unless that is over the limit.
+            let wanted = if self.through_orca {
+                gap
             } else {
-                self.max_speed.min(len / self.dt)
+                gap.map(|c| c / self.dt)
             };
-            let gain = if len > 0.0 { speed / len } else { 0.0 };
-            for (axis, di) in d.iter().enumerate() {
-                self.preferred[axis * m + i] = gain * di;
+            for (axis, v) in capped(wanted, self.max_speed).into_iter().enumerate() {
+                self.preferred[axis * m + i] = v;
             }
         }
         stepper.step(
@@ -110,11 +112,11 @@ impl Transition {
     }
 
     /// The end of the flight, for `swarm` as it stands.
-    pub fn end(&self, swarm: &Swarm, scale_m: f32) -> TransitionEnd {
+    pub fn end(&self, swarm: &Swarm) -> TransitionEnd {
         let d = self.distance_m(swarm);
         TransitionEnd {
             steps: self.steps,
-            distance: d / scale_m,
+            distance: d / self.scale_m,
             reached: d <= self.tolerance_m,
         }
     }
@@ -134,7 +136,7 @@ pub fn fly(config: &ShowConfig, from: &[f32], goal: Vec<f32>) -> (Vec<Vec<f32>>,
         t.step(&mut stepper, &mut swarm);
         states.push(swarm.frame().to_vec());
     }
-    (states, t.end(&swarm, config.metrics.scale_m))
+    (states, t.end(&swarm))
 }
 
 #[cfg(test)]
