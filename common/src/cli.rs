@@ -85,7 +85,8 @@ pub struct ConfigArgs {
     pub avoidance: Option<Avoidance>,
     /// Transition mode (method-spec §5.5): from the second episode on, the drones fly from
     /// where the last episode ended to the next X_T (goal-directed, through the avoidance
-    /// stage) instead of jumping there; the flights are recorded before each episode's tick 0
+    /// stage) instead of jumping there; the flights are recorded before each episode's tick 0,
+    /// and every episode's final frame is held for sample.transition_hold frames (20) after it
     #[arg(long)]
     pub transition: bool,
     /// Do not wait for a monitor before starting

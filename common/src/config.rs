@@ -197,6 +197,11 @@ pub struct SampleConfig {
     /// starts from where it is).
     #[serde(skip_serializing_if = "is_default_transition_max_steps")]
     pub transition_max_steps: u32,
+    /// Copies of each episode's final frame the navigator publishes after its last tick in
+    /// transition mode (method-spec §5.5: 20), so that a continuous show holds every shape
+    /// before it flies on. They are flagged as a hold and count in no episode metric.
+    #[serde(skip_serializing_if = "is_default_transition_hold")]
+    pub transition_hold: u32,
 }
 
 /// The transition tolerance of method-spec §5.5.
@@ -204,6 +209,8 @@ pub const TRANSITION_TOLERANCE: f32 = 5.0;
 /// The default cap on a transition's steps: 20 units of flow time at K = 100, seven times
 /// what an unobstructed 2048-drone transition takes.
 pub const TRANSITION_MAX_STEPS: u32 = 2000;
+/// Copies of the final frame after each episode in transition mode (method-spec §5.5).
+pub const TRANSITION_HOLD: u32 = 20;
 
 fn is_false(v: &bool) -> bool {
     !*v
@@ -217,6 +224,10 @@ fn is_default_transition_max_steps(v: &u32) -> bool {
     *v == TRANSITION_MAX_STEPS
 }
 
+fn is_default_transition_hold(v: &u32) -> bool {
+    *v == TRANSITION_HOLD
+}
+
 impl Default for SampleConfig {
     fn default() -> Self {
         Self {
@@ -225,6 +236,7 @@ impl Default for SampleConfig {
             transition: false,
             transition_tolerance: TRANSITION_TOLERANCE,
             transition_max_steps: TRANSITION_MAX_STEPS,
+            transition_hold: TRANSITION_HOLD,
         }
     }
 }
@@ -561,6 +573,13 @@ impl ShowConfig {
         if self.sample.transition_max_steps == 0 {
             return Err(bad("sample.transition_max_steps", 0, "must be ≥ 1"));
         }
+        if self.sample.transition_hold > 100_000 {
+            return Err(bad(
+                "sample.transition_hold",
+                self.sample.transition_hold,
+                "must be in 0..=100000",
+            ));
+        }
         // A model only samples a category: without one the generator flies to --shape/--target
         // with the CFM-to-target field, and a model or the diffusion objective would be ignored.
         if self.field.category.is_none() {
@@ -675,6 +694,7 @@ mod tests {
         let mut on = off.clone();
         on.sample.transition = true;
         on.sample.transition_max_steps = 50;
+        on.sample.transition_hold = 0;
         let text = on.to_toml();
         assert!(text.contains("transition = true"), "{text}");
         let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
@@ -683,6 +703,10 @@ mod tests {
         on.sample.transition_tolerance = 0.0;
         let e = on.validate().unwrap_err().to_string();
         assert!(e.starts_with("sample.transition_tolerance = 0"), "{e}");
+        on.sample.transition_tolerance = 5.0;
+        on.sample.transition_hold = 100_001;
+        let e = on.validate().unwrap_err().to_string();
+        assert!(e.starts_with("sample.transition_hold = 100001"), "{e}");
     }
 
     #[test]

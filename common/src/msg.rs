@@ -22,6 +22,10 @@ pub mod flags {
     /// previous episode's last state to this episode's X_T (method-spec §5.5, transition mode).
     /// It precedes the episode's tick 0 and asks for no field.
     pub const TRANSITION: u32 = 1 << 4;
+    /// The frame is copy `tick − steps` (from 1) of the episode's final state, held after its
+    /// last tick in transition mode (method-spec §5.5's copies of the final frame): the same
+    /// positions, at rest. It follows the last tick and asks for no field.
+    pub const HOLD: u32 = 1 << 5;
 }
 
 /// The stages of one tick whose timestamps travel in [`FrameHeader::stamps`], in

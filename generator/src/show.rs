@@ -88,12 +88,25 @@ pub struct ShowSummary {
     /// Transition mode's flights (method-spec §5.5), one per episode after the first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub transitions: Vec<TransitionOutcome>,
+    /// Transition mode's held copies of the episodes' final frames: published by the
+    /// navigator and recorded by the monitor (not in `ticks`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub held_frames: Option<HeldFrames>,
     /// The child processes.
     pub children: Vec<ChildOutcome>,
     /// The recording.
     pub mcap: PathBuf,
     /// The resolved config.
     pub config: PathBuf,
+}
+
+/// Frames held after the episodes (transition mode's copies of each final frame).
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct HeldFrames {
+    /// Published by the navigator.
+    pub published: u64,
+    /// Recorded by the monitor.
+    pub recorded: u64,
 }
 
 /// One episode's safety figures, from the monitor's summary.
@@ -410,6 +423,25 @@ fn summarise(
             ));
         }
     }
+    let held_frames = config.sample.transition.then(|| HeldFrames {
+        published: u(&nav, "hold_frames"),
+        recorded: eps.iter().filter_map(|e| e["hold_frames"].as_u64()).sum(),
+    });
+    if let Some(h) = held_frames {
+        let asked = episodes * config.sample.transition_hold as u64;
+        if h.published != asked && failed.is_empty() {
+            failed.push(format!(
+                "the navigator held {} of {asked} copies of the episodes' final frames",
+                h.published
+            ));
+        }
+        if config.ipc.require_monitor && h.recorded != h.published {
+            failed.push(format!(
+                "the monitor recorded {} of the {} held copies of the episodes' final frames",
+                h.recorded, h.published
+            ));
+        }
+    }
     Ok(ShowSummary {
         ok: failed.is_empty(),
         failed_checks: failed,
@@ -428,6 +460,7 @@ fn summarise(
         quarantined: u(&nav, "quarantined"),
         per_episode,
         transitions,
+        held_frames,
         children: children
             .iter()
             .map(|c| ChildOutcome {
@@ -538,6 +571,12 @@ pub fn render(s: &ShowSummary) -> String {
                 t.episode, t.distance
             ));
         }
+    }
+    if let Some(h) = s.held_frames.filter(|h| h.published > 0) {
+        out.push_str(&format!(
+            "  held        {} copies of the episodes' final frames ({} recorded)\n",
+            h.published, h.recorded
+        ));
     }
     if s.quarantined > 0 {
         out.push_str(&format!(

@@ -78,6 +78,14 @@ pub struct EpisodeSummary {
     /// frames count in none of the figures above.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transition: Option<TransitionSummary>,
+    /// Copies of the final frame recorded after the episode (transition mode's hold); they
+    /// count in none of the figures above.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub hold_frames: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// Safety of one transition flight (its recorded frames, X_T not included).
@@ -264,7 +272,14 @@ impl Worker {
         m.latency_us = latency(&h);
         if h.has(flags::TRANSITION) {
             m.transition = true;
-            return self.transition_state(&h, data, m);
+            return self.interlude_state(&h, data, m);
+        }
+        if h.has(flags::HOLD) {
+            m.hold = true;
+            let sm = ep.smooth.metrics();
+            m.acc = sm.acc;
+            m.jerk = sm.jerk;
+            return self.interlude_state(&h, data, m);
         }
         ep.smooth
             .push((0..n).map(|i| [positions.x[i], positions.y[i], positions.z[i]]));
@@ -311,9 +326,11 @@ impl Worker {
         Ok(oldest.flatten().map(|(_, buf)| buf))
     }
 
-    /// Records step `h.tick` of the transition into the episode: on the timeline before its
-    /// tick 0, in the transition's summary, in no episode metric.
-    fn transition_state(
+    /// Records a frame outside the episode's trajectory: step `h.tick` of the transition into
+    /// it (on the timeline before its tick 0, in the transition's summary) or a copy of its
+    /// final frame held after it (on the timeline after its last tick). Neither counts in an
+    /// episode metric.
+    fn interlude_state(
         &mut self,
         h: &FrameHeader,
         data: Vec<f32>,
@@ -325,20 +342,28 @@ impl Worker {
         let n = h.n as usize;
         let positions = Planes::new(&data[..3 * n], n).expect("length checked on receive");
         let velocities = Planes::new(&data[3 * n..], n).expect("length checked on receive");
-        let step = (h.tick as u64).max(1);
-        let frame = ep.frame_base + step - 1;
-        ep.transition_frames = ep.transition_frames.max(step);
+        let frame = if m.transition {
+            let step = (h.tick as u64).max(1);
+            ep.transition_frames = ep.transition_frames.max(step);
+            ep.frame_base + step - 1
+        } else {
+            ep.frame_base + ep.transition_frames + h.tick as u64
+        };
         let kappa = ep.kappa_m;
         let nn = &self.nn_out;
         self.recorder
             .points(frame, positions, velocities, |i| nn[i] < kappa)?;
         self.recorder.metrics(frame, &m)?;
-        let t = ep.summary.transition.get_or_insert_with(Default::default);
-        t.frames += 1;
-        t.frames_with_collisions += (m.collisions > 0) as u64;
-        t.max_collision_pct = t.max_collision_pct.max(m.collision_pct);
-        if let Some(d) = m.min_distance_m {
-            t.min_distance_m = Some(t.min_distance_m.map_or(d, |x| x.min(d)));
+        if m.transition {
+            let t = ep.summary.transition.get_or_insert_with(Default::default);
+            t.frames += 1;
+            t.frames_with_collisions += (m.collisions > 0) as u64;
+            t.max_collision_pct = t.max_collision_pct.max(m.collision_pct);
+            if let Some(d) = m.min_distance_m {
+                t.min_distance_m = Some(t.min_distance_m.map_or(d, |x| x.min(d)));
+            }
+        } else {
+            ep.summary.hold_frames += 1;
         }
         self.frames_written = self.frames_written.max(frame + 1);
         self.recorder.flush()?;

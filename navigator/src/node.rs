@@ -1,7 +1,8 @@
 //! The navigator node: it drives the run. It waits for its peers, then for every episode
 //! announces the config, publishes state k, waits (on a WaitSet, with a deadline) for field k,
 //! steps, and publishes state k + 1, until state K; then it ends the episode, and finally the
-//! run.
+//! run. In transition mode it flies the swarm to each later episode's X_T first and holds each
+//! episode's final frame after it.
 
 use std::time::{Duration, Instant};
 
@@ -46,6 +47,10 @@ pub struct NavReport {
     pub median_step_us: f64,
     /// Whether the run was stopped by a signal before it completed.
     pub interrupted: bool,
+    /// Hold frames published (transition mode's copies of each episode's final frame), which
+    /// `ticks` does not count.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub hold_frames: u64,
     /// Transition mode's flights (method-spec §5.5), one per episode after the first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub transitions: Vec<TransitionReport>,
@@ -62,6 +67,10 @@ pub struct TransitionReport {
     pub end: TransitionEnd,
     /// Wall time of the flight, publication included (ms).
     pub wall_ms: f64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 enum Wait {
@@ -187,6 +196,19 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             report.ticks += 1;
             if k == config.steps {
                 last_state = Some(swarm.frame()[..3 * swarm.len()].to_vec());
+                if config.sample.transition
+                    && !publish_hold(
+                        &node,
+                        config,
+                        &mut states,
+                        header,
+                        &swarm,
+                        &mut report.hold_frames,
+                    )?
+                {
+                    report.interrupted = true;
+                    break 'episodes;
+                }
                 break;
             }
             // Tick 0 may include the generator's per-episode setup (an assignment, a latent draw).
@@ -298,6 +320,39 @@ fn fly_transition(
     }
     let end = transition.end(&swarm);
     Ok(Some((Swarm::new(&swarm.frame()[..3 * swarm.len()]), end)))
+}
+
+/// Publishes transition mode's hold after the episode's last tick (`last`, the header it went
+/// out with): `sample.transition_hold` copies of the final positions at rest, flagged
+/// [`flags::HOLD`] and numbered on from the last tick. `false` when SIGINT or SIGTERM stopped
+/// it.
+fn publish_hold(
+    node: &Node<ipc::Service>,
+    config: &ShowConfig,
+    states: &mut genswarms_common::topic::FramePublisher,
+    last: FrameHeader,
+    swarm: &Swarm,
+    published: &mut u64,
+) -> Result<bool> {
+    let held = Swarm::new(&swarm.frame()[..3 * swarm.len()]);
+    let mut header = FrameHeader {
+        episode: last.episode,
+        config_hash: last.config_hash,
+        steps: last.steps,
+        t_flow: last.t_flow,
+        flags: flags::HOLD,
+        ..FrameHeader::default()
+    };
+    for copy in 1..=config.sample.transition_hold {
+        if node.wait(Duration::ZERO).is_err() {
+            return Ok(false);
+        }
+        header.tick = config.steps + copy;
+        header.stamp(Stage::StatePublished);
+        states.publish(header, held.frame())?;
+        *published += 1;
+    }
+    Ok(true)
 }
 
 /// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are

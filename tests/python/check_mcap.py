@@ -6,9 +6,11 @@ embedded for its channel, and prints a JSON report on stdout:
 
     {"complete": true, "messages": {"/swarm/points": 101, ...},
      "ticks": {"0": [0, 1, ...]}, "transition_ticks": {"1": [1, 2, ...]},
+     "hold_ticks": {"0": [101, 102, ...]},
      "schema_errors": [], "metadata": {...}, "error": null}
 
-("transition_ticks": the steps of transition mode's flight into each episode, before its X_T.)
+("transition_ticks": the steps of transition mode's flight into each episode, before its X_T;
+"hold_ticks": the copies of each episode's final frame held after it in that mode.)
 
 With --truncated the file may lack its summary and footer (a killed monitor): it is read
 record by record up to the last complete one. Exit code 0 when the file reads and every
@@ -32,6 +34,7 @@ def check(path, truncated):
         "messages": {},
         "ticks": {},
         "transition_ticks": {},
+        "hold_ticks": {},
         "schema_errors": [],
         "metadata": {},
         "error": None,
@@ -40,6 +43,7 @@ def check(path, truncated):
     counts = Counter()
     ticks = defaultdict(list)
     transition_ticks = defaultdict(list)
+    hold_ticks = defaultdict(list)
 
     def on_message(channel, message):
         counts[channel.topic] += 1
@@ -59,7 +63,12 @@ def check(path, truncated):
                 f"{channel.topic}#{message.sequence}: {errors[0].message}"
             )
         if channel.topic == "/swarm/metrics":
-            into = transition_ticks if doc.get("transition") else ticks
+            if doc.get("transition"):
+                into = transition_ticks
+            elif doc.get("hold"):
+                into = hold_ticks
+            else:
+                into = ticks
             into[str(doc["episode"])].append(doc["tick"])
 
     footer = False
@@ -96,6 +105,7 @@ def check(path, truncated):
     report["messages"] = dict(counts)
     report["ticks"] = {k: sorted(v) for k, v in ticks.items()}
     report["transition_ticks"] = {k: sorted(v) for k, v in transition_ticks.items()}
+    report["hold_ticks"] = {k: sorted(v) for k, v in hold_ticks.items()}
     return report
 
 

@@ -55,10 +55,12 @@ def recorded_frames(path, episode):
                 rows = data.reshape(-1, stride)[:, :12].copy().view("<f4").reshape(-1, 3)
                 clouds.append(rows.astype(np.float64))
             else:
-                ticks.append((doc["episode"], doc.get("transition", False)))
-    # Transition mode's flights into an episode are not part of its frames.
-    for cloud, (ep, transition) in zip(clouds, ticks):
-        if ep == episode and not transition:
+                interlude = doc.get("transition", False) or doc.get("hold", False)
+                ticks.append((doc["episode"], interlude))
+    # Transition mode's flights into an episode and its held final frames are not part of its
+    # frames.
+    for cloud, (ep, interlude) in zip(clouds, ticks):
+        if ep == episode and not interlude:
             frames.append(cloud)
     return np.stack(frames), config
 

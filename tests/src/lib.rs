@@ -266,6 +266,8 @@ pub struct RecordedFrame {
     pub tick: u64,
     /// Whether the frame is a step of transition mode's flight into the episode.
     pub transition: bool,
+    /// Whether the frame is a copy of the episode's final frame, held after it.
+    pub hold: bool,
     /// Positions, one `[x, y, z]` per drone.
     pub positions: Vec<[f32; 3]>,
 }
@@ -297,6 +299,7 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
                 doc["episode"].as_u64().expect("episode"),
                 doc["tick"].as_u64().expect("tick"),
                 doc["transition"].as_bool().expect("transition"),
+                doc["hold"].as_bool().expect("hold"),
             )),
             _ => {}
         }
@@ -309,12 +312,15 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
     clouds
         .into_iter()
         .zip(ticks)
-        .map(|(positions, (episode, tick, transition))| RecordedFrame {
-            episode,
-            tick,
-            transition,
-            positions,
-        })
+        .map(
+            |(positions, (episode, tick, transition, hold))| RecordedFrame {
+                episode,
+                tick,
+                transition,
+                hold,
+                positions,
+            },
+        )
         .collect()
 }
 

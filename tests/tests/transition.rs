@@ -112,9 +112,26 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
                 .sqrt();
             assert!(d / scale as f64 <= 5.0, "{}", d / scale as f64);
         }
-        last_end = Some(expected.last().unwrap().clone());
+        // Then the final frame, held (method-spec §5.5's copies of it), at rest after it.
+        let last = expected.last().unwrap();
+        for copy in 1..=config.sample.transition_hold as u64 {
+            let f = &frames[at];
+            assert!(
+                f.hold && !f.transition && f.episode == episode,
+                "frame {at}"
+            );
+            assert_eq!(f.tick, config.steps as u64 + copy);
+            assert_eq!(
+                bits(&f.positions),
+                bits(last),
+                "episode {episode} copy {copy}"
+            );
+            at += 1;
+        }
+        last_end = Some(last.clone());
     }
     assert_eq!(at, frames.len(), "nothing else was recorded");
+    assert_eq!(config.sample.transition_hold, 20, "the spec's 20 copies");
 
     // The episodes' own figures leave the flights out.
     assert_eq!(summary["ticks"], 303);
@@ -132,6 +149,12 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
         assert_eq!(report["ticks"][episode].as_array().unwrap().len(), 101);
     }
     assert!(report["transition_ticks"].get("0").is_none());
+    for episode in ["0", "1", "2"] {
+        assert_eq!(
+            report["hold_ticks"][episode],
+            serde_json::json!((101..=120).collect::<Vec<_>>())
+        );
+    }
 
     // `monitor report` keeps the flights out of the episodes' frames and draws the first one.
     let out = t.path("report");
@@ -236,10 +259,22 @@ fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so(
     };
     config.sample.transition = true;
     config.sample.transition_max_steps = 5;
+    config.sample.transition_hold = 3;
     let path = t.write("show.toml", &config.to_toml());
     let p = path.to_str().unwrap();
     let summary = show(&t, &["--config", p]);
     assert_eq!(summary["ok"], true, "{summary}");
+    // Three held copies of each episode's final frame, all recorded.
+    assert_eq!(
+        summary["held_frames"],
+        serde_json::json!({"published": 6, "recorded": 6})
+    );
+    let held: Vec<u64> = recorded_frames(&t.path("out/show.mcap"))
+        .iter()
+        .filter(|f| f.hold)
+        .map(|f| f.tick)
+        .collect();
+    assert_eq!(held, [101, 102, 103, 101, 102, 103]);
     let flight = &summary["transitions"][0];
     assert_eq!(flight["steps"], 5);
     assert_eq!(flight["reached"], false);
@@ -259,7 +294,8 @@ fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so(
     done.assert_code(0);
     assert!(
         done.stdout
-            .contains("transition  into episode 1 stopped at the step cap"),
+            .contains("transition  into episode 1 stopped at the step cap")
+            && done.stdout.contains("held        6 copies"),
         "{}",
         done.stdout
     );

@@ -40,6 +40,9 @@ pub struct TickMetrics {
     /// Whether the frame is step `tick` (from 1) of transition mode's flight into the episode
     /// (method-spec §5.5), before its X_T; such frames count in no episode metric.
     pub transition: bool,
+    /// Whether the frame is copy `tick − K` (from 1) of the episode's final frame, held after
+    /// it in transition mode (method-spec §5.5); such frames count in no episode metric.
+    pub hold: bool,
 }
 
 /// Where one tick's time went (µs), from the stage stamps.

@@ -19,6 +19,17 @@ pub struct EpisodeFrames {
     /// Transition mode's flight into the episode, step by step, before tick 0 (method-spec
     /// §5.5); empty without one.
     pub transition: Vec<Vec<[f32; 3]>>,
+    /// Copies of the final frame held after the episode (transition mode's hold): the same
+    /// positions as its last frame, so only counted.
+    pub held: usize,
+}
+
+/// Where a recorded frame belongs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Part {
+    Transition,
+    Trajectory,
+    Hold,
 }
 
 /// A recording, decoded.
@@ -73,8 +84,8 @@ struct Decoder<'p> {
     path: &'p Path,
     channels: BTreeMap<u16, String>,
     clouds: Vec<Vec<[f32; 3]>>,
-    /// Episode, tick and whether the frame is a transition step, per metrics message.
-    ticks: Vec<(u64, u64, bool)>,
+    /// Episode, tick and the part of the show it belongs to, per metrics message.
+    ticks: Vec<(u64, u64, Part)>,
     metadata: BTreeMap<String, String>,
 }
 
@@ -105,8 +116,16 @@ impl Decoder<'_> {
                     "a /swarm/metrics message lacks episode/tick",
                 ));
             };
-            let transition = doc["transition"].as_bool().unwrap_or(false);
-            self.ticks.push((e, t, transition));
+            // Recordings from before transition mode (or its hold) lack the flags.
+            let flag = |name: &str| doc[name].as_bool().unwrap_or(false);
+            let part = if flag("transition") {
+                Part::Transition
+            } else if flag("hold") {
+                Part::Hold
+            } else {
+                Part::Trajectory
+            };
+            self.ticks.push((e, t, part));
         }
         Ok(())
     }
@@ -175,7 +194,7 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
     };
     // A cloud is complete with its metrics message (written right after it).
     let n = d.clouds.len().min(d.ticks.len());
-    for (cloud, (episode, tick, transition)) in d.clouds.into_iter().take(n).zip(d.ticks) {
+    for (cloud, (episode, tick, part)) in d.clouds.into_iter().take(n).zip(d.ticks) {
         if rec.episodes.last().is_none_or(|e| e.episode != episode) {
             rec.episodes.push(EpisodeFrames {
                 episode,
@@ -183,11 +202,13 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
             });
         }
         let ep = rec.episodes.last_mut().expect("pushed above");
-        if transition {
-            ep.transition.push(cloud);
-        } else {
-            ep.ticks.push(tick);
-            ep.frames.push(cloud);
+        match part {
+            Part::Transition => ep.transition.push(cloud),
+            Part::Hold => ep.held += 1,
+            Part::Trajectory => {
+                ep.ticks.push(tick);
+                ep.frames.push(cloud);
+            }
         }
     }
     if rec.episodes.is_empty() {
