@@ -49,7 +49,6 @@ pub struct NavReport {
     pub interrupted: bool,
     /// Hold frames published (transition mode's copies of each episode's final frame), which
     /// `ticks` does not count.
-    #[serde(skip_serializing_if = "is_zero")]
     pub hold_frames: u64,
     /// Transition mode's flights (method-spec §5.5), one per episode after the first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -67,10 +66,6 @@ pub struct TransitionReport {
     pub end: TransitionEnd,
     /// Wall time of the flight, publication included (ms).
     pub wall_ms: f64,
-}
-
-fn is_zero(v: &u64) -> bool {
-    *v == 0
 }
 
 enum Wait {
@@ -196,18 +191,13 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             report.ticks += 1;
             if k == config.steps {
                 last_state = Some(swarm.frame()[..3 * swarm.len()].to_vec());
-                if config.sample.transition
-                    && !publish_hold(
-                        &node,
-                        config,
-                        &mut states,
-                        header,
-                        &swarm,
-                        &mut report.hold_frames,
-                    )?
-                {
-                    report.interrupted = true;
-                    break 'episodes;
+                if config.sample.transition {
+                    let held = publish_hold(&node, config, &mut states, header, &swarm)?;
+                    report.hold_frames += held as u64;
+                    if held < config.sample.transition_hold {
+                        report.interrupted = true;
+                        break 'episodes;
+                    }
                 }
                 break;
             }
@@ -324,16 +314,15 @@ fn fly_transition(
 
 /// Publishes transition mode's hold after the episode's last tick (`last`, the header it went
 /// out with): `sample.transition_hold` copies of the final positions at rest, flagged
-/// [`flags::HOLD`] and numbered on from the last tick. `false` when SIGINT or SIGTERM stopped
-/// it.
+/// [`flags::HOLD`] and numbered on from the last tick. Returns the copies published: fewer when
+/// SIGINT or SIGTERM stopped it.
 fn publish_hold(
     node: &Node<ipc::Service>,
     config: &ShowConfig,
     states: &mut genswarms_common::topic::FramePublisher,
     last: FrameHeader,
     swarm: &Swarm,
-    published: &mut u64,
-) -> Result<bool> {
+) -> Result<u32> {
     let held = Swarm::new(&swarm.frame()[..3 * swarm.len()]);
     let mut header = FrameHeader {
         episode: last.episode,
@@ -345,14 +334,13 @@ fn publish_hold(
     };
     for copy in 1..=config.sample.transition_hold {
         if node.wait(Duration::ZERO).is_err() {
-            return Ok(false);
+            return Ok(copy - 1);
         }
         header.tick = config.steps + copy;
         header.stamp(Stage::StatePublished);
         states.publish(header, held.frame())?;
-        *published += 1;
     }
-    Ok(true)
+    Ok(config.sample.transition_hold)
 }
 
 /// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are

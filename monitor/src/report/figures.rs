@@ -84,7 +84,6 @@ pub fn transition_figure(
         ticks: (0..frames.len() as u64).collect(),
         frames,
         transition: Vec::new(),
-        held: 0,
     };
     let title = format!(
         "{name}, transition into episode {} ({} steps)",

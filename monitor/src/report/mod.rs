@@ -262,7 +262,6 @@ pub fn profile_frames(
                 ticks,
                 frames,
                 transition: Vec::new(),
-                held: 0,
             };
             (Cow::Owned(frames), 2.0)
         }

@@ -19,9 +19,6 @@ pub struct EpisodeFrames {
     /// Transition mode's flight into the episode, step by step, before tick 0 (method-spec
     /// §5.5); empty without one.
     pub transition: Vec<Vec<[f32; 3]>>,
-    /// Copies of the final frame held after the episode (transition mode's hold): the same
-    /// positions as its last frame, so only counted.
-    pub held: usize,
 }
 
 /// Where a recorded frame belongs.
@@ -204,7 +201,8 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
         let ep = rec.episodes.last_mut().expect("pushed above");
         match part {
             Part::Transition => ep.transition.push(cloud),
-            Part::Hold => ep.held += 1,
+            // Copies of the last frame: nothing a reader needs that `frames` lacks.
+            Part::Hold => {}
             Part::Trajectory => {
                 ep.ticks.push(tick);
                 ep.frames.push(cloud);

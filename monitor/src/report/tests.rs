@@ -6,7 +6,6 @@ fn episode(frames: Vec<Vec<[f32; 3]>>) -> EpisodeFrames {
         ticks: (0..frames.len() as u64).collect(),
         frames,
         transition: Vec::new(),
-        held: 0,
     }
 }
 
