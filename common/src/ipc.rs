@@ -5,11 +5,43 @@ use std::path::PathBuf;
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::{WaitSetRunError, WaitSetRunResult};
+use iceoryx2_bb_posix::signal::SignalHandler;
 
 use crate::error::{Error, Result};
 
 /// The iceoryx2 node type every process uses (inter-process, shared memory).
 pub type IpcNode = Node<ipc::Service>;
+
+/// Whether a [`WaitSet`] woke because SIGINT or SIGTERM arrived, so the process should stop.
+///
+/// iceoryx2 reports every interrupted wait as [`WaitSetRunResult::Interrupt`], whatever the
+/// signal, and Linux interrupts `epoll_wait` when a stopped process is continued (SIGCONT after
+/// SIGSTOP, or Ctrl-Z and `fg`) even with no handler installed (signal(7)). So an `Interrupt`
+/// counts only when iceoryx2's handler saw SIGINT or SIGTERM; otherwise the caller waits again.
+pub fn stop_requested(woke: WaitSetRunResult) -> bool {
+    match woke {
+        WaitSetRunResult::TerminationRequest => true,
+        WaitSetRunResult::Interrupt => SignalHandler::termination_requested(),
+        WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => false,
+    }
+}
+
+/// Runs `waitset`'s event loop ([`WaitSet::wait_and_process`]) until `on_event` returns
+/// [`CallbackProgression::Stop`] or SIGINT or SIGTERM arrives; a wake-up by any other signal
+/// ([`stop_requested`]) goes back to waiting.
+pub fn process_until_stopped<S: iceoryx2::service::Service>(
+    waitset: &WaitSet<S>,
+    mut on_event: impl FnMut(WaitSetAttachmentId<S>) -> CallbackProgression,
+) -> std::result::Result<WaitSetRunResult, WaitSetRunError> {
+    loop {
+        let woke = waitset.wait_and_process(&mut on_event)?;
+        if woke != WaitSetRunResult::Interrupt || stop_requested(woke) {
+            return Ok(woke);
+        }
+        log::debug!("a signal other than SIGINT or SIGTERM interrupted the wait; waiting again");
+    }
+}
 
 /// Longest root path plus file prefix that leaves room for iceoryx2's socket names.
 pub const MAX_ROOT_AND_PREFIX: usize = 64;

@@ -17,11 +17,10 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::config::ShowConfig;
 use crate::error::{Error, Result};
-use crate::ipc::{IpcNode, IpcSettings};
+use crate::ipc::{IpcNode, IpcSettings, stop_requested};
 use crate::liveness::{LOOK_AFTER, Lost, PeerWatch};
 use crate::msg::{ControlHeader, ControlKind, PeerEvent, Role};
 use crate::topic::{ControlPublisher, ControlSubscriber, PeerNotifier, Topics, drain_peer_events};
@@ -364,10 +363,7 @@ impl NavigatorSession {
                     left.min(LOOK_AFTER),
                 )
                 .map_err(|e| Error::ipc("wait for peers", e))?;
-            if matches!(
-                r,
-                WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
-            ) {
+            if stop_requested(r) {
                 return Err(SessionError::Interrupted);
             }
         }

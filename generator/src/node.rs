@@ -2,7 +2,7 @@
 //! [`FieldSource`] at exactly those positions. It sleeps on a WaitSet between frames.
 
 use genswarms_common::config::ShowConfig;
-use genswarms_common::ipc::IpcSettings;
+use genswarms_common::ipc::{IpcSettings, process_until_stopped};
 use genswarms_common::msg::{FrameHeader, Role, Stage, flags};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
@@ -124,7 +124,7 @@ pub fn run(
         Ok(())
     };
 
-    let result = waitset.wait_and_process(|id| {
+    let result = process_until_stopped(&waitset, |id| {
         if id.has_event_from(&ready_guard)
             && let Err(e) = session.on_ready_interval(episode.is_some())
         {

@@ -83,6 +83,11 @@ pub struct ShowSummary {
     pub min_distance_m: Option<f32>,
     /// Drones quarantined for non-finite field values.
     pub quarantined: u64,
+    /// Times the navigator's wait for a field passed `ipc.field_deadline_ms` (the drones held
+    /// position until it came).
+    pub late_fields: u64,
+    /// `ipc.field_deadline_ms` of the show.
+    pub field_deadline_ms: u64,
     /// Each episode's safety figures, in recording order.
     pub per_episode: Vec<EpisodeOutcome>,
     /// Transition mode's flights (method-spec §5.5), one per episode after the first.
@@ -458,6 +463,8 @@ fn summarise(
         fin_pct: fin,
         min_distance_m,
         quarantined: u(&nav, "quarantined"),
+        late_fields: u(&nav, "held"),
+        field_deadline_ms: config.ipc.field_deadline_ms,
         per_episode,
         transitions,
         held_frames,
@@ -576,6 +583,13 @@ pub fn render(s: &ShowSummary) -> String {
         out.push_str(&format!(
             "  held        {} copies of the episodes' final frames ({} recorded)\n",
             h.published, h.recorded
+        ));
+    }
+    if s.late_fields > 0 {
+        out.push_str(&format!(
+            "  late fields {} waits past ipc.field_deadline_ms = {} ms (the drones held position \
+             until the field came)\n",
+            s.late_fields, s.field_deadline_ms
         ));
     }
     if s.quarantined > 0 {

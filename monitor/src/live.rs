@@ -51,6 +51,19 @@ pub enum Item {
     },
 }
 
+impl Item {
+    /// Bytes of frame data it carries (0 for the episode's start and end), as the intake's
+    /// channel budget counts them.
+    pub fn frame_bytes(&self) -> usize {
+        match self {
+            Item::State(_, v) | Item::Field(_, v) => {
+                std::mem::size_of::<FrameHeader>() + 4 * v.capacity()
+            }
+            Item::Start { .. } | Item::End { .. } => 0,
+        }
+    }
+}
+
 /// Summary of one episode, as written to the recording and the summary file.
 #[derive(Debug, Clone, Default, Serialize, PartialEq)]
 pub struct EpisodeSummary {

@@ -1,14 +1,18 @@
 //! The monitor node: it joins the handshake as a required peer, copies every state and field
 //! frame out of shared memory into a bounded channel, and lets the [`Worker`] thread measure
-//! and record. When the channel is full a frame is dropped and counted, never waited for; gaps
+//! and record. The channel is bounded by the bytes of the frames it holds, not by their count,
+//! so a fast show of a small swarm queues as many frames as a slow one of a large swarm
+//! ([`CHANNEL_BYTES`]). When it is full a frame is dropped and counted, never waited for; gaps
 //! in a publisher's sequence numbers (frames overwritten in shared memory) count the same way.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crossbeam::channel::{self, Receiver, Sender, TrySendError};
+use crossbeam::channel::{self, Receiver, Sender};
 use genswarms_common::Error as CommonError;
 use genswarms_common::config::ShowConfig;
-use genswarms_common::ipc::IpcSettings;
+use genswarms_common::ipc::{IpcSettings, process_until_stopped};
 use genswarms_common::msg::Role;
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
 use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics};
@@ -32,8 +36,29 @@ pub struct MonitorOptions {
     pub summary: Option<PathBuf>,
 }
 
+/// Bytes of frames queued between the intake and the worker.
+#[derive(Debug, Default)]
+struct Queued(AtomicUsize);
+
+impl Queued {
+    /// Takes `bytes` of the budget, or refuses when they would pass [`CHANNEL_BYTES`].
+    fn take(&self, bytes: usize) -> bool {
+        self.0
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |q| {
+                (q + bytes <= CHANNEL_BYTES).then_some(q + bytes)
+            })
+            .is_ok()
+    }
+
+    fn release(&self, bytes: usize) {
+        self.0.fetch_sub(bytes, Ordering::AcqRel);
+    }
+}
+
 struct Intake {
+    /// Unbounded: [`Queued`] bounds it by bytes.
     tx: Sender<Item>,
+    queued: Arc<Queued>,
     free: Receiver<Vec<f32>>,
     last_seq: [Option<u64>; 2],
     dropped: u64,
@@ -47,11 +72,15 @@ impl Intake {
         v
     }
 
+    /// Queues `item`; a frame that does not fit in [`CHANNEL_BYTES`] is dropped and counted.
     fn send(&mut self, item: Item) {
-        match self.tx.try_send(item) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_)) => self.dropped += 1,
-            Err(TrySendError::Disconnected(_)) => {}
+        let bytes = item.frame_bytes();
+        if !self.queued.take(bytes) {
+            self.dropped += 1;
+            return;
+        }
+        if self.tx.send(item).is_err() {
+            self.queued.release(bytes); // the worker has gone (it failed and said why)
         }
     }
 
@@ -110,9 +139,12 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
     }
     let recorder = Recorder::create(&opts.mcap, opts.frame_period_ns)?;
     let frame_bytes = 4 * 6 * config.drones as usize;
-    let capacity = (CHANNEL_BYTES / frame_bytes.max(1)).clamp(16, 4096);
-    let (tx, rx) = channel::bounded::<Item>(capacity);
-    let (free_tx, free_rx) = channel::bounded::<Vec<f32>>(capacity);
+    // Spare buffers kept for reuse: as many as a full channel of state frames, at most 4096.
+    let spares = (CHANNEL_BYTES / frame_bytes.max(1)).clamp(16, 4096);
+    let (tx, rx) = channel::unbounded::<Item>();
+    let queued = Arc::new(Queued::default());
+    let (free_tx, free_rx) = channel::bounded::<Vec<f32>>(spares);
+    let worker_queued = Arc::clone(&queued);
     let worker = Worker::new(recorder, opts.mcap.clone());
     let handle = std::thread::Builder::new()
         .name("monitor-worker".into())
@@ -121,6 +153,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
                 let mut worker = worker;
                 let mut failure = None;
                 for item in rx {
+                    worker_queued.release(item.frame_bytes());
                     if failure.is_some() {
                         continue; // keep draining so the intake never blocks
                     }
@@ -150,6 +183,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
 
     let mut intake = Intake {
         tx,
+        queued,
         free: free_rx,
         last_seq: [None, None],
         dropped: 0,
@@ -211,7 +245,7 @@ fn receive_loop(
     let mut dropped_at_start = 0u64;
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
-    let result = waitset.wait_and_process(|id| {
+    let result = process_until_stopped(&waitset, |id| {
         // A lost navigator ends the run: the recording is finished with what arrived.
         if id.has_event_from(&ready_guard)
             && let Err(e) = session.on_ready_interval(in_episode)
@@ -270,7 +304,7 @@ fn receive_loop(
                         }
                         in_episode = false;
                         let dropped = intake.dropped - dropped_at_start;
-                        // The end must reach the worker: block for it (frames never do).
+                        // The end must reach the worker, whatever the frames' budget.
                         let _ = intake.tx.send(Item::End { episode, dropped });
                         // Every frame is copied out: the publishers may go.
                         session.drained();
@@ -293,4 +327,21 @@ fn receive_loop(
 
 fn config_label(config: &ShowConfig) -> String {
     format!("{} drones, {} steps", config.drones, config.steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_queue_takes_frames_up_to_its_byte_budget_and_frees_them_as_the_worker_goes() {
+        let q = Queued::default();
+        assert!(q.take(CHANNEL_BYTES - 10));
+        assert!(!q.take(11), "past the budget");
+        assert!(q.take(10), "exactly to the budget");
+        assert!(!q.take(1));
+        q.release(CHANNEL_BYTES / 2);
+        assert!(q.take(CHANNEL_BYTES / 2));
+        assert!(!q.take(1));
+    }
 }

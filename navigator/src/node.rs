@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::{episode_seed, initial_positions};
-use genswarms_common::ipc::IpcSettings;
+use genswarms_common::ipc::{IpcSettings, stop_requested};
 use genswarms_common::liveness::LOOK_AFTER;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, STAGE_SLOTS, Stage, flags};
 use genswarms_common::planes::Planes;
@@ -16,7 +16,6 @@ use genswarms_common::session::{NavigatorSession, SessionError};
 use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, drain_peer_events};
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::step::Stepper;
 use crate::swarm::Swarm;
@@ -270,6 +269,9 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     Ok(report)
 }
 
+/// How often a transition flight logs its progress.
+const FLIGHT_PROGRESS_EVERY: Duration = Duration::from_secs(10);
+
 /// Flies transition mode's flight from `from` to the episode's X_T `goal`, publishing every
 /// state but the last as a [`flags::TRANSITION`] frame numbered from 1; the last is where the
 /// episode starts (returned, at rest, as the episode's swarm, so it is published as tick 0).
@@ -295,8 +297,28 @@ fn fly_transition(
         flags: flags::TRANSITION,
         ..FrameHeader::default()
     };
+    let start = transition.end(&swarm);
+    log::info!(
+        "episode {episode}: flying to X_T from ‖g − X‖ = {:.2} (sample.transition_tolerance = {}, \
+         at most sample.transition_max_steps = {} steps)",
+        start.distance,
+        config.sample.transition_tolerance,
+        config.sample.transition_max_steps
+    );
+    let mut last_report = Instant::now();
     let mut pending = false;
     while !transition.done(&swarm) {
+        // A large swarm's flight can take minutes with nothing else to say it is alive.
+        if last_report.elapsed() >= FLIGHT_PROGRESS_EVERY {
+            let now = transition.end(&swarm);
+            log::info!(
+                "episode {episode}: transition step {} of at most {}, ‖g − X‖ = {:.2}",
+                now.steps,
+                config.sample.transition_max_steps,
+                now.distance
+            );
+            last_report = Instant::now();
+        }
         if node.wait(Duration::ZERO).is_err() {
             return Ok(None);
         }
@@ -431,10 +453,7 @@ fn wait_for_field(
         let r = waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
             .map_err(|e| CommonError::ipc("wait for field", e))?;
-        if matches!(
-            r,
-            WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest
-        ) {
+        if stop_requested(r) {
             return Ok(Wait::Interrupted);
         }
     }

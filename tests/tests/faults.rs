@@ -214,6 +214,80 @@ fn a_killed_generator_makes_the_navigator_fail_at_once_with_a_clear_message() {
     );
 }
 
+/// The child of `parent` whose command line has `arg` (from `/proc`).
+fn child_with_arg(parent: i32, arg: &str) -> Option<i32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+        // pid (comm) state ppid …: the command name may hold spaces, so split after it.
+        let ppid: i32 = stat
+            .rsplit_once(')')?
+            .1
+            .split_whitespace()
+            .nth(1)?
+            .parse()
+            .ok()?;
+        let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+        let has_arg = cmdline.split(|&b| b == 0).any(|a| a == arg.as_bytes());
+        (ppid == parent && has_arg).then_some(pid)
+    })
+}
+
+/// A show stopped and continued (SIGSTOP, then SIGCONT to its process group: Ctrl-Z and `fg`
+/// in a terminal) flies on to the end: Linux interrupts the processes' waits on SIGCONT, which
+/// iceoryx2 reports like SIGINT, and none of them may take it for one. Then the generator
+/// alone stalls past `ipc.field_deadline_ms`: the navigator holds position, counts each
+/// deadline missed, and the show reports them. The monitor, which falls behind a show this
+/// fast, still records every frame: its queue is bounded by bytes, not by a frame count.
+#[test]
+fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
+    use std::os::unix::process::CommandExt;
+    let t = TestRun::new("stop-continue");
+    let out = t.path("out");
+    let cfg = t.write(
+        "show.toml",
+        "drones = 64\nsteps = 30000\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 60000\n",
+    );
+    let mut cmd = t.command("generator", &["show", "--json", "--config"], false);
+    cmd.arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg("--ipc-root")
+        .arg(t.ipc_root())
+        .process_group(0);
+    let show = Proc::spawn(&t, "show", cmd);
+    let mcap = out.join("show.mcap");
+    // Well into the lockstep loop (tick 0 waits up to ipc.peer_timeout_ms, not the deadline).
+    wait_until("the recording to grow", LONG, || {
+        std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 200_000)
+    });
+    let stop_for = |pid: i32, ms: u64| {
+        // SAFETY: kill(2) on our own descendants has no memory-safety preconditions.
+        unsafe { libc::kill(pid, libc::SIGSTOP) };
+        std::thread::sleep(Duration::from_millis(ms));
+        unsafe { libc::kill(pid, libc::SIGCONT) };
+    };
+    stop_for(-show.pid(), 300);
+    let generator = child_with_arg(show.pid(), "node").expect("the generator node");
+    stop_for(generator, 800);
+    let done = show.wait(LONG);
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    done.assert_code(0);
+    assert_eq!(summary["ok"], true, "{summary:#}");
+    assert_eq!(summary["ticks"], 30001, "{summary:#}");
+    assert_eq!(summary["ticks_recorded"], 30001, "{summary:#}");
+    assert!(
+        done.stderr
+            .contains("holding position (ipc.field_deadline_ms = 100)"),
+        "{}",
+        done.stderr
+    );
+    // 800 ms stalled against a 100 ms deadline: about eight deadlines missed.
+    let late = summary["late_fields"].as_u64().unwrap();
+    assert!((4..=20).contains(&late), "{summary:#}");
+    assert_eq!(summary["field_deadline_ms"], 100);
+}
+
 #[test]
 fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
     let t = TestRun::new("kill-navigator");
