@@ -197,6 +197,11 @@ pub struct SampleConfig {
     /// starts from where it is).
     #[serde(skip_serializing_if = "is_default_transition_max_steps")]
     pub transition_max_steps: u32,
+    /// A transition whose ‖g − X‖_F has not fallen 1 % below its best for this many steps is
+    /// jammed and ends there, as at the step cap (0: never). A dense swarm can jam for good
+    /// long before the cap, and every step it flies there is a frame of milling drones.
+    #[serde(skip_serializing_if = "is_default_transition_patience")]
+    pub transition_patience: u32,
     /// Copies of each episode's final frame the navigator publishes after its last tick in
     /// transition mode (method-spec §5.5: 20), so that a continuous show holds every shape
     /// before it flies on. They are flagged as a hold and count in no episode metric.
@@ -211,6 +216,9 @@ pub const TRANSITION_TOLERANCE: f32 = 5.0;
 pub const TRANSITION_MAX_STEPS: u32 = 2000;
 /// Copies of the final frame after each episode in transition mode (method-spec §5.5).
 pub const TRANSITION_HOLD: u32 = 20;
+/// The default patience of a transition: two units of flow time at K = 100, in which an
+/// unobstructed flight (unit gain) closes 86 % of its gap.
+pub const TRANSITION_PATIENCE: u32 = 200;
 
 fn is_false(v: &bool) -> bool {
     !*v
@@ -228,6 +236,10 @@ fn is_default_transition_hold(v: &u32) -> bool {
     *v == TRANSITION_HOLD
 }
 
+fn is_default_transition_patience(v: &u32) -> bool {
+    *v == TRANSITION_PATIENCE
+}
+
 impl Default for SampleConfig {
     fn default() -> Self {
         Self {
@@ -236,6 +248,7 @@ impl Default for SampleConfig {
             transition: false,
             transition_tolerance: TRANSITION_TOLERANCE,
             transition_max_steps: TRANSITION_MAX_STEPS,
+            transition_patience: TRANSITION_PATIENCE,
             transition_hold: TRANSITION_HOLD,
         }
     }
@@ -695,8 +708,10 @@ mod tests {
         on.sample.transition = true;
         on.sample.transition_max_steps = 50;
         on.sample.transition_hold = 0;
+        on.sample.transition_patience = 0;
         let text = on.to_toml();
         assert!(text.contains("transition = true"), "{text}");
+        assert!(text.contains("transition_patience = 0"), "{text}");
         let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
         assert_eq!(back, on);
         assert_ne!(on.hash(), off.hash());

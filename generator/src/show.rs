@@ -138,8 +138,11 @@ pub struct TransitionOutcome {
     pub steps: u64,
     /// ‖g − X‖_F at the end (model units).
     pub distance: f64,
-    /// Whether it reached `sample.transition_tolerance` (false: the step cap ended it).
+    /// Whether it reached `sample.transition_tolerance` (false: the step cap or the patience
+    /// ended it).
     pub reached: bool,
+    /// Whether it ended jammed, after `sample.transition_patience` steps without progress.
+    pub stalled: bool,
     /// The navigator's wall time for the flight, publication included (ms).
     pub wall_ms: f64,
     /// Transition frames the monitor recorded (`steps − 1` when none was lost).
@@ -503,6 +506,7 @@ fn transition_outcomes(
                 steps: t["steps"].as_u64().unwrap_or(0),
                 distance: t["distance"].as_f64().unwrap_or(f64::NAN),
                 reached: t["reached"].as_bool().unwrap_or(false),
+                stalled: t["stalled"].as_bool().unwrap_or(false),
                 wall_ms: t["wall_ms"].as_f64().unwrap_or(0.0),
                 frames_recorded: r("frames"),
                 frames_with_collisions: r("frames_with_collisions"),
@@ -573,9 +577,14 @@ pub fn render(s: &ShowSummary) -> String {
             opt(min.map(f64::from), " m")
         ));
         for t in s.transitions.iter().filter(|t| !t.reached) {
+            let why = if t.stalled {
+                "jammed (no progress)"
+            } else {
+                "at the step cap"
+            };
             out.push_str(&format!(
-                "  transition  into episode {} stopped at the step cap, ‖g − X‖ = {:.2}\n",
-                t.episode, t.distance
+                "  transition  into episode {} stopped {why} after {} steps, ‖g − X‖ = {:.2}\n",
+                t.episode, t.steps, t.distance
             ));
         }
     }

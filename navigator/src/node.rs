@@ -153,10 +153,18 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                     break 'episodes;
                 };
                 if !end.reached {
+                    let why = if end.stalled {
+                        format!(
+                            "jammed: no 1 % of progress in sample.transition_patience = {} steps",
+                            config.sample.transition_patience
+                        )
+                    } else {
+                        "sample.transition_max_steps".to_string()
+                    };
                     log::warn!(
-                        "episode {episode}: the transition stopped after {} steps \
-                         (sample.transition_max_steps) at ‖g − X‖ = {:.2}, above \
-                         sample.transition_tolerance = {}; the episode starts from there",
+                        "episode {episode}: the transition stopped after {} steps ({why}) at \
+                         ‖g − X‖ = {:.2}, above sample.transition_tolerance = {}; the episode \
+                         starts from there",
                         end.steps,
                         end.distance,
                         config.sample.transition_tolerance

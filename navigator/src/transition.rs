@@ -10,8 +10,9 @@
 //!   shortened on the last step so that a drone stops on its goal instead of jumping across it.
 //!
 //! It ends once ‖g − X‖_F ≤ `sample.transition_tolerance` over all M × 3 coordinates in model
-//! units, or after `sample.transition_max_steps` steps (a jammed swarm then starts the episode
-//! from where it is, still kept apart).
+//! units. A jammed swarm ends it earlier, still kept apart, and starts the episode from where it
+//! is: after `sample.transition_patience` steps without 1 % of progress, or after
+//! `sample.transition_max_steps` steps.
 
 use genswarms_common::approach::capped;
 use genswarms_common::config::{Avoidance, ShowConfig};
@@ -34,8 +35,17 @@ pub struct Transition {
     scale_m: f32,
     tolerance_m: f32,
     max_steps: u32,
+    /// Steps without 1 % of progress that end the flight (0: never).
+    patience: u32,
     steps: u32,
+    /// The distance (m) that the next step must beat by 1 % to count as progress, and the step
+    /// that set it.
+    best_m: f32,
+    best_step: u32,
 }
+
+/// The share of the best distance that a step must close to count as progress.
+const PROGRESS: f32 = 0.01;
 
 /// How a transition ended.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -44,8 +54,11 @@ pub struct TransitionEnd {
     pub steps: u32,
     /// ‖g − X‖_F at the end, in model units.
     pub distance: f32,
-    /// Whether the distance reached `sample.transition_tolerance` (false: the step cap ended it).
+    /// Whether the distance reached `sample.transition_tolerance` (false: the step cap ended it,
+    /// or the patience).
     pub reached: bool,
+    /// Whether it ended jammed: `sample.transition_patience` steps without 1 % of progress.
+    pub stalled: bool,
 }
 
 /// ‖a − b‖_F over all coordinates of two equal-length plane buffers.
@@ -70,8 +83,16 @@ impl Transition {
             scale_m: scale,
             tolerance_m: config.sample.transition_tolerance * scale,
             max_steps: config.sample.transition_max_steps,
+            patience: config.sample.transition_patience,
             steps: 0,
+            best_m: f32::INFINITY,
+            best_step: 0,
         }
+    }
+
+    /// Whether the last `patience` steps made no progress.
+    fn stalled(&self) -> bool {
+        self.patience > 0 && self.steps - self.best_step >= self.patience
     }
 
     /// ‖g − X‖_F of `swarm` in metres.
@@ -79,9 +100,9 @@ impl Transition {
         frobenius(&swarm.frame()[..self.goal.len()], &self.goal)
     }
 
-    /// Whether `swarm` is done: within the tolerance, or at the step cap.
+    /// Whether `swarm` is done: within the tolerance, jammed, or at the step cap.
     pub fn done(&self, swarm: &Swarm) -> bool {
-        self.steps >= self.max_steps || self.distance_m(swarm) <= self.tolerance_m
+        self.steps >= self.max_steps || self.stalled() || self.distance_m(swarm) <= self.tolerance_m
     }
 
     /// Flies one step. Call only while not [`Self::done`].
@@ -109,15 +130,22 @@ impl Transition {
             Planes::new(&self.preferred, m).expect("3·M preferred planes"),
         );
         self.steps += 1;
+        let d = self.distance_m(swarm);
+        if d < self.best_m * (1.0 - PROGRESS) {
+            self.best_m = d;
+            self.best_step = self.steps;
+        }
     }
 
     /// The end of the flight, for `swarm` as it stands.
     pub fn end(&self, swarm: &Swarm) -> TransitionEnd {
         let d = self.distance_m(swarm);
+        let reached = d <= self.tolerance_m;
         TransitionEnd {
             steps: self.steps,
             distance: d / self.scale_m,
-            reached: d <= self.tolerance_m,
+            reached,
+            stalled: !reached && self.stalled(),
         }
     }
 }
@@ -254,6 +282,33 @@ mod tests {
         }
     }
 
+    /// Two drones sent to one goal can never both arrive: the flight stops once it has made no
+    /// progress for `sample.transition_patience` steps, long before the cap, and says so.
+    #[test]
+    fn a_jammed_transition_ends_after_its_patience() {
+        let mut c = config(Avoidance::Orca);
+        c.drones = 2;
+        c.sample.transition_tolerance = 1e-4;
+        c.sample.transition_patience = 50;
+        let scale = c.metrics.scale_m;
+        // Planes x, y, z: drones at x = ∓1 model unit, both sent to the origin.
+        let from = [-scale, scale, 0.0, 0.0, 0.0, 0.0];
+        let goal = vec![0.0; 6];
+        let (states, end) = fly(&c, &from, goal.clone());
+        assert!(!end.reached && end.stalled, "{end:?}");
+        assert!(end.steps < c.sample.transition_max_steps, "{end:?}");
+        // They came as close to it as ORCA lets two drones come to each other.
+        let last = states.last().unwrap();
+        let gap = (last[1] - last[0]).abs();
+        assert!(gap >= 2.0 * c.orca.radius * scale * 0.99, "{gap}");
+        assert!(end.distance < 2.0 * c.orca.radius * 1.5, "{end:?}");
+        // Without the patience it flies to the cap.
+        c.sample.transition_patience = 0;
+        c.sample.transition_max_steps = 400;
+        let (_, end) = fly(&c, &from, goal);
+        assert_eq!((end.steps, end.reached, end.stalled), (400, false, false));
+    }
+
     /// A cap of a few steps ends the flight early and says so.
     #[test]
     fn the_step_cap_ends_a_transition_that_has_not_arrived() {
@@ -262,7 +317,10 @@ mod tests {
         let m = c.drones as usize;
         let from = shell(m, c.metrics.scale_m);
         let (states, end) = fly(&c, &from, initial_positions(&c, 1).unwrap());
-        assert_eq!((states.len(), end.steps, end.reached), (3, 3, false));
+        assert_eq!(
+            (states.len(), end.steps, end.reached, end.stalled),
+            (3, 3, false, false)
+        );
         assert!(end.distance > 5.0);
     }
 }

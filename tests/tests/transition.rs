@@ -278,6 +278,10 @@ fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so(
     let flight = &summary["transitions"][0];
     assert_eq!(flight["steps"], 5);
     assert_eq!(flight["reached"], false);
+    assert_eq!(
+        flight["stalled"], false,
+        "the cap ended it, not the patience"
+    );
     assert!(flight["distance"].as_f64().unwrap() > 5.0, "{flight}");
     assert_eq!(flight["frames_recorded"], 4);
     // Without --json the summary names the stop.
