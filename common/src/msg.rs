@@ -205,6 +205,10 @@ pub enum PeerEvent {
     /// The peer has taken every frame of the episode that just ended out of shared memory
     /// (the monitor sends it, so the publishers may go away without losing frames).
     Drained(Role),
+    /// The peer is alive and busy with work that holds up its next frame (the generator's
+    /// per-episode setup: the target assignment can take seconds for a large swarm), sent
+    /// every [`READY_INTERVAL`](crate::session::READY_INTERVAL) while it lasts.
+    Working(Role),
     /// An id this version does not know.
     Unknown(usize),
 }
@@ -217,6 +221,7 @@ impl From<PeerEvent> for iceoryx2::prelude::EventId {
             PeerEvent::Refuse(r) => 48 + r.code(),
             PeerEvent::Bye(r) => 64 + r.code(),
             PeerEvent::Drained(r) => 80 + r.code(),
+            PeerEvent::Working(r) => 96 + r.code(),
             PeerEvent::Unknown(v) => v,
         };
         iceoryx2::prelude::EventId::new(v)
@@ -235,6 +240,7 @@ impl From<iceoryx2::prelude::EventId> for PeerEvent {
             3 => PeerEvent::Refuse(role),
             4 => PeerEvent::Bye(role),
             5 => PeerEvent::Drained(role),
+            6 => PeerEvent::Working(role),
             _ => PeerEvent::Unknown(v),
         }
     }
@@ -254,6 +260,7 @@ mod tests {
                 PeerEvent::Refuse(role),
                 PeerEvent::Bye(role),
                 PeerEvent::Drained(role),
+                PeerEvent::Working(role),
             ] {
                 let id: EventId = e.into();
                 assert_eq!(PeerEvent::from(id), e);

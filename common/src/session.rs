@@ -231,6 +231,34 @@ impl PeerSession {
         let _ = self.peers.send(PeerEvent::Drained(self.role));
     }
 
+    /// Tells the navigator that this peer is alive and busy (best effort; see
+    /// [`PeerEvent::Working`]).
+    pub fn working(&self) {
+        let _ = self.peers.send(PeerEvent::Working(self.role));
+    }
+
+    /// Runs `work` on a scoped thread and says [`working`](Self::working) every
+    /// [`READY_INTERVAL`] until it returns, so that a navigator waiting for this peer's next
+    /// frame does not take long work for a hung process.
+    pub fn while_working<T: Send>(&self, work: impl FnOnce() -> T + Send) -> T {
+        let waiting = std::thread::current();
+        std::thread::scope(|s| {
+            let handle = s.spawn(move || {
+                let v = work();
+                waiting.unpark();
+                v
+            });
+            while !handle.is_finished() {
+                self.working();
+                std::thread::park_timeout(READY_INTERVAL);
+            }
+            match handle.join() {
+                Ok(v) => v,
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        })
+    }
+
     /// Says goodbye to the navigator (best effort).
     pub fn bye(&self) {
         let _ = self.peers.send(PeerEvent::Bye(self.role));

@@ -310,7 +310,7 @@ impl FieldSource for NetworkField {
 
 /// The field `config` asks for: the network when `field.category` is set, otherwise the
 /// CFM-to-target field.
-pub fn field_source(config: &ShowConfig) -> crate::Result<Box<dyn FieldSource>> {
+pub fn field_source(config: &ShowConfig) -> crate::Result<Box<dyn FieldSource + Send>> {
     if config.field.category.is_some() {
         Ok(Box::new(NetworkField::from_config(config)?))
     } else {

@@ -38,7 +38,7 @@ struct Episode {
 pub fn run(
     ipc: &IpcSettings,
     config: &ShowConfig,
-    mut source: Box<dyn FieldSource>,
+    mut source: Box<dyn FieldSource + Send>,
 ) -> Result<(NodeReport, Stop)> {
     let node = ipc.create_node(Role::Generator.name())?;
     let topics = Topics::new(ipc);
@@ -98,7 +98,10 @@ pub fn run(
         let data = sample.payload();
         let positions = Planes::new(&data[..3 * n], n).expect("payload length checked on receive");
         if !ep.began {
-            source.begin_episode(&ep.config, ep.id, ep.seed, positions)?;
+            // The setup can take seconds (a large swarm's target assignment): the navigator
+            // hears that the generator is working, not silent.
+            session
+                .while_working(|| source.begin_episode(&ep.config, ep.id, ep.seed, positions))?;
             ep.began = true;
         }
         out.resize(3 * n, 0.0);

@@ -375,7 +375,8 @@ fn publish_hold(
 
 /// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are
 /// dropped; a missed deadline is counted (the drones hold position meanwhile) until
-/// `ipc.peer_timeout_ms` has passed in total.
+/// `ipc.peer_timeout_ms` has passed in total since the wait began or since the generator last
+/// said it was working ([`PeerEvent::Working`], during its setup at tick 0).
 #[allow(clippy::too_many_arguments)] // one call site; a struct would only rename the arguments
 fn wait_for_field(
     waitset: &WaitSet<ipc::Service>,
@@ -389,7 +390,8 @@ fn wait_for_field(
 ) -> Result<Wait> {
     let give_up =
         Duration::from_millis(config.ipc.peer_timeout_ms.max(deadline.as_millis() as u64));
-    let started = Instant::now();
+    let mut started = Instant::now();
+    let setup_began = started;
     let mut last_wake = Instant::now();
     session.heard();
     loop {
@@ -425,13 +427,19 @@ fn wait_for_field(
             );
         }
         let mut left = false;
-        drain_peer_events(session.listener(), |e| {
-            if e == PeerEvent::Bye(Role::Generator) {
-                left = true;
-            }
+        let mut working = false;
+        drain_peer_events(session.listener(), |e| match e {
+            PeerEvent::Bye(Role::Generator) => left = true,
+            PeerEvent::Working(Role::Generator) => working = true,
+            _ => {}
         })?;
         if left {
             return Err(Error::GeneratorLeft { episode, tick });
+        }
+        // A generator that says it is working is not silent: its give-up time starts again.
+        if working {
+            started = Instant::now();
+            session.heard();
         }
         session.check_peers(&[Role::Generator], || {
             format!("while the navigator waited for its field of tick {tick} of episode {episode}")
@@ -445,12 +453,20 @@ fn wait_for_field(
             });
         }
         if last_wake.elapsed() >= deadline {
-            report.held += 1;
-            log::warn!(
-                "no field for tick {tick} after {} ms: holding position (ipc.field_deadline_ms = {})",
-                waited.as_millis(),
-                deadline.as_millis()
-            );
+            if tick == 0 {
+                // Tick 0's wait holds the generator's setup; it is not a late field.
+                log::info!(
+                    "episode {episode}: the generator is still preparing the episode after {:.0} s",
+                    last_wake.duration_since(setup_began).as_secs_f64() + deadline.as_secs_f64()
+                );
+            } else {
+                report.held += 1;
+                log::warn!(
+                    "no field for tick {tick} after {} ms: holding position (ipc.field_deadline_ms = {})",
+                    waited.as_millis(),
+                    deadline.as_millis()
+                );
+            }
             last_wake = Instant::now();
         }
         let timeout = deadline

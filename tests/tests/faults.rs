@@ -288,6 +288,37 @@ fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
     assert_eq!(summary["field_deadline_ms"], 100);
 }
 
+/// A generator whose setup at tick 0 outlasts `ipc.peer_timeout_ms` (here the optimal
+/// assignment of 3000 drones, about 2 s, against 500 ms) says it is working, and the navigator
+/// waits for it instead of calling it silent. The wait is not a late field.
+#[test]
+fn a_generator_busy_with_its_setup_past_the_peer_timeout_is_waited_for() {
+    let t = TestRun::new("long-setup");
+    let out = t.path("out");
+    let cfg = t.write(
+        "show.toml",
+        "drones = 3000\nsteps = 20\n[field]\nassignment = \"optimal\"\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 500\n",
+    );
+    let mut cmd = t.command("generator", &["show", "--json", "--config"], false);
+    cmd.arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .arg("--ipc-root")
+        .arg(t.ipc_root());
+    let done = run(&t, "show", cmd, LONG);
+    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
+    done.assert_code(0);
+    assert_eq!(summary["ok"], true, "{summary:#}");
+    assert_eq!(summary["ticks_recorded"], 21, "{summary:#}");
+    assert_eq!(summary["late_fields"], 0, "{summary:#}");
+    assert!(
+        done.stderr
+            .contains("episode 0: the generator is still preparing the episode"),
+        "{}",
+        done.stderr
+    );
+}
+
 #[test]
 fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
     let t = TestRun::new("kill-navigator");
