@@ -105,6 +105,18 @@ impl TestRun {
         cmd
     }
 
+    /// `generator show --json --config <config>`, recording into this run's `out/` folder on
+    /// this run's IPC root.
+    pub fn show_command(&self, config: &Path) -> Command {
+        let mut cmd = self.command("generator", &["show", "--json", "--config"], false);
+        cmd.arg(config)
+            .arg("--out")
+            .arg(self.path("out"))
+            .arg("--ipc-root")
+            .arg(self.ipc_root());
+        cmd
+    }
+
     /// Writes a file into the run's folder and returns its path.
     pub fn write(&self, name: &str, contents: &str) -> PathBuf {
         let p = self.path(name);
@@ -152,6 +164,25 @@ impl Finished {
             self.status,
             tail(&self.stdout, 40),
             tail(&self.stderr, 40)
+        );
+        self
+    }
+
+    /// The `--json` summary of a `generator show` that exited 0 with every check passed.
+    pub fn passed_show(&self) -> serde_json::Value {
+        self.assert_code(0);
+        let summary: serde_json::Value =
+            serde_json::from_str(&self.stdout).expect("--json prints the summary");
+        assert_eq!(summary["ok"], true, "{summary:#}");
+        summary
+    }
+
+    /// Asserts that stderr has `text`, printing stderr if not.
+    pub fn assert_stderr_has(&self, text: &str) -> &Self {
+        assert!(
+            self.stderr.contains(text),
+            "no {text:?} in\n{}",
+            self.stderr
         );
         self
     }

@@ -248,13 +248,8 @@ fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
         "show.toml",
         "drones = 64\nsteps = 30000\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 60000\n",
     );
-    let mut cmd = t.command("generator", &["show", "--json", "--config"], false);
-    cmd.arg(&cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg("--ipc-root")
-        .arg(t.ipc_root())
-        .process_group(0);
+    let mut cmd = t.show_command(&cfg);
+    cmd.process_group(0);
     let show = Proc::spawn(&t, "show", cmd);
     let mcap = out.join("show.mcap");
     // Well into the lockstep loop (tick 0 waits up to ipc.peer_timeout_ms, not the deadline).
@@ -271,17 +266,10 @@ fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
     let generator = child_with_arg(show.pid(), "node").expect("the generator node");
     stop_for(generator, 800);
     let done = show.wait(LONG);
-    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
-    done.assert_code(0);
-    assert_eq!(summary["ok"], true, "{summary:#}");
+    let summary = done.passed_show();
     assert_eq!(summary["ticks"], 30001, "{summary:#}");
     assert_eq!(summary["ticks_recorded"], 30001, "{summary:#}");
-    assert!(
-        done.stderr
-            .contains("holding position (ipc.field_deadline_ms = 100)"),
-        "{}",
-        done.stderr
-    );
+    done.assert_stderr_has("holding position (ipc.field_deadline_ms = 100)");
     // 800 ms stalled against a 100 ms deadline: about eight deadlines missed.
     let late = summary["late_fields"].as_u64().unwrap();
     assert!((4..=20).contains(&late), "{summary:#}");
@@ -294,29 +282,15 @@ fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
 #[test]
 fn a_generator_busy_with_its_setup_past_the_peer_timeout_is_waited_for() {
     let t = TestRun::new("long-setup");
-    let out = t.path("out");
     let cfg = t.write(
         "show.toml",
         "drones = 3000\nsteps = 20\n[field]\nassignment = \"optimal\"\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 500\n",
     );
-    let mut cmd = t.command("generator", &["show", "--json", "--config"], false);
-    cmd.arg(&cfg)
-        .arg("--out")
-        .arg(&out)
-        .arg("--ipc-root")
-        .arg(t.ipc_root());
-    let done = run(&t, "show", cmd, LONG);
-    let summary: serde_json::Value = serde_json::from_str(&done.stdout).expect("JSON summary");
-    done.assert_code(0);
-    assert_eq!(summary["ok"], true, "{summary:#}");
+    let done = run(&t, "show", t.show_command(&cfg), LONG);
+    let summary = done.passed_show();
     assert_eq!(summary["ticks_recorded"], 21, "{summary:#}");
     assert_eq!(summary["late_fields"], 0, "{summary:#}");
-    assert!(
-        done.stderr
-            .contains("episode 0: the generator is still preparing the episode"),
-        "{}",
-        done.stderr
-    );
+    done.assert_stderr_has("episode 0: the generator is still preparing the episode");
 }
 
 #[test]

@@ -349,13 +349,7 @@ fn sigterm_stops_a_transition_cleanly_and_finalises_the_recording() {
     config.sample.transition_max_steps = u32::MAX;
     let path = t.write("show.toml", &config.to_toml());
     let out = t.path("out");
-    let mut cmd = t.command("generator", &["show", "--json", "--config"], false);
-    cmd.arg(&path)
-        .arg("--out")
-        .arg(&out)
-        .arg("--ipc-root")
-        .arg(t.ipc_root());
-    let show = Proc::spawn(&t, "show", cmd);
+    let show = Proc::spawn(&t, "show", t.show_command(&path));
     let mcap = out.join("show.mcap");
     wait_until("the flight to be recorded", Duration::from_secs(60), || {
         std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 300_000)
