@@ -390,8 +390,8 @@ fn wait_for_field(
 ) -> Result<Wait> {
     let give_up =
         Duration::from_millis(config.ipc.peer_timeout_ms.max(deadline.as_millis() as u64));
-    let mut started = Instant::now();
-    let setup_began = started;
+    let began = Instant::now();
+    let mut started = began;
     let mut last_wake = Instant::now();
     session.heard();
     loop {
@@ -457,7 +457,7 @@ fn wait_for_field(
                 // Tick 0's wait holds the generator's setup; it is not a late field.
                 log::info!(
                     "episode {episode}: the generator is still preparing the episode after {:.0} s",
-                    last_wake.duration_since(setup_began).as_secs_f64() + deadline.as_secs_f64()
+                    began.elapsed().as_secs_f64()
                 );
             } else {
                 report.held += 1;

@@ -100,9 +100,15 @@ impl Transition {
         frobenius(&swarm.frame()[..self.goal.len()], &self.goal)
     }
 
-    /// Whether `swarm` is done: within the tolerance, jammed, or at the step cap.
-    pub fn done(&self, swarm: &Swarm) -> bool {
-        self.steps >= self.max_steps || self.stalled() || self.distance_m(swarm) <= self.tolerance_m
+    /// Whether `swarm` is done: within the tolerance, jammed, or at the step cap. It measures
+    /// ‖g − X‖_F once per step, and that measure is also the one the patience counts.
+    pub fn done(&mut self, swarm: &Swarm) -> bool {
+        let d = self.distance_m(swarm);
+        if d < self.best_m * (1.0 - PROGRESS) {
+            self.best_m = d;
+            self.best_step = self.steps;
+        }
+        self.steps >= self.max_steps || self.stalled() || d <= self.tolerance_m
     }
 
     /// Flies one step. Call only while not [`Self::done`].
@@ -130,11 +136,6 @@ impl Transition {
             Planes::new(&self.preferred, m).expect("3·M preferred planes"),
         );
         self.steps += 1;
-        let d = self.distance_m(swarm);
-        if d < self.best_m * (1.0 - PROGRESS) {
-            self.best_m = d;
-            self.best_step = self.steps;
-        }
     }
 
     /// The end of the flight, for `swarm` as it stands.
