@@ -113,8 +113,10 @@ pub enum Approach {
     Goal,
 }
 
-/// Largest swarm for which an optimal assignment is computed (O(n³) worst case).
-pub const MAX_OPTIMAL_ASSIGNMENT: u32 = 12_000;
+/// Largest swarm for which an optimal assignment is computed: about 50 s of tick 0 on a
+/// 2-core machine (`cargo bench -p genswarms-common --bench assignment -- 30000`), and the
+/// work grows faster than n² beyond it.
+pub const MAX_OPTIMAL_ASSIGNMENT: u32 = 30_000;
 
 /// Where the generator's velocity field comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -635,7 +637,7 @@ impl ShowConfig {
             return Err(bad(
                 "field.assignment",
                 "optimal",
-                "the optimal assignment is limited to 12000 drones (O(n³)); use \"index\"",
+                "the optimal assignment is limited to 30000 drones (about a minute of setup); use \"index\"",
             ));
         }
         positive("orca.neighbor_dist", self.orca.neighbor_dist)?;
@@ -815,6 +817,7 @@ mod tests {
         };
         let e = c.validate().unwrap_err().to_string();
         assert!(e.starts_with("field.assignment = optimal"), "{e}");
+        assert!(e.contains(&MAX_OPTIMAL_ASSIGNMENT.to_string()), "{e}");
         c.field.category = Some("airplane".into());
         c.validate().unwrap();
     }

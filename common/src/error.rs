@@ -32,6 +32,15 @@ pub enum Error {
         /// What is wrong with it.
         message: String,
     },
+    /// Drones could not be paired with target points.
+    #[error("assigning drones to {origin}: {source}")]
+    Assign {
+        /// The target, as the show names it.
+        origin: String,
+        /// Why.
+        #[source]
+        source: crate::assign::AssignError,
+    },
     /// A file could not be read or written.
     #[error("{action} {path}: {source}")]
     Io {

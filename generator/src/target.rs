@@ -150,7 +150,12 @@ impl FieldSource for TargetField {
             .map(|i| show_to_model(initial.point(i), self.scale_m))
             .collect();
         let pairs: Vec<usize> = match self.assignment {
-            Assignment::Optimal => optimal_assignment(&start, target),
+            Assignment::Optimal => optimal_assignment(&start, target).map_err(|source| {
+                genswarms_common::Error::Assign {
+                    origin: self.origin.clone(),
+                    source,
+                }
+            })?,
             Assignment::Index => (0..m).collect(),
         };
         self.x0 = vec![0.0; 3 * m];

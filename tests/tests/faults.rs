@@ -277,14 +277,14 @@ fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
 }
 
 /// A generator whose setup at tick 0 outlasts `ipc.peer_timeout_ms` (here the optimal
-/// assignment of 3000 drones, about 2 s, against 500 ms) says it is working, and the navigator
+/// assignment of 8000 drones, about 2 s, against 500 ms) says it is working, and the navigator
 /// waits for it instead of calling it silent. The wait is not a late field.
 #[test]
 fn a_generator_busy_with_its_setup_past_the_peer_timeout_is_waited_for() {
     let t = TestRun::new("long-setup");
     let cfg = t.write(
         "show.toml",
-        "drones = 3000\nsteps = 20\n[field]\nassignment = \"optimal\"\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 500\n",
+        "drones = 8000\nsteps = 20\n[field]\nassignment = \"optimal\"\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 500\n",
     );
     let done = run(&t, "show", t.show_command(&cfg), LONG);
     let summary = done.passed_show();

@@ -1087,7 +1087,13 @@ impl Flights {
                     .iter()
                     .map(|q| q.map(|c| c as f32))
                     .collect();
-                let order = genswarms_common::assign::optimal_assignment(&here, &there);
+                let order =
+                    genswarms_common::assign::optimal_assignment(&here, &there).map_err(|e| {
+                        ExportError::Flight {
+                            phase: "transition",
+                            message: format!("pairing the drones with part {}'s: {e}", p + 2),
+                        }
+                    })?;
                 permute(&mut recorded[p + 1].frames, &order);
                 permute(lifted[p + 1].as_mut_slice(), &order);
                 flights.spans[p + 1].first = j;
