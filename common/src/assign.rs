@@ -115,8 +115,10 @@ fn solve(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> (Vec<f64>, Vec<u32>, Columns) 
     let mut u = vec![0.0f64; n];
     let mut waiting = Vec::new();
     for (i, a) in rows.iter().enumerate() {
-        let (p, least) = nearest(&c, a);
-        u[i] = least + norm2(a);
+        // The nearest column: a search step from the row with no path behind it.
+        c.dist.fill(f64::INFINITY);
+        let p = relax(&mut c, a, 0.0, m);
+        u[i] = c.dist[p] + norm2(a);
         if c.owner[p] == FREE {
             c.owner[p] = i as u32;
             place[i] = p as u32;
@@ -172,21 +174,6 @@ fn solve(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> (Vec<f64>, Vec<u32>, Columns) 
 
 fn norm2(p: &[f32; 3]) -> f64 {
     p.iter().map(|&c| (c as f64) * (c as f64)).sum()
-}
-
-/// The position of the column nearest to `a` (a free one among equally near ones), and its
-/// squared distance less ‖a‖² (the duals are still 0).
-fn nearest(c: &Columns, a: &[f32; 3]) -> (usize, f64) {
-    let two_a = doubled(a);
-    let mut best = (0usize, f64::INFINITY, false);
-    for p in 0..c.x.len() {
-        let r = through(0.0, two_a, c.w[p], c.x[p], c.y[p], c.z[p]);
-        let free = c.owner[p] == FREE;
-        if r < best.1 || (r == best.1 && free && !best.2) {
-            best = (p, r, free);
-        }
-    }
-    (best.0, best.1)
 }
 
 /// Path length to the column at `p` through a row reached with `k`.
