@@ -75,6 +75,9 @@ pub struct ShowSummary {
     pub median_field_wait_us: f64,
     /// Median navigator step (avoidance + integration) per tick (µs).
     pub median_step_us: f64,
+    /// The longest wait for an episode's first field (ms): the generator's per-episode setup
+    /// (for a target flight, mostly the drone-to-target assignment).
+    pub max_setup_ms: f64,
     /// Mean collision share over all frames of the last episode (%).
     pub traj_pct: Option<f64>,
     /// Collision share of the last frame (%).
@@ -462,6 +465,7 @@ fn summarise(
         wall_s,
         median_field_wait_us: f(&nav, "median_field_wait_us"),
         median_step_us: f(&nav, "median_step_us"),
+        max_setup_ms: f(&nav, "max_setup_ms"),
         traj_pct: last.and_then(|e| e["traj_pct"].as_f64()),
         fin_pct: fin,
         min_distance_m,
@@ -518,6 +522,9 @@ fn transition_outcomes(
         .collect()
 }
 
+/// A tick-0 wait at least this long (ms) gets its own line in the text summary.
+const SETUP_LINE_MS: f64 = 500.0;
+
 /// The one-screen text summary.
 pub fn render(s: &ShowSummary) -> String {
     let opt = |v: Option<f64>, unit: &str| v.map_or("n/a".to_string(), |v| format!("{v:.3}{unit}"));
@@ -537,6 +544,17 @@ pub fn render(s: &ShowSummary) -> String {
         "  time        {:.2} s wall, {:.0} µs median generator+IPC per tick\n",
         s.wall_s, s.median_field_wait_us
     ));
+    if s.max_setup_ms >= SETUP_LINE_MS {
+        out.push_str(&format!(
+            "  setup       {:.2} s before the first field{} (the generator's episode setup)\n",
+            s.max_setup_ms / 1e3,
+            if s.episodes > 1 {
+                " of the slowest episode"
+            } else {
+                ""
+            }
+        ));
+    }
     out.push_str(&format!(
         "  collisions  TRAJ {}  FIN {}  min distance {}{}\n",
         opt(s.traj_pct, " %"),

@@ -44,6 +44,9 @@ pub struct NavReport {
     pub median_field_wait_us: f64,
     /// Median time of avoidance + integration per tick (µs).
     pub median_step_us: f64,
+    /// The longest wait for an episode's first field (ms): the generator's per-episode setup
+    /// (a target assignment, a latent draw) plus one field and the IPC.
+    pub max_setup_ms: f64,
     /// Whether the run was stopped by a signal before it completed.
     pub interrupted: bool,
     /// Hold frames published (transition mode's copies of each episode's final frame), which
@@ -249,6 +252,10 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                     steps_ns.push(step.integrated_at.saturating_sub(received));
                 },
             )? {
+                Wait::Field if k == 0 => {
+                    let setup_ns = waits.last().copied().unwrap_or(0);
+                    report.max_setup_ms = report.max_setup_ms.max(setup_ns as f64 / 1e6);
+                }
                 Wait::Field => {}
                 Wait::Interrupted => {
                     report.interrupted = true;

@@ -290,6 +290,9 @@ fn a_generator_busy_with_its_setup_past_the_peer_timeout_is_waited_for() {
     let summary = done.passed_show();
     assert_eq!(summary["ticks_recorded"], 21, "{summary:#}");
     assert_eq!(summary["late_fields"], 0, "{summary:#}");
+    // The setup outlasted the peer timeout, and the summary says how long it took.
+    let setup = summary["max_setup_ms"].as_f64().expect("max_setup_ms");
+    assert!(setup > 500.0, "{summary:#}");
     done.assert_stderr_has("episode 0: the generator is still preparing the episode");
 }
 
