@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use genswarms_common::approach::capped;
+use genswarms_common::config::Assignment;
 use genswarms_common::nearest::NearestNeighbours;
 use genswarms_common::planes::{Planes, to_planes};
 use genswarms_common::points;
@@ -56,6 +57,9 @@ pub struct FlySummary {
     pub guard_hits: u64,
     /// The trajectory file.
     pub trajectory: Option<PathBuf>,
+    /// How the caller paired drones with goals (the goals [`fly`] gets are already in drone
+    /// order).
+    pub assignment: Assignment,
 }
 
 fn nn_stats(
@@ -123,6 +127,7 @@ pub fn fly(opts: &FlyOptions) -> (Vec<V3>, FlySummary) {
         median_step_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
         guard_hits: g.zero_normal + g.negative_discriminant + g.nonfinite_pref,
         trajectory: None,
+        assignment: Assignment::Index,
     };
     (traj, summary)
 }

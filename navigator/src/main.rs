@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
-use genswarms_common::config::{NeighborIndexKind, OrcaConfig};
+use genswarms_common::config::{Assignment, MAX_OPTIMAL_ASSIGNMENT, NeighborIndexKind, OrcaConfig};
 use genswarms_common::points;
 use genswarms_navigator::fly::{FlyOptions, fly, write_trajectory};
 use genswarms_navigator::orca::OrcaParams;
@@ -44,9 +44,15 @@ struct FlyArgs {
     /// Start positions (.npy float32 N×3 or CSV x,y,z; metres)
     #[arg(long, value_name = "START")]
     from: PathBuf,
-    /// Goals, one per drone, in the same order (.npy or CSV; metres)
+    /// Goals (.npy or CSV; metres): one per drone, in the same order, or with --assignment
+    /// optimal any number ≥ the drones
     #[arg(long, value_name = "GOALS")]
     to: PathBuf,
+    /// How drones are paired with goals: index (drone i flies to goal i) or optimal (each drone
+    /// to a distinct goal, by the least total squared distance, so paths cross as little as
+    /// they can; up to 30000 drones)
+    #[arg(long, value_enum, default_value = "index")]
+    assignment: Assignment,
     /// Steps to fly
     #[arg(long, default_value_t = 100)]
     steps: usize,
@@ -118,18 +124,40 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
     }
     let from = points::read_points(&a.from)?;
     let to = points::read_points(&a.to)?;
-    if from.len() != to.len() {
-        return Err(genswarms_common::Error::Points {
-            path: a.to.clone(),
-            message: format!(
-                "holds {} goals for {} drones in {}",
-                to.len(),
-                from.len(),
-                a.from.display()
-            ),
+    let to = match a.assignment {
+        Assignment::Index if from.len() != to.len() => {
+            return Err(genswarms_common::Error::Points {
+                path: a.to.clone(),
+                message: format!(
+                    "holds {} goals for {} drones in {} (--assignment optimal picks {} of \
+                     more goals)",
+                    to.len(),
+                    from.len(),
+                    a.from.display(),
+                    from.len()
+                ),
+            }
+            .into());
         }
-        .into());
-    }
+        Assignment::Index => to,
+        Assignment::Optimal => {
+            if from.len() > MAX_OPTIMAL_ASSIGNMENT as usize {
+                return Err(bad(
+                    "--assignment",
+                    "optimal",
+                    "the optimal assignment is limited to 30000 drones; use index",
+                ));
+            }
+            let pairs =
+                genswarms_common::assign::optimal_assignment(&from, &to).map_err(|source| {
+                    genswarms_common::Error::Assign {
+                        origin: a.to.display().to_string(),
+                        source,
+                    }
+                })?;
+            pairs.iter().map(|&j| to[j]).collect()
+        }
+    };
     let threads = match a.threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
@@ -154,13 +182,18 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
     });
     write_trajectory(&a.out, &traj, n).with_context(|| format!("writing {}", a.out.display()))?;
     summary.trajectory = Some(a.out.clone());
+    summary.assignment = a.assignment;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
-            "flew {} drones {} steps: final {:.3}% within 2r, min distance {:.3} m, mean {:.3} m from goal, {:.3} ms/step\ntrajectory {}",
+            "flew {} drones {} steps{}: final {:.3}% within 2r, min distance {:.3} m, mean {:.3} m from goal, {:.3} ms/step\ntrajectory {}",
             summary.drones,
             summary.steps,
+            match a.assignment {
+                Assignment::Index => "",
+                Assignment::Optimal => " (goals paired by the optimal assignment)",
+            },
             summary.final_pct_within_2r,
             summary.min_distance_m.unwrap_or(f32::NAN),
             summary.mean_distance_to_goal_m,

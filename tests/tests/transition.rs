@@ -362,3 +362,49 @@ fn sigterm_stops_a_transition_cleanly_and_finalises_the_recording() {
             .is_empty()
     );
 }
+
+/// `navigator fly` pairs drone i with goal i by default, and with `--assignment optimal` each
+/// drone with a distinct goal by the least total squared distance, picking among more goals
+/// than drones. Four drones on a line, their goals the same line reversed plus a far point.
+#[test]
+fn navigator_fly_pairs_drones_with_goals_by_index_or_by_the_optimal_assignment() {
+    let t = TestRun::new("fly-assignment");
+    let from = t.write("from.csv", "0,0,0\n10,0,0\n20,0,0\n30,0,0\n");
+    let reversed = t.write("reversed.csv", "30,0,0\n20,0,0\n10,0,0\n0,0,0\n");
+    let more = t.write("more.csv", "500,0,0\n30,0,0\n20,0,0\n10,0,0\n0,0,0\n");
+    let fly = |name: &str, to: &std::path::Path, extra: &[&str]| {
+        let mut cmd = t.command("navigator", &["fly", "--steps", "1", "--json"], false);
+        cmd.arg("--from")
+            .arg(&from)
+            .arg("--to")
+            .arg(to)
+            .arg("--out")
+            .arg(t.path(&format!("{name}.npy")))
+            .args(extra);
+        run(&t, name, cmd, Duration::from_secs(60))
+    };
+    let summary = |done: &genswarms_tests::Finished| -> serde_json::Value {
+        done.assert_code(0);
+        serde_json::from_str(&done.stdout).expect("--json prints the summary")
+    };
+    // By index, every drone has to cross the line: one step of 0.1 s leaves it far from its goal.
+    let by_index = summary(&fly("index", &reversed, &[]));
+    assert_eq!(by_index["assignment"], "index", "{by_index:#}");
+    assert!(
+        by_index["mean_distance_to_goal_m"].as_f64().unwrap() > 5.0,
+        "{by_index:#}"
+    );
+    // Optimally, each drone is already at a goal, and the far one is left out.
+    for (name, to) in [("optimal", &reversed), ("optimal-more", &more)] {
+        let s = summary(&fly(name, to, &["--assignment", "optimal"]));
+        assert_eq!(s["assignment"], "optimal", "{s:#}");
+        assert!(
+            s["mean_distance_to_goal_m"].as_f64().unwrap() < 1e-6,
+            "{s:#}"
+        );
+    }
+    // By index, the counts must match, and the error says what to do.
+    fly("index-more", &more, &[])
+        .assert_code(2)
+        .assert_stderr_has("--assignment optimal");
+}
