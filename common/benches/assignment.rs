@@ -8,7 +8,9 @@
 //! least look at (so "passes" says how many such passes the solver costs).
 //!
 //! Run: `cargo bench -p genswarms-common --bench assignment` (`-- 12000` for other sizes,
-//! `--repeat 5` for the median of five runs, `--no-baseline` to skip the slow textbook solver).
+//! `--repeat 5` for the median of five runs, `--no-baseline` to skip the slow textbook solver,
+//! `--from-shape` for a transition's pairing: from drones packed on a shell of radius 0.5, a
+//! finished shape, to a fresh X_T).
 
 use std::time::Instant;
 
@@ -29,14 +31,14 @@ fn cloud(n: usize, seed: u64) -> Vec<[f32; 3]> {
         .collect()
 }
 
-fn sphere(n: usize) -> Vec<[f32; 3]> {
+fn sphere(n: usize, radius: f32) -> Vec<[f32; 3]> {
     let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
     (0..n)
         .map(|i| {
             let y = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
             let r = (1.0 - y * y).sqrt();
             let a = golden * i as f32;
-            [1.5 * r * a.cos(), 1.5 * y, 1.5 * r * a.sin()]
+            [radius * r * a.cos(), radius * y, radius * r * a.sin()]
         })
         .collect()
 }
@@ -158,6 +160,8 @@ fn main() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(1usize);
     let baseline = flag("--no-baseline").is_none();
+    // A transition's pairing: from a finished shape (packed on a small shell) to a fresh X_T.
+    let from_shape = flag("--from-shape").is_some();
     let sizes: Vec<usize> = args
         .iter()
         .enumerate()
@@ -169,14 +173,24 @@ fn main() {
     } else {
         sizes
     };
-    println!("median of {repeat} run(s) per size");
+    println!(
+        "{}; median of {repeat} run(s) per size",
+        if from_shape {
+            "from a shell of radius 0.5 to X_T (a transition)"
+        } else {
+            "from X_T to a sphere of radius 1.5 (a target flight)"
+        }
+    );
     println!(
         "| drones | assignment s | textbook Hungarian s | speed-up | one pass over n² costs s | passes | total squared distance |"
     );
     println!("|---:|---:|---:|---:|---:|---:|---:|");
     for n in sizes {
-        let rows = cloud(n, 1);
-        let cols = sphere(n);
+        let (rows, cols) = if from_shape {
+            (sphere(n, 0.5), cloud(n, 1))
+        } else {
+            (cloud(n, 1), sphere(n, 1.5))
+        };
         let (pass, lower) = timed(repeat, || all_costs(&rows, &cols));
         let (solve, pairs) = timed(repeat, || {
             optimal_assignment(&rows, &cols).expect("finite clouds")

@@ -91,85 +91,133 @@ pub fn optimal_assignment(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> Result<Vec<us
     if n == 0 {
         return Ok(Vec::new());
     }
-    let (_, place, c) = solve(rows, cols);
+    let direct = Reduced::new(rows, cols);
+    // A square problem can be solved either way round, and the work differs by far: drones
+    // packed in a finished shape all want the same few points of a spread-out cloud (a
+    // transition's pairing: 19 s at 5000 drones), while the cloud's points each find a
+    // different nearest drone (0.45 s). The row reduction's losers count the searches to come.
+    if n == m {
+        let transposed = Reduced::new(cols, rows);
+        if transposed.waiting.len() < direct.waiting.len() {
+            let (_, place, c) = transposed.solve(cols);
+            let mut out = vec![0usize; n];
+            for (j, &p) in place.iter().enumerate() {
+                out[c.id[p as usize] as usize] = j;
+            }
+            return Ok(out);
+        }
+    }
+    let (_, place, c) = direct.solve(rows);
     Ok(place.iter().map(|&p| c.id[p as usize] as usize).collect())
 }
 
 /// The solver: the row duals, each row's column position, and the columns (with their duals in
 /// `w`). Inputs are checked by the caller.
+#[cfg(test)]
 fn solve(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> (Vec<f64>, Vec<u32>, Columns) {
-    let n = rows.len();
-    let m = cols.len();
-    let f = |k: usize| cols.iter().map(move |p| p[k] as f64);
-    let mut c = Columns {
-        x: f(0).collect(),
-        y: f(1).collect(),
-        z: f(2).collect(),
-        w: cols.iter().map(norm2).collect(),
-        dist: vec![f64::INFINITY; m],
-        owner: vec![FREE; m],
-        id: (0..m as u32).collect(),
-    };
-    // place[i]: the position of row i's column, or FREE while the row has none.
-    let mut place = vec![FREE; n];
-    let mut u = vec![0.0f64; n];
-    let mut waiting = Vec::new();
-    for (i, a) in rows.iter().enumerate() {
-        // The nearest column: a search step from the row with no path behind it.
-        c.dist.fill(f64::INFINITY);
-        let p = relax(&mut c, a, 0.0, m);
-        u[i] = c.dist[p] + norm2(a);
-        if c.owner[p] == FREE {
-            c.owner[p] = i as u32;
-            place[i] = p as u32;
-        } else {
-            waiting.push(i);
-        }
-    }
-    // The rows a search has reached, in order, each with its `k` (see `relax`).
-    let mut scanned: Vec<(usize, f64)> = Vec::new();
-    for start in waiting {
-        c.dist.fill(f64::INFINITY);
-        let mut open = m; // positions 0..open are not reached yet
-        let mut i = start;
-        let mut reach = 0.0f64;
-        scanned.clear();
-        let sink = loop {
-            let k = reach + norm2(&rows[i]) - u[i];
-            scanned.push((i, k));
-            let p = relax(&mut c, &rows[i], k, open);
-            reach = c.dist[p];
-            open -= 1;
-            c.swap(p, open, &mut place);
-            if c.owner[open] == FREE {
-                break open;
-            }
-            i = c.owner[open] as usize;
+    Reduced::new(rows, cols).solve(rows)
+}
+
+/// The state after the row reduction: duals, the pairs made, and the rows still waiting.
+struct Reduced {
+    c: Columns,
+    /// place[i]: the position of row i's column, or FREE while the row has none.
+    place: Vec<u32>,
+    u: Vec<f64>,
+    waiting: Vec<usize>,
+}
+
+impl Reduced {
+    fn new(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> Self {
+        let n = rows.len();
+        let m = cols.len();
+        let f = |k: usize| cols.iter().map(move |p| p[k] as f64);
+        let mut c = Columns {
+            x: f(0).collect(),
+            y: f(1).collect(),
+            z: f(2).collect(),
+            w: cols.iter().map(norm2).collect(),
+            dist: vec![f64::INFINITY; m],
+            owner: vec![FREE; m],
+            id: (0..m as u32).collect(),
         };
-        // Duals: the rows and columns this search reached move by how far short of `reach`
-        // it met them, which keeps every reduced cost ≥ 0 and the new path's pairs tight.
-        u[start] += reach;
-        for &(r, _) in &scanned[1..] {
-            u[r] += reach - c.dist[place[r] as usize];
-        }
-        // Augment: flip the path from the free column back to the starting row.
-        let mut p = sink;
-        loop {
-            // The column at position p was reached at step m − 1 − p, through the row (of
-            // those scanned by then) that gives it its path length.
-            let r = predecessor(&c, rows, &scanned[..m - p], p);
-            c.owner[p] = r as u32;
-            let before = std::mem::replace(&mut place[r], p as u32);
-            if r == start {
-                break;
+        let mut place = vec![FREE; n];
+        let mut u = vec![0.0f64; n];
+        let mut waiting = Vec::new();
+        for (i, a) in rows.iter().enumerate() {
+            // The nearest column: a search step from the row with no path behind it.
+            c.dist.fill(f64::INFINITY);
+            let p = relax(&mut c, a, 0.0, m);
+            u[i] = c.dist[p] + norm2(a);
+            if c.owner[p] == FREE {
+                c.owner[p] = i as u32;
+                place[i] = p as u32;
+            } else {
+                waiting.push(i);
             }
-            p = before as usize;
         }
-        for p in open..m {
-            c.w[p] += reach - c.dist[p];
+        Self {
+            c,
+            place,
+            u,
+            waiting,
         }
     }
-    (u, place, c)
+
+    /// The searches: one shortest augmenting path for each waiting row.
+    fn solve(self, rows: &[[f32; 3]]) -> (Vec<f64>, Vec<u32>, Columns) {
+        let Self {
+            mut c,
+            mut place,
+            mut u,
+            waiting,
+        } = self;
+        let m = c.x.len();
+        // The rows a search has reached, in order, each with its `k` (see `relax`).
+        let mut scanned: Vec<(usize, f64)> = Vec::new();
+        for start in waiting {
+            c.dist.fill(f64::INFINITY);
+            let mut open = m; // positions 0..open are not reached yet
+            let mut i = start;
+            let mut reach = 0.0f64;
+            scanned.clear();
+            let sink = loop {
+                let k = reach + norm2(&rows[i]) - u[i];
+                scanned.push((i, k));
+                let p = relax(&mut c, &rows[i], k, open);
+                reach = c.dist[p];
+                open -= 1;
+                c.swap(p, open, &mut place);
+                if c.owner[open] == FREE {
+                    break open;
+                }
+                i = c.owner[open] as usize;
+            };
+            // Duals: the rows and columns this search reached move by how far short of `reach`
+            // it met them, which keeps every reduced cost ≥ 0 and the new path's pairs tight.
+            u[start] += reach;
+            for &(r, _) in &scanned[1..] {
+                u[r] += reach - c.dist[place[r] as usize];
+            }
+            // Augment: flip the path from the free column back to the starting row.
+            let mut p = sink;
+            loop {
+                // The column at position p was reached at step m − 1 − p, through the row (of
+                // those scanned by then) that gives it its path length.
+                let r = predecessor(&c, rows, &scanned[..m - p], p);
+                c.owner[p] = r as u32;
+                let before = std::mem::replace(&mut place[r], p as u32);
+                if r == start {
+                    break;
+                }
+                p = before as usize;
+            }
+            for p in open..m {
+                c.w[p] += reach - c.dist[p];
+            }
+        }
+        (u, place, c)
+    }
 }
 
 fn norm2(p: &[f32; 3]) -> f64 {
@@ -501,5 +549,33 @@ mod tests {
                 assert_eq!(bits(&c), bits(&d), "open = {open}");
             }
         }
+    }
+    /// A square problem solved the other way round (drones packed tight, targets spread out)
+    /// gives the same optimum as solving it as posed.
+    #[test]
+    fn a_transposed_square_problem_reaches_the_same_optimum() {
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(13);
+        let packed: Vec<[f32; 3]> = random_points(&mut rng, 400)
+            .into_iter()
+            .map(|p| p.map(|c| 0.1 * c))
+            .collect();
+        let spread = random_points(&mut rng, 400);
+        let (_, place, c) = solve(&packed, &spread);
+        let posed: Vec<usize> = place.iter().map(|&p| c.id[p as usize] as usize).collect();
+        assert!(
+            Reduced::new(&spread, &packed).waiting.len()
+                < Reduced::new(&packed, &spread).waiting.len(),
+            "this case takes the transposed path"
+        );
+        let got = optimal_assignment(&packed, &spread).unwrap();
+        let mut distinct = got.clone();
+        distinct.sort();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 400);
+        let (a, b) = (
+            assignment_cost(&packed, &spread, &got),
+            assignment_cost(&packed, &spread, &posed),
+        );
+        assert!((a - b).abs() < 1e-9 * b, "{a} against {b}");
     }
 }

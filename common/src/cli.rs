@@ -4,7 +4,9 @@
 
 use std::path::PathBuf;
 
-use crate::config::{Approach, Avoidance, BuiltinShape, Frame, Objective, Profile, ShowConfig};
+use crate::config::{
+    Approach, Assignment, Avoidance, BuiltinShape, Frame, Objective, Profile, ShowConfig,
+};
 use crate::error::{Error, Result};
 use crate::ipc::IpcSettings;
 use crate::session::SessionError;
@@ -89,6 +91,11 @@ pub struct ConfigArgs {
     /// and every episode's final frame is held for sample.transition_hold frames (20) after it
     #[arg(long)]
     pub transition: bool,
+    /// With --transition, which drone flies to which point of the next X_T: index (drone i to
+    /// point i, method-spec §5.5) or optimal (the least total squared distance: the same cloud,
+    /// a far shorter flight; sample.transition_assignment)
+    #[arg(long, value_enum, value_name = "HOW")]
+    pub transition_assignment: Option<Assignment>,
     /// Do not wait for a monitor before starting
     #[arg(long)]
     pub no_monitor: bool,
@@ -125,6 +132,9 @@ impl ConfigArgs {
         }
         if self.transition {
             c.sample.transition = true;
+        }
+        if let Some(v) = self.transition_assignment {
+            c.sample.transition_assignment = v;
         }
         if let Some(v) = &self.target {
             c.field.target = Some(v.clone());

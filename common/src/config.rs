@@ -209,6 +209,12 @@ pub struct SampleConfig {
     /// before it flies on. They are flagged as a hold and count in no episode metric.
     #[serde(skip_serializing_if = "is_default_transition_hold")]
     pub transition_hold: u32,
+    /// Which drone flies to which point of the next X_T: `index` (drone i to point i, the rule
+    /// gⁱ − xⁱ of method-spec §5.5) or `optimal` (the least total squared distance). X_T is
+    /// the same cloud either way (its points are independent draws), so the episode is the
+    /// same in distribution, and the optimal pairing's flight is far shorter.
+    #[serde(skip_serializing_if = "is_index")]
+    pub transition_assignment: Assignment,
 }
 
 /// The transition tolerance of method-spec §5.5.
@@ -238,6 +244,10 @@ fn is_default_transition_hold(v: &u32) -> bool {
     *v == TRANSITION_HOLD
 }
 
+fn is_index(v: &Assignment) -> bool {
+    *v == Assignment::Index
+}
+
 fn is_default_transition_patience(v: &u32) -> bool {
     *v == TRANSITION_PATIENCE
 }
@@ -252,6 +262,7 @@ impl Default for SampleConfig {
             transition_max_steps: TRANSITION_MAX_STEPS,
             transition_patience: TRANSITION_PATIENCE,
             transition_hold: TRANSITION_HOLD,
+            transition_assignment: Assignment::Index,
         }
     }
 }
@@ -629,6 +640,16 @@ impl ShowConfig {
                 "conflicts with field.category: a show samples a category or flies to a target, not both",
             ));
         }
+        if self.sample.transition
+            && self.sample.transition_assignment == Assignment::Optimal
+            && self.drones > MAX_OPTIMAL_ASSIGNMENT
+        {
+            return Err(bad(
+                "sample.transition_assignment",
+                "optimal",
+                "the optimal assignment is limited to 30000 drones (about a minute); use \"index\"",
+            ));
+        }
         // The assignment pairs drones with target points; a category show has none to pair.
         if self.field.category.is_none()
             && self.field.assignment == Assignment::Optimal
@@ -711,9 +732,18 @@ mod tests {
         on.sample.transition_max_steps = 50;
         on.sample.transition_hold = 0;
         on.sample.transition_patience = 0;
+        assert!(
+            !on.to_toml().contains("transition_assignment"),
+            "index is the default"
+        );
+        on.sample.transition_assignment = Assignment::Optimal;
         let text = on.to_toml();
         assert!(text.contains("transition = true"), "{text}");
         assert!(text.contains("transition_patience = 0"), "{text}");
+        assert!(
+            text.contains("transition_assignment = \"optimal\""),
+            "{text}"
+        );
         let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
         assert_eq!(back, on);
         assert_ne!(on.hash(), off.hash());
@@ -724,6 +754,16 @@ mod tests {
         on.sample.transition_hold = 100_001;
         let e = on.validate().unwrap_err().to_string();
         assert!(e.starts_with("sample.transition_hold = 100001"), "{e}");
+        on.sample.transition_hold = 20;
+        on.drones = MAX_OPTIMAL_ASSIGNMENT + 1;
+        on.field.category = Some("airplane".into());
+        let e = on.validate().unwrap_err().to_string();
+        assert!(
+            e.starts_with("sample.transition_assignment = optimal"),
+            "{e}"
+        );
+        on.sample.transition_assignment = Assignment::Index;
+        on.validate().unwrap();
     }
 
     #[test]

@@ -19,7 +19,7 @@ use iceoryx2::prelude::*;
 
 use crate::step::Stepper;
 use crate::swarm::Swarm;
-use crate::transition::{Transition, TransitionEnd};
+use crate::transition::{self, Transition, TransitionEnd};
 use crate::{Error, Result};
 
 /// What the navigator did, for the launcher's summary.
@@ -149,7 +149,11 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                     &mut states,
                     (episode, hash),
                     &from,
-                    start,
+                    transition::pair_goal(&from, start, config.sample.transition_assignment)
+                        .map_err(|source| CommonError::Assign {
+                            origin: format!("episode {episode}'s X_T"),
+                            source,
+                        })?,
                 )?
                 else {
                     report.interrupted = true;

@@ -15,11 +15,31 @@
 //! `sample.transition_max_steps` steps.
 
 use genswarms_common::approach::capped;
-use genswarms_common::config::{Avoidance, ShowConfig};
-use genswarms_common::planes::Planes;
+use genswarms_common::assign::{AssignError, optimal_assignment};
+use genswarms_common::config::{Assignment, Avoidance, ShowConfig};
+use genswarms_common::planes::{Planes, to_planes};
 
 use crate::step::Stepper;
 use crate::swarm::Swarm;
+
+/// The goal of each drone (planes, like `from`): X_T's point i for drone i, or with
+/// `Assignment::Optimal` X_T's points reordered so that the drones' total squared distance to
+/// them is least.
+pub fn pair_goal(from: &[f32], goal: Vec<f32>, how: Assignment) -> Result<Vec<f32>, AssignError> {
+    if how == Assignment::Index {
+        return Ok(goal);
+    }
+    let m = from.len() / 3;
+    let points = |planes: &[f32]| -> Vec<[f32; 3]> {
+        let p = Planes::new(planes, m).expect("3·M planes");
+        (0..m).map(|i| p.point(i)).collect()
+    };
+    let (here, there) = (points(from), points(&goal));
+    let pairs = optimal_assignment(&here, &there)?;
+    Ok(to_planes(
+        &pairs.iter().map(|&j| there[j]).collect::<Vec<_>>(),
+    ))
+}
 
 /// A transition in progress: the goal and the preferred-velocity rule, stepped by the caller
 /// so that each state can be published as soon as it exists.
@@ -240,6 +260,39 @@ mod tests {
         }
         // The same inputs fly the same flight.
         assert_eq!(fly(&c, &from, goal).0, states);
+    }
+
+    /// `sample.transition_assignment = "optimal"` flies to the same X_T cloud (its points
+    /// reordered among the drones), with a least total squared distance, and arrives sooner.
+    #[test]
+    fn the_optimal_pairing_flies_to_the_same_cloud_in_fewer_steps() {
+        let c = config(Avoidance::Orca);
+        let m = c.drones as usize;
+        let from = shell(m, c.metrics.scale_m);
+        let goal = initial_positions(&c, 1).unwrap();
+        assert_eq!(
+            pair_goal(&from, goal.clone(), Assignment::Index).unwrap(),
+            goal
+        );
+        let paired = pair_goal(&from, goal.clone(), Assignment::Optimal).unwrap();
+        let sorted = |planes: &[f32]| {
+            let p = Planes::new(planes, m).unwrap();
+            let mut v: Vec<[u32; 3]> = (0..m).map(|i| p.point(i).map(f32::to_bits)).collect();
+            v.sort_unstable();
+            v
+        };
+        assert_eq!(sorted(&paired), sorted(&goal), "the same points");
+        assert!(frobenius(&from, &paired) < frobenius(&from, &goal));
+        let (_, by_index) = fly(&c, &from, goal);
+        let (_, optimal) = fly(&c, &from, paired);
+        assert!(
+            by_index.reached && optimal.reached,
+            "{by_index:?} {optimal:?}"
+        );
+        assert!(
+            optimal.steps < by_index.steps,
+            "{optimal:?} against {by_index:?}"
+        );
     }
 
     /// Without avoidance every drone flies at the speed limit straight at its goal and stops on
