@@ -19,6 +19,8 @@
 //! tight), so only the rows that lost that race need a search: about a third of a swarm
 //! flying from X_T to a shape.
 
+use std::time::{Duration, Instant};
+
 /// Why no assignment was made.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum AssignError {
@@ -78,6 +80,25 @@ impl Columns {
 /// Pairs every row point with a distinct column point (rows ≤ columns), minimising the sum of
 /// squared distances. Returns, for each row, the index of its column.
 pub fn optimal_assignment(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> Result<Vec<usize>, AssignError> {
+    Ok(assign(rows, cols, None)?.expect("no deadline"))
+}
+
+/// [`optimal_assignment`], given up once `budget` has passed (`None`). The work depends on the
+/// geometry far more than on the size, so a caller with a cheaper fallback (transition mode's
+/// pairing by index) bounds it.
+pub fn optimal_assignment_within(
+    rows: &[[f32; 3]],
+    cols: &[[f32; 3]],
+    budget: Duration,
+) -> Result<Option<Vec<usize>>, AssignError> {
+    assign(rows, cols, Some(Instant::now() + budget))
+}
+
+fn assign(
+    rows: &[[f32; 3]],
+    cols: &[[f32; 3]],
+    deadline: Option<Instant>,
+) -> Result<Option<Vec<usize>>, AssignError> {
     let n = rows.len();
     let m = cols.len();
     if n > m {
@@ -89,7 +110,7 @@ pub fn optimal_assignment(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> Result<Vec<us
         }
     }
     if n == 0 {
-        return Ok(Vec::new());
+        return Ok(Some(Vec::new()));
     }
     let direct = Reduced::new(rows, cols);
     // A square problem can be solved either way round, and the work differs by far: drones
@@ -99,23 +120,31 @@ pub fn optimal_assignment(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> Result<Vec<us
     if n == m {
         let transposed = Reduced::new(cols, rows);
         if transposed.waiting.len() < direct.waiting.len() {
-            let (_, place, c) = transposed.solve(cols);
+            let Some((_, place, c)) = transposed.solve(cols, deadline) else {
+                return Ok(None);
+            };
             let mut out = vec![0usize; n];
             for (j, &p) in place.iter().enumerate() {
                 out[c.id[p as usize] as usize] = j;
             }
-            return Ok(out);
+            return Ok(Some(out));
         }
     }
-    let (_, place, c) = direct.solve(rows);
-    Ok(place.iter().map(|&p| c.id[p as usize] as usize).collect())
+    let Some((_, place, c)) = direct.solve(rows, deadline) else {
+        return Ok(None);
+    };
+    Ok(Some(
+        place.iter().map(|&p| c.id[p as usize] as usize).collect(),
+    ))
 }
 
 /// The solver: the row duals, each row's column position, and the columns (with their duals in
 /// `w`). Inputs are checked by the caller.
 #[cfg(test)]
 fn solve(rows: &[[f32; 3]], cols: &[[f32; 3]]) -> (Vec<f64>, Vec<u32>, Columns) {
-    Reduced::new(rows, cols).solve(rows)
+    Reduced::new(rows, cols)
+        .solve(rows, None)
+        .expect("no deadline")
 }
 
 /// The state after the row reduction: duals, the pairs made, and the rows still waiting.
@@ -164,8 +193,13 @@ impl Reduced {
         }
     }
 
-    /// The searches: one shortest augmenting path for each waiting row.
-    fn solve(self, rows: &[[f32; 3]]) -> (Vec<f64>, Vec<u32>, Columns) {
+    /// The searches: one shortest augmenting path for each waiting row (`None` once past the
+    /// deadline).
+    fn solve(
+        self,
+        rows: &[[f32; 3]],
+        deadline: Option<Instant>,
+    ) -> Option<(Vec<f64>, Vec<u32>, Columns)> {
         let Self {
             mut c,
             mut place,
@@ -176,6 +210,9 @@ impl Reduced {
         // The rows a search has reached, in order, each with its `k` (see `relax`).
         let mut scanned: Vec<(usize, f64)> = Vec::new();
         for start in waiting {
+            if deadline.is_some_and(|d| Instant::now() > d) {
+                return None;
+            }
             c.dist.fill(f64::INFINITY);
             let mut open = m; // positions 0..open are not reached yet
             let mut i = start;
@@ -216,7 +253,7 @@ impl Reduced {
                 c.w[p] += reach - c.dist[p];
             }
         }
-        (u, place, c)
+        Some((u, place, c))
     }
 }
 
@@ -577,5 +614,27 @@ mod tests {
             assignment_cost(&packed, &spread, &posed),
         );
         assert!((a - b).abs() < 1e-9 * b, "{a} against {b}");
+    }
+    /// Past its budget the solver gives up (`None`); within it, it is the unbounded solver.
+    #[test]
+    fn a_spent_budget_gives_up_and_a_generous_one_does_not() {
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(17);
+        let rows = random_points(&mut rng, 300);
+        let cols: Vec<[f32; 3]> = random_points(&mut rng, 330)
+            .into_iter()
+            .map(|p| p.map(|c| 0.1 * c))
+            .collect();
+        assert!(
+            !Reduced::new(&rows, &cols).waiting.is_empty(),
+            "it needs searches"
+        );
+        assert_eq!(
+            optimal_assignment_within(&rows, &cols, Duration::ZERO),
+            Ok(None)
+        );
+        assert_eq!(
+            optimal_assignment_within(&rows, &cols, Duration::from_secs(3600)).unwrap(),
+            Some(optimal_assignment(&rows, &cols).unwrap())
+        );
     }
 }

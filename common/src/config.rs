@@ -212,7 +212,8 @@ pub struct SampleConfig {
     /// Which drone flies to which point of the next X_T: `index` (drone i to point i, the rule
     /// gⁱ − xⁱ of method-spec §5.5) or `optimal` (the least total squared distance). X_T is
     /// the same cloud either way (its points are independent draws), so the episode is the
-    /// same in distribution, and the optimal pairing's flight is far shorter.
+    /// same in distribution, and the optimal pairing's flight is far shorter. A pairing that
+    /// takes over 10 s falls back to index, with a warning.
     #[serde(skip_serializing_if = "is_index")]
     pub transition_assignment: Assignment,
 }

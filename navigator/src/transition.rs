@@ -15,16 +15,24 @@
 //! `sample.transition_max_steps` steps.
 
 use genswarms_common::approach::capped;
-use genswarms_common::assign::{AssignError, optimal_assignment};
+use std::time::{Duration, Instant};
+
+use genswarms_common::assign::{AssignError, optimal_assignment_within};
 use genswarms_common::config::{Assignment, Avoidance, ShowConfig};
 use genswarms_common::planes::{Planes, to_planes};
 
 use crate::step::Stepper;
 use crate::swarm::Swarm;
 
+/// The longest the optimal pairing of a transition may take before the drones fly by index.
+/// The work depends on the shape far more than on the swarm's size: 0.09 s for the README's
+/// airplane at 2048 drones, minutes for a crowded 20 000-drone one.
+pub const PAIRING_BUDGET: Duration = Duration::from_secs(10);
+
 /// The goal of each drone (planes, like `from`): X_T's point i for drone i, or with
 /// `Assignment::Optimal` X_T's points reordered so that the drones' total squared distance to
-/// them is least.
+/// them is least. An optimal pairing that outlasts [`PAIRING_BUDGET`] falls back to index,
+/// with a warning.
 pub fn pair_goal(from: &[f32], goal: Vec<f32>, how: Assignment) -> Result<Vec<f32>, AssignError> {
     if how == Assignment::Index {
         return Ok(goal);
@@ -35,10 +43,26 @@ pub fn pair_goal(from: &[f32], goal: Vec<f32>, how: Assignment) -> Result<Vec<f3
         (0..m).map(|i| p.point(i)).collect()
     };
     let (here, there) = (points(from), points(&goal));
-    let pairs = optimal_assignment(&here, &there)?;
-    Ok(to_planes(
-        &pairs.iter().map(|&j| there[j]).collect::<Vec<_>>(),
-    ))
+    let started = Instant::now();
+    match optimal_assignment_within(&here, &there, PAIRING_BUDGET)? {
+        Some(pairs) => {
+            log::info!(
+                "paired {m} drones with X_T's points by the optimal assignment in {:.2} s",
+                started.elapsed().as_secs_f64()
+            );
+            Ok(to_planes(
+                &pairs.iter().map(|&j| there[j]).collect::<Vec<_>>(),
+            ))
+        }
+        None => {
+            log::warn!(
+                "the optimal pairing of {m} drones with X_T's points did not finish in {} s; \
+                 they fly to X_T by index (sample.transition_assignment = \"index\")",
+                PAIRING_BUDGET.as_secs()
+            );
+            Ok(goal)
+        }
+    }
 }
 
 /// A transition in progress: the goal and the preferred-velocity rule, stepped by the caller
