@@ -641,26 +641,25 @@ impl ShowConfig {
                 "conflicts with field.category: a show samples a category or flies to a target, not both",
             ));
         }
-        if self.sample.transition
-            && self.sample.transition_assignment == Assignment::Optimal
-            && self.drones > MAX_OPTIMAL_ASSIGNMENT
-        {
-            return Err(bad(
-                "sample.transition_assignment",
-                "optimal",
-                "the optimal assignment is limited to 30000 drones (about a minute); use \"index\"",
-            ));
-        }
-        // The assignment pairs drones with target points; a category show has none to pair.
-        if self.field.category.is_none()
-            && self.field.assignment == Assignment::Optimal
-            && self.drones > MAX_OPTIMAL_ASSIGNMENT
-        {
-            return Err(bad(
+        // The optimal assignment pairs drones with target points (a target flight; a category
+        // show has none) or with the next X_T's points (a transition).
+        for (field, used) in [
+            (
                 "field.assignment",
-                "optimal",
-                "the optimal assignment is limited to 30000 drones (about a minute of setup); use \"index\"",
-            ));
+                self.field.category.is_none() && self.field.assignment == Assignment::Optimal,
+            ),
+            (
+                "sample.transition_assignment",
+                self.sample.transition && self.sample.transition_assignment == Assignment::Optimal,
+            ),
+        ] {
+            if used && self.drones > MAX_OPTIMAL_ASSIGNMENT {
+                return Err(bad(
+                    field,
+                    "optimal",
+                    "the optimal assignment is limited to 30000 drones (about a minute); use \"index\"",
+                ));
+            }
         }
         positive("orca.neighbor_dist", self.orca.neighbor_dist)?;
         positive("orca.time_horizon", self.orca.time_horizon)?;
