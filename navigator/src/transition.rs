@@ -25,7 +25,7 @@ use crate::step::Stepper;
 use crate::swarm::Swarm;
 
 /// The longest the optimal pairing of a transition may take before the drones fly by index.
-/// The work depends on the shape far more than on the swarm's size: 0.09 s for the README's
+/// The work depends on the shape far more than on the swarm's size: 0.46 s for the README's
 /// airplane at 2048 drones, minutes for a crowded 20 000-drone one.
 pub const PAIRING_BUDGET: Duration = Duration::from_secs(10);
 
