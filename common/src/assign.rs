@@ -117,25 +117,23 @@ fn assign(
     // packed in a finished shape all want the same few points of a spread-out cloud (a
     // transition's pairing: 19 s at 5000 drones), while the cloud's points each find a
     // different nearest drone (0.45 s). The row reduction's losers count the searches to come.
+    // Each row's column, by the columns' original indices.
+    let pairs = |(_, place, c): (Vec<f64>, Vec<u32>, Columns)| -> Vec<usize> {
+        place.iter().map(|&p| c.id[p as usize] as usize).collect()
+    };
     if n == m {
         let transposed = Reduced::new(cols, rows);
         if transposed.waiting.len() < direct.waiting.len() {
-            let Some((_, place, c)) = transposed.solve(cols, deadline) else {
-                return Ok(None);
-            };
-            let mut out = vec![0usize; n];
-            for (j, &p) in place.iter().enumerate() {
-                out[c.id[p as usize] as usize] = j;
-            }
-            return Ok(Some(out));
+            return Ok(transposed.solve(cols, deadline).map(|solved| {
+                let mut out = vec![0usize; n];
+                for (j, i) in pairs(solved).into_iter().enumerate() {
+                    out[i] = j;
+                }
+                out
+            }));
         }
     }
-    let Some((_, place, c)) = direct.solve(rows, deadline) else {
-        return Ok(None);
-    };
-    Ok(Some(
-        place.iter().map(|&p| c.id[p as usize] as usize).collect(),
-    ))
+    Ok(direct.solve(rows, deadline).map(pairs))
 }
 
 /// The solver: the row duals, each row's column position, and the columns (with their duals in

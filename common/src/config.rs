@@ -118,6 +118,19 @@ pub enum Approach {
 /// work grows faster than n² beyond it.
 pub const MAX_OPTIMAL_ASSIGNMENT: u32 = 30_000;
 
+/// Refuses an optimal assignment of more than [`MAX_OPTIMAL_ASSIGNMENT`] drones, naming the
+/// setting (`field`) that asked for it.
+pub fn check_optimal_assignment_size(field: &'static str, drones: usize) -> Result<()> {
+    if drones > MAX_OPTIMAL_ASSIGNMENT as usize {
+        return Err(bad(
+            field,
+            "optimal",
+            "the optimal assignment is limited to 30000 drones (about a minute); use \"index\"",
+        ));
+    }
+    Ok(())
+}
+
 /// Where the generator's velocity field comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -653,12 +666,8 @@ impl ShowConfig {
                 self.sample.transition && self.sample.transition_assignment == Assignment::Optimal,
             ),
         ] {
-            if used && self.drones > MAX_OPTIMAL_ASSIGNMENT {
-                return Err(bad(
-                    field,
-                    "optimal",
-                    "the optimal assignment is limited to 30000 drones (about a minute); use \"index\"",
-                ));
+            if used {
+                check_optimal_assignment_size(field, self.drones as usize)?;
             }
         }
         positive("orca.neighbor_dist", self.orca.neighbor_dist)?;

@@ -7,7 +7,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
-use genswarms_common::config::{Assignment, MAX_OPTIMAL_ASSIGNMENT, NeighborIndexKind, OrcaConfig};
+use genswarms_common::config::{
+    Assignment, NeighborIndexKind, OrcaConfig, check_optimal_assignment_size,
+};
 use genswarms_common::points;
 use genswarms_navigator::fly::{FlyOptions, fly, write_trajectory};
 use genswarms_navigator::orca::OrcaParams;
@@ -141,13 +143,7 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
         }
         Assignment::Index => to,
         Assignment::Optimal => {
-            if from.len() > MAX_OPTIMAL_ASSIGNMENT as usize {
-                return Err(bad(
-                    "--assignment",
-                    "optimal",
-                    "the optimal assignment is limited to 30000 drones; use index",
-                ));
-            }
+            check_optimal_assignment_size("--assignment", from.len())?;
             let pairs =
                 genswarms_common::assign::optimal_assignment(&from, &to).map_err(|source| {
                     genswarms_common::Error::Assign {
