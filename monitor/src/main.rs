@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use genswarms_common::cli::{self, ConfigArgs, EXIT_CODES_HELP, EXIT_FAILED, EXIT_OK, IpcArgs};
-use genswarms_monitor::export::{self, Episodes, ExportOptions, Limits};
+use genswarms_monitor::export::{self, Episodes, ExportOptions, Limits, TransitionSource};
 use genswarms_monitor::node::{MonitorOptions, run as run_monitor};
 
 /// Runs the monitor of a genswarms show: it subscribes to the swarm state and the velocity
@@ -92,6 +92,19 @@ enum Cmd {
         /// or all (a show flown with --transition, say); default: each recording's first
         #[arg(long, value_name = "N|N,M,…|all")]
         episode: Option<Episodes>,
+        /// Where the flights between shapes come from. flown: the export flies each one
+        /// itself, from the last frame without pairs closer than κ to the next shape's first,
+        /// each drone paired with a drone of the next shape by the least total squared
+        /// distance, with ORCA-3D at the speed limits and wider margins (15 % beyond κ, or
+        /// the warning distance). recorded: between two episodes that follow each other in a
+        /// recording flown with --transition, the navigator's own flight as recorded (what the
+        /// monitor measured live), drone for drone, so the export is the live show; every
+        /// other transition (shapes from different recordings, episodes out of order, a
+        /// recorded flight with a pair closer than κ) is flown, and export.json says why. A
+        /// live flight paired by index (the default of --transition-assignment) crosses the
+        /// swarm and lasts several times longer than the export's own
+        #[arg(long, value_name = "flown|recorded", default_value = "flown")]
+        transitions: TransitionSource,
         /// Metres per model unit (default: the recording's metrics.scale_m, 33.3 in the paper
         /// profile)
         #[arg(long, value_name = "M")]
@@ -184,6 +197,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
     if let Some(Cmd::Export {
         runs,
         episode,
+        transitions,
         scale,
         min_altitude,
         duration,
@@ -206,6 +220,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
     {
         let options = ExportOptions {
             episodes: episode.unwrap_or_default(),
+            transitions,
             scale_m: scale,
             min_altitude_m: min_altitude,
             duration_s: duration,

@@ -6,8 +6,8 @@ CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
 export.json says, each part of a show of several shapes against its own recording in the drone
 order export.json lists; with a take-off, the keypoints before the recorded show start on the
-ground, with a hold each formation is held still, and with a landing the ones after it end
-there), keypoint times (the segments'
+ground, with a hold each formation is held still, a recorded transition plays the navigator's
+recorded flight, and with a landing the ones after it end there), keypoint times (the segments'
 durations export.json lists, the recorded show at one period), control lists, the light programs' opcodes and colours, the speeds and
 accelerations along the cubic Bézier segments, sampled densely, and with --crazyswarm every
 polynomial piece. Prints a JSON report:
@@ -38,8 +38,9 @@ OPCODES = {
 }
 
 
-def recorded_frames(path, episode):
-    """Positions of every frame of `episode`, in recording order, and the show config."""
+def recorded_frames(path, episode, flight=False):
+    """Positions of every frame of `episode`, in recording order, and the show config; with
+    `flight`, of transition mode's recorded flight into it instead."""
     frames, ticks = [], []
     with open(path, "rb") as f:
         meta = next(m for m in make_reader(f).iter_metadata() if m.name == "genswarms")
@@ -55,14 +56,16 @@ def recorded_frames(path, episode):
                 rows = data.reshape(-1, stride)[:, :12].copy().view("<f4").reshape(-1, 3)
                 clouds.append(rows.astype(np.float64))
             else:
-                interlude = doc.get("transition", False) or doc.get("hold", False)
-                ticks.append((doc["episode"], interlude))
+                kind = ("flight" if doc.get("transition", False) else
+                        "hold" if doc.get("hold", False) else "frame")
+                ticks.append((doc["episode"], kind))
     # Transition mode's flights into an episode and its held final frames are not part of its
     # frames.
-    for cloud, (ep, interlude) in zip(clouds, ticks):
-        if ep == episode and not interlude:
+    wanted = "flight" if flight else "frame"
+    for cloud, (ep, kind) in zip(clouds, ticks):
+        if ep == episode and kind == wanted:
             frames.append(cloud)
-    return np.stack(frames), config
+    return np.stack(frames) if frames else np.zeros((0, 0, 3)), config
 
 
 def varuint(code, at):
@@ -203,8 +206,32 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
                 return {"errors": errors}
             recorded = recorded[:, part["order"]]
         first, last = part["frames"]
-        parts.append({"recorded": recorded, "first": first, "last": last,
+        parts.append({"recorded": recorded, "first": first, "last": last, "count": len(frames),
                       "at": part["keypoint"], "shown": last - first + 1, "hold": part["hold"]})
+    # A recorded transition plays the navigator's flight into the next part, from the last frame
+    # of the part it leaves to the first of the next, in the drone order of both.
+    flights = []
+    transition_phases = [ph for ph in summary["phases"] if ph["name"] == "transition"]
+    for p, (t, phase) in enumerate(zip(summary["transitions"], transition_phases)):
+        if t["source"] != "recorded":
+            continue
+        part = summary["parts"][p + 1]
+        frames, config = recorded_frames(part["recording"], part["episode"], flight=True)
+        factor = summary["scale_m"] / config["metrics"]["scale_m"]
+        flight = frames * factor + np.array([0.0, 0.0, summary["altitude_offset_m"]])
+        if part["order"] is not None:
+            flight = flight[:, part["order"]]
+        if part["order"] != summary["parts"][p]["order"] or \
+                parts[p]["last"] + 1 != parts[p]["count"] or parts[p + 1]["first"]:
+            errors.append(f"transition {p + 1} is recorded, but does not join the last frame "
+                          f"of part {p} to the first of part {p + 1} drone for drone")
+        whole = np.concatenate([parts[p]["recorded"][-1:], flight, parts[p + 1]["recorded"][:1]])
+        a, b = phase["keypoints"]
+        if b - a + 1 != len(whole) or t["keypoints"] != len(whole):
+            errors.append(f"transition {p + 1}: keypoints {a}..{b} for a recorded flight of "
+                          f"{len(flight)} frames")
+        else:
+            flights.append((a, whole))
     takeoff, landing = summary.get("takeoff"), summary.get("landing")
     recorded = parts[0]["recorded"]
     if takeoff and (takeoff["keypoints"] - 1 != parts[0]["at"] or
@@ -272,6 +299,9 @@ def check(skyc_path, blender_path, mcap_path, export_path, crazyswarm_path=None)
             a, rec = part["at"], part["recorded"]
             err = np.linalg.norm(pos[a:a + part["shown"]] - rec[part["first"]:part["last"] + 1, i],
                                  axis=1).max()
+            report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
+        for a, whole in flights:
+            err = np.linalg.norm(pos[a:a + len(whole)] - whole[:, i], axis=1).max()
             report["max_position_error_m"] = max(report["max_position_error_m"], float(err))
         times = np.array([p[0] for p in points])
         if np.abs(times - expected_times).max() > 1e-6:

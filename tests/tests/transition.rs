@@ -168,53 +168,17 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
 }
 
-/// `monitor export --episode all` makes the whole continuous show one exported show: every
-/// episode a shape, joined by the export's own ORCA transitions.
-#[test]
-fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
-    let (t, _) = transition_show();
+/// Exports the shared transition show's recording with `args`, checks the files with the
+/// independent checker, and returns export.json.
+fn export_transition_show(t: &TestRun, name: &str, args: &[&str]) -> serde_json::Value {
     let rec = t.path("out/show.mcap");
-    let out = t.path("export-all");
-    let mut cmd = t.command(
-        "monitor",
-        &[
-            "export",
-            "--json",
-            "--episode",
-            "all",
-            "--hold",
-            "2,0,3",
-            "--scale",
-            "20",
-        ],
-        false,
-    );
-    cmd.arg("--out").arg(&out).arg(&rec);
-    let done = run(t, "export", cmd, Duration::from_secs(300));
+    let out = t.path(name);
+    let mut cmd = t.command("monitor", &["export", "--json", "--scale", "20"], false);
+    cmd.args(args).arg("--out").arg(&out).arg(&rec);
+    let done = run(t, name, cmd, Duration::from_secs(300));
     done.assert_code(0);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("export.json")).unwrap()).unwrap();
-    let episodes: Vec<u64> = summary["parts"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["episode"].as_u64().unwrap())
-        .collect();
-    assert_eq!(episodes, [0, 1, 2]);
-    assert_eq!(summary["transitions"].as_array().unwrap().len(), 2);
-    // One hold per part: the second part flies on without one.
-    let still: Vec<Option<f64>> = summary["parts"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["hold"]["still_s"].as_f64())
-        .collect();
-    assert_eq!(still, [Some(2.0), None, Some(3.0)]);
-    // In transition mode each later episode's X_T is already clear of pairs closer than κ, so
-    // the show flies all of it.
-    for part in &summary["parts"].as_array().unwrap()[1..] {
-        assert_eq!(part["frames"][0], 0, "{part}");
-    }
     let output = std::process::Command::new(python())
         .arg(workspace().join("tests/python/check_skyc.py"))
         .arg(out.join("show.skyc"))
@@ -228,6 +192,134 @@ fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
         "{}\n{}",
         String::from_utf8_lossy(&output.stdout),
         String::from_utf8_lossy(&output.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).expect("its report");
+    assert!(
+        report["max_position_error_m"].as_f64().unwrap() < 1e-3,
+        "{report}"
+    );
+    summary
+}
+
+/// Each transition's source and why the export flew it.
+fn sources(summary: &serde_json::Value) -> Vec<(String, Option<String>)> {
+    summary["transitions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t["source"].as_str().unwrap().to_string(),
+                t["flown_because"].as_str().map(str::to_string),
+            )
+        })
+        .collect()
+}
+
+/// `monitor export --episode all` makes the whole continuous show one exported show: every
+/// episode a shape, joined by the export's own ORCA flights, or with `--transitions recorded`
+/// by the navigator's recorded flights drone for drone (the checker compares every keypoint of
+/// them with the recording); episodes out of order then get the export's own flight, and say
+/// why.
+#[test]
+fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
+    let (t, _) = transition_show();
+    let rec = t.path("out/show.mcap");
+    let summary = export_transition_show(
+        t,
+        "export-all",
+        &[
+            "--episode",
+            "all",
+            "--hold",
+            "2,0,3",
+            "--transitions",
+            "recorded",
+        ],
+    );
+    let episodes: Vec<u64> = summary["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["episode"].as_u64().unwrap())
+        .collect();
+    assert_eq!(episodes, [0, 1, 2]);
+    assert_eq!(
+        sources(&summary),
+        [
+            ("recorded".to_string(), None),
+            ("recorded".to_string(), None)
+        ]
+    );
+    // One hold per part: the second part flies on without one.
+    let still: Vec<Option<f64>> = summary["parts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["hold"]["still_s"].as_f64())
+        .collect();
+    assert_eq!(still, [Some(2.0), None, Some(3.0)]);
+    // Every recorded frame is flown, by the drones that flew it: the flights join each
+    // episode's last frame to the next one's first.
+    for (p, part) in summary["parts"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(part["frames"], serde_json::json!([0, 100]), "{part}");
+        assert!(part["order"].is_null(), "part {p}: {part}");
+    }
+    // The recorded flights are the navigator's steps: as many keypoints as it took, with both
+    // formations.
+    let flights = &transition_show().1["transitions"];
+    for (exported, flown) in summary["transitions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(flights.as_array().unwrap())
+    {
+        assert_eq!(
+            exported["keypoints"].as_u64().unwrap(),
+            flown["frames_recorded"].as_u64().unwrap() + 2,
+            "{exported} {flown}"
+        );
+    }
+
+    // The export's own flights (the default): from the last clear frame, each drone paired
+    // with the next shape's by the least total squared distance.
+    let own = export_transition_show(t, "export-flown", &["--episode", "all"]);
+    assert_eq!(
+        sources(&own),
+        [("flown".to_string(), None), ("flown".to_string(), None)]
+    );
+    for part in &own["parts"].as_array().unwrap()[1..] {
+        // In transition mode each later episode's X_T is already clear of pairs closer than
+        // κ, so the show flies all of it.
+        assert_eq!(part["frames"][0], 0, "{part}");
+        assert!(part["order"].is_array(), "{part}");
+    }
+    // Episode 2 does not follow episode 0: that flight is the export's, and it says why; the
+    // flight from episode 2 into episode 1 is not in the recording either.
+    let skipping = export_transition_show(
+        t,
+        "export-skip",
+        &["--episode", "0,2,1", "--transitions", "recorded"],
+    );
+    let why = sources(&skipping);
+    assert_eq!(why.len(), 2);
+    for ((source, because), (after, episode)) in why.iter().zip([(0, 2), (2, 1)]) {
+        assert_eq!(source, "flown");
+        let because = because.as_deref().expect("the reason");
+        assert!(
+            because.contains(&format!(
+                "episode {episode} does not follow episode {after}"
+            )),
+            "{because}"
+        );
+    }
+    assert!(
+        skipping["notes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n.as_str().unwrap().contains("does not follow")),
+        "{skipping}"
     );
     // An episode the recording lacks, a malformed list or a hold count that fits no part is bad
     // input naming it.

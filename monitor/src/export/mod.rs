@@ -10,7 +10,8 @@
 //! §3.3) keeps the speed and acceleration limits. A take-off from a ground grid and a landing
 //! on one can be put before and after the recorded frames, a hold of each formation (its last
 //! recorded frames eased to rest on it, then still) after it, and an ORCA-3D transition from
-//! each recorded part to the next; each of these phases is timed on its own. Distance and
+//! each recorded part to the next (or, where asked and the recording has it, the navigator's
+//! own recorded flight between them); each of these phases is timed on its own. Distance and
 //! altitude do not change with time, so they are checked and reported, never fixed silently.
 
 pub mod blender;
@@ -123,11 +124,42 @@ impl std::str::FromStr for Episodes {
     }
 }
 
+/// Where the flights between the shapes of a show of several come from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TransitionSource {
+    /// Every transition flown by the export: from the last recorded frame without pairs closer
+    /// than κ to the next shape's first, each drone paired by the least total squared distance,
+    /// with ORCA-3D at the speed limits and the export's margins. The default: transition
+    /// mode's own flights pair drones with goals by index unless told otherwise, so their paths
+    /// cross the swarm and last several times longer.
+    #[default]
+    Flown,
+    /// Between two episodes that follow each other in one recording flown in transition mode,
+    /// the navigator's own flight, as recorded (and measured live by the monitor), drone for
+    /// drone; every other transition is flown by the export.
+    Recorded,
+}
+
+impl std::str::FromStr for TransitionSource {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim() {
+            "recorded" => Ok(Self::Recorded),
+            "flown" => Ok(Self::Flown),
+            other => Err(format!("{other:?}: expected recorded or flown")),
+        }
+    }
+}
+
 /// What to export and how.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
     /// The episodes flown from each recording (default: its first).
     pub episodes: Episodes,
+    /// Where the flights between the episodes come from.
+    pub transitions: TransitionSource,
     /// Metres per model unit (default: the recording's `metrics.scale_m`).
     pub scale_m: Option<f64>,
     /// Altitude of the lowest drone over the whole show (m).
@@ -386,6 +418,11 @@ pub struct Transition {
     pub keypoints: usize,
     /// Its duration (s).
     pub duration_s: f64,
+    /// Whether it is the navigator's recorded flight or the export's own.
+    pub source: TransitionSource,
+    /// Why the export flew it where the recorded one was asked for (`--transitions
+    /// recorded`).
+    pub flown_because: Option<String>,
 }
 
 /// What an export wrote and measured (`export.json`).
@@ -541,7 +578,7 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     validate(options)?;
     let mut parts = Vec::new();
     for path in paths {
-        parts.extend(Part::read(path, &options.episodes)?);
+        parts.extend(Part::read(path, &options.episodes, options.transitions)?);
     }
     let Some(part0) = parts.first() else {
         return Err(ExportError::Option {
@@ -572,15 +609,17 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
             ),
         ));
     }
-    let path = part0.path.as_path();
-    let config = &part0.config;
+    // The first part's: the show's parts change below (their recorded flights are checked).
+    let (path, config, episode0) = (part0.path.clone(), part0.config.clone(), part0.episode);
+    let (path, config) = (path.as_path(), &config);
     let scale_m = options.scale_m.unwrap_or(f64::from(config.metrics.scale_m));
     // The strictest part's κ holds for the whole show.
     let kappa_m = parts
         .iter()
         .map(|p| f64::from(p.config.metrics.kappa) * scale_m)
         .fold(0.0, f64::max);
-    let (mut lifted, offset) = place(&parts, scale_m, options.min_altitude_m);
+    check_recorded_flights(&mut parts, scale_m, kappa_m);
+    let (mut lifted, mut arrivals, offset) = place(&parts, scale_m, options.min_altitude_m);
     // The tracks hold what the files store: millimetres.
     let mut recorded: Vec<Track> = lifted
         .iter()
@@ -595,7 +634,14 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
         })
         .collect();
     let l = &options.limits;
-    let flights = Flights::plan(&parts, &mut recorded, &mut lifted, kappa_m, options)?;
+    let flights = Flights::plan(
+        &parts,
+        &mut recorded,
+        &mut lifted,
+        &mut arrivals,
+        kappa_m,
+        options,
+    )?;
     let (first, last) = (flights.spans[0].first, flights.spans[parts.len() - 1].last);
     let (frames, expected, phase_keypoints) = flights.assemble(&recorded, &lifted);
     let mut track = Track::uniform(frames, 1);
@@ -692,9 +738,12 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     let transitions: Vec<Transition> = phases
         .iter()
         .filter(|p| p.name == PhaseName::Transition)
-        .map(|p| Transition {
+        .zip(&flights.transitions)
+        .map(|(p, f)| Transition {
             keypoints: p.keypoints[1] - p.keypoints[0] + 1,
             duration_s: p.duration_s,
+            source: f.source,
+            flown_because: f.flown_because.clone(),
         })
         .collect();
     let show_period_ms = phases
@@ -779,20 +828,40 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
             .to_string(),
     };
     let transition_notes = transitions.iter().enumerate().map(|(p, t)| {
-        format!(
-            "{} → {}: from recorded frame {} of episode {} of {} to frame {} of episode {} of \
-             {}, the first without pairs closer than κ, each drone paired with a drone of the \
-             next shape by the least total squared distance, flown with ORCA-3D in {:.1} s",
-            parts[p].subject(),
-            parts[p + 1].subject(),
-            flights.spans[p].last,
-            parts[p].episode,
-            parts[p].path.display(),
-            flights.spans[p + 1].first,
-            parts[p + 1].episode,
-            parts[p + 1].path.display(),
-            t.duration_s
-        )
+        let (from, to) = (&parts[p], &parts[p + 1]);
+        match t.source {
+            TransitionSource::Recorded => format!(
+                "{} → {}: the navigator's recorded flight into episode {} of {} ({} keypoints \
+                 from the last frame of episode {} to the first of episode {}, drone for \
+                 drone), played in {:.1} s",
+                from.subject(),
+                to.subject(),
+                to.episode,
+                to.path.display(),
+                t.keypoints,
+                from.episode,
+                to.episode,
+                t.duration_s
+            ),
+            TransitionSource::Flown => format!(
+                "{} → {}: from recorded frame {} of episode {} of {} to frame {} of episode {} \
+                 of {}, the first without pairs closer than κ, each drone paired with a drone \
+                 of the next shape by the least total squared distance, flown with ORCA-3D by \
+                 the export in {:.1} s{}",
+                from.subject(),
+                to.subject(),
+                flights.spans[p].last,
+                from.episode,
+                from.path.display(),
+                flights.spans[p + 1].first,
+                to.episode,
+                to.path.display(),
+                t.duration_s,
+                t.flown_because
+                    .as_ref()
+                    .map_or(String::new(), |why| format!(" ({why})"))
+            ),
+        }
     });
     let notes = [Some(first_note)]
         .into_iter()
@@ -907,7 +976,7 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     let json_path = options.out.join("export.json");
     let summary = ExportSummary {
         recording: path.to_path_buf(),
-        episode: part0.episode,
+        episode: episode0,
         parts: part_summaries,
         transitions,
         drones,
@@ -975,9 +1044,22 @@ struct Flights {
     /// Each part's span, in show order.
     spans: Vec<Span>,
     /// From part p's frame `last` to part p + 1's frame `first`, in physical drone order.
-    transitions: Vec<Frames>,
+    transitions: Vec<Flight>,
     /// From the last part's frame `last` to the ground grid, and its hover height (m).
     landing: Option<(Frames, f64)>,
+}
+
+/// A transition between two parts, both formations included.
+struct Flight {
+    /// Its keypoints as played (mm).
+    played: Frames,
+    /// What the `.skyc` must read back as: the recorded positions for a recorded flight, the
+    /// keypoints played for a flown one.
+    expected: Frames,
+    /// The navigator's recorded flight, or the export's own.
+    source: TransitionSource,
+    /// Why the export flew it where the recorded one was asked for.
+    flown_because: Option<String>,
 }
 
 impl Flights {
@@ -985,11 +1067,14 @@ impl Flights {
     /// without pairs closer than κ; a hold of each part's last such frame, and from it a
     /// transition to the next part's first (its drones paired with the physical drones by the
     /// least total squared distance) or, after the last part, a landing (on the take-off's
-    /// grid, when both). Each part after the first is reordered into physical drone order.
+    /// grid, when both). Where the next part keeps its recorded flight (`arrivals`, lifted), the
+    /// transition plays it instead, from the part's last frame to the next one's first, drone
+    /// for drone. Each part after the first is reordered into physical drone order.
     fn plan(
         parts: &[Part],
         recorded: &mut [Track],
         lifted: &mut [Frames],
+        arrivals: &mut [Frames],
         kappa_m: f64,
         options: &ExportOptions,
     ) -> Result<Self, ExportError> {
@@ -1060,6 +1145,25 @@ impl Flights {
             } else {
                 "hold"
             };
+            let playing = next && matches!(parts[p + 1].approach, Approach::Recorded(_));
+            if playing {
+                // The recorded flight leaves the last frame (checked clear with it).
+                let span = &mut flights.spans[p];
+                span.last = n - 1;
+                if holding {
+                    span.hold = Some((n - 1).saturating_sub(BRAKING_SEGMENTS).max(span.first));
+                }
+                flights.transitions.push(Self::play(
+                    p,
+                    &flights.spans[p],
+                    recorded,
+                    lifted,
+                    arrivals,
+                ));
+                flights.spans[p + 1].first = 0;
+                flights.spans[p + 1].order = flights.spans[p].order.clone();
+                continue;
+            }
             let (k, closest) = clear_frame(&recorded[p], kappa_m, (0..n).rev())
                 .ok_or_else(|| no_formation(p, leave))?;
             let span = &mut flights.spans[p];
@@ -1104,13 +1208,53 @@ impl Flights {
                 };
                 let goals = recorded[p + 1].frames[j].clone();
                 let (frames, _, _) = fly(Ground::Between(&goals), &recorded[p], from, None)?;
-                flights.transitions.push(frames);
+                let Approach::Flown(why) = &parts[p + 1].approach else {
+                    unreachable!("a recorded flight is played above")
+                };
+                flights.transitions.push(Flight {
+                    expected: frames.clone(),
+                    played: frames,
+                    source: TransitionSource::Flown,
+                    flown_because: why.clone(),
+                });
             } else if options.landing {
                 let (frames, _, hover_m) = fly(Ground::Land, &recorded[p], from, centre)?;
                 flights.landing = Some((frames, hover_m));
             }
         }
         Ok(flights)
+    }
+
+    /// Part p + 1's recorded flight from part p's last frame (`span`) to its own first, with
+    /// the next part and the flight put in part p's physical drone order: the navigator's
+    /// drone i flew on as drone i.
+    fn play(
+        p: usize,
+        span: &Span,
+        recorded: &mut [Track],
+        lifted: &mut [Frames],
+        arrivals: &mut [Frames],
+    ) -> Flight {
+        if let Some(order) = &span.order {
+            permute(&mut recorded[p + 1].frames, order);
+            permute(lifted[p + 1].as_mut_slice(), order);
+            permute(arrivals[p + 1].as_mut_slice(), order);
+        }
+        let expected: Frames = std::iter::once(&lifted[p][span.last])
+            .chain(&arrivals[p + 1])
+            .chain(lifted[p + 1].first())
+            .cloned()
+            .collect();
+        let played = expected
+            .iter()
+            .map(|f| f.iter().map(|q| q.map(milli)).collect())
+            .collect();
+        Flight {
+            played,
+            expected,
+            source: TransitionSource::Recorded,
+            flown_because: None,
+        }
     }
 
     /// The show's keypoints: the take-off up to the first part's frame `first`; each part's
@@ -1142,8 +1286,9 @@ impl Flights {
             if let Some(t) = self.transitions.get(p) {
                 // Its last frame is the next part's first.
                 let start = frames.len() - 1;
-                frames.extend(t[1..t.len() - 1].iter().cloned());
-                expected.extend(t[1..t.len() - 1].iter().cloned());
+                let inner = 1..t.played.len() - 1;
+                frames.extend(t.played[inner.clone()].iter().cloned());
+                expected.extend(t.expected[inner].iter().cloned());
                 phases.push((PhaseName::Transition, p, [start, frames.len()]));
             }
         }
@@ -1395,11 +1540,30 @@ struct Part {
     config: ShowConfig,
     /// Its frames (m, Z up), as recorded.
     frames: Vec<Vec<[f32; 3]>>,
+    /// How the show reaches it from the part before it.
+    approach: Approach,
+}
+
+/// How the show reaches a part from the one before it.
+#[derive(Debug, Clone)]
+enum Approach {
+    /// The navigator's recorded flight into the episode (transition mode's frames, m, Z up),
+    /// which starts from the last frame of the part before it and ends at this part's first.
+    Recorded(Vec<Vec<[f32; 3]>>),
+    /// A flight of the export's own, and why not the recorded one (`None`: `--transitions
+    /// flown` asked for it).
+    Flown(Option<String>),
 }
 
 impl Part {
-    /// Reads the chosen episodes of the recording at `path`, one part each, in order.
-    fn read(path: &Path, episodes: &Episodes) -> Result<Vec<Self>, ExportError> {
+    /// Reads the chosen episodes of the recording at `path`, one part each, in order. A part
+    /// keeps the recorded flight into it when `transitions` asks for it and its episode follows
+    /// the part before it in the recording.
+    fn read(
+        path: &Path,
+        episodes: &Episodes,
+        transitions: TransitionSource,
+    ) -> Result<Vec<Self>, ExportError> {
         let mut rec = read_recording(path)?;
         let config = ShowConfig::from_toml(
             rec.metadata.get("config_toml").map_or("", String::as_str),
@@ -1429,11 +1593,29 @@ impl Part {
                 Some(earlier) => parts[earlier].frames.clone(),
                 None => std::mem::take(&mut rec.episodes[index].frames),
             };
+            let approach = match (n.checked_sub(1).map(|m| at[m]), transitions) {
+                (_, TransitionSource::Flown) => Approach::Flown(None),
+                (None, _) => {
+                    Approach::Flown(Some("the episodes are from different recordings".into()))
+                }
+                (Some((before, i)), _) if i + 1 != index => Approach::Flown(Some(format!(
+                    "episode {episode} does not follow episode {before} in the recording"
+                ))),
+                (Some(_), _) if rec.episodes[index].transition.is_empty() => {
+                    Approach::Flown(Some(format!(
+                        "the recording holds no flight into episode {episode} (it was not flown \
+                         in transition mode)"
+                    )))
+                }
+                // Cloned: an episode chosen twice may follow the same episode twice.
+                (Some(_), _) => Approach::Recorded(rec.episodes[index].transition.clone()),
+            };
             parts.push(Self {
                 path: path.to_path_buf(),
                 episode,
                 frames,
                 config: config.clone(),
+                approach,
             });
         }
         Ok(parts)
@@ -1525,27 +1707,81 @@ fn highest(f: &[[f64; 3]]) -> f64 {
 /// Every part's recorded frames scaled to `scale_m` metres per model unit and lifted, all by
 /// one height, so that the lowest drone of the whole show is at `min_altitude_m`; returns them
 /// and the height added.
-fn place(parts: &[Part], scale_m: f64, min_altitude_m: f64) -> (Vec<Frames>, f64) {
-    let mut out: Vec<Frames> = parts
+fn place(parts: &[Part], scale_m: f64, min_altitude_m: f64) -> (Vec<Frames>, Vec<Frames>, f64) {
+    let scaled = |part: &Part, frames: &[Vec<[f32; 3]>]| -> Frames {
+        let factor = scale_m / f64::from(part.config.metrics.scale_m);
+        frames
+            .iter()
+            .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
+            .collect()
+    };
+    let mut out: Vec<Frames> = parts.iter().map(|p| scaled(p, &p.frames)).collect();
+    // Each part's recorded flight into it (empty where the export flies its own).
+    let mut flights: Vec<Frames> = parts
         .iter()
-        .map(|part| {
-            let factor = scale_m / f64::from(part.config.metrics.scale_m);
-            part.frames
-                .iter()
-                .map(|f| f.iter().map(|p| p.map(|c| f64::from(c) * factor)).collect())
-                .collect()
+        .map(|p| match &p.approach {
+            Approach::Recorded(flight) => scaled(p, flight),
+            Approach::Flown(_) => Vec::new(),
         })
         .collect();
     let low = out
         .iter()
+        .chain(&flights)
         .flatten()
         .map(|f| lowest(f))
         .fold(f64::INFINITY, f64::min);
     let offset = min_altitude_m - low;
-    for p in out.iter_mut().flatten().flatten() {
+    for p in out.iter_mut().chain(&mut flights).flatten().flatten() {
         p[2] += offset;
     }
-    (out, offset)
+    (out, flights, offset)
+}
+
+/// Keeps each part's recorded flight where the export can play it: every frame holds every
+/// drone at a finite position, and no frame of it, nor either formation it joins, has a pair
+/// closer than κ at the show's scale. Elsewhere the export flies its own, and says why.
+fn check_recorded_flights(parts: &mut [Part], scale_m: f64, kappa_m: f64) {
+    let mut nn = NearestNeighbours::default();
+    let mut d = Vec::new();
+    for p in 1..parts.len() {
+        let (before, rest) = parts.split_at_mut(p);
+        let part = &mut rest[0];
+        let Approach::Recorded(flight) = &part.approach else {
+            continue;
+        };
+        let factor = scale_m / f64::from(part.config.metrics.scale_m);
+        let from = before[p - 1]
+            .frames
+            .last()
+            .expect("a part is a whole episode");
+        let drones = from.len();
+        let keypoints = flight.len() + 2;
+        let frames = std::iter::once(from)
+            .chain(flight)
+            .chain(part.frames.first());
+        let why = frames.enumerate().find_map(|(j, f)| {
+            if f.len() != drones {
+                return Some(format!(
+                    "has {} of {drones} drones at its keypoint {j}",
+                    f.len()
+                ));
+            }
+            if let Some(i) = f.iter().position(|q| q.iter().any(|c| !c.is_finite())) {
+                return Some(format!("has drone {i} at {:?}, at its keypoint {j}", f[i]));
+            }
+            let scaled = f.iter().map(|q| q.map(|c| f64::from(c) * factor));
+            let closest = closest_pair(&mut nn, &mut d, scaled);
+            (closest < kappa_m).then(|| {
+                format!(
+                    "brings a pair to {closest:.2} m, closer than κ = {kappa_m:.2} m, at its \
+                     keypoint {j} of {keypoints}"
+                )
+            })
+        });
+        if let Some(why) = why {
+            part.approach = Approach::Flown(Some(format!("the recorded flight {why}")));
+        }
+    }
 }
 
 /// The closest pair per frame, at its keypoint and halfway along the segment that starts there.

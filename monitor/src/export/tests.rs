@@ -437,3 +437,69 @@ fn episode_choices_parse_one_a_list_or_all_and_name_a_bad_entry() {
     assert!(e.contains("\"two\" is not an episode number"), "{e}");
     assert_eq!(Episodes::default(), Episodes::First);
 }
+
+/// A part of `frames` (model units, the default config's scale) reached by `approach`.
+fn part(frames: Vec<Vec<[f32; 3]>>, approach: Approach) -> Part {
+    Part {
+        path: PathBuf::from("show.mcap"),
+        episode: 0,
+        config: ShowConfig::default(),
+        frames,
+        approach,
+    }
+}
+
+#[test]
+fn a_recorded_flight_is_played_only_when_it_is_whole_finite_and_clear_of_kappa() {
+    let scale_m = f64::from(ShowConfig::default().metrics.scale_m);
+    let kappa_m = 1.0;
+    // Two drones 1 model unit apart (tens of metres): clear of κ. The flight brings them to
+    // `gap` units apart at its middle frame.
+    let flight = |gap: f32| {
+        vec![
+            vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+            vec![[0.0, 0.0, 0.0], [gap, 0.0, 0.0]],
+        ]
+    };
+    let played = |parts: &[Part]| match &parts[1].approach {
+        Approach::Recorded(_) => None,
+        Approach::Flown(why) => Some(why.clone().expect("a reason")),
+    };
+    let end = vec![vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]];
+    let show = |flight| {
+        let mut parts = vec![
+            part(end.clone(), Approach::Flown(None)),
+            part(end.clone(), Approach::Recorded(flight)),
+        ];
+        check_recorded_flights(&mut parts, scale_m, kappa_m);
+        played(&parts)
+    };
+    assert_eq!(show(flight(1.0)), None);
+    // 0.01 units is 0.33 m at the default scale: closer than κ, at keypoint 2 of 4 (the part
+    // before it is keypoint 0).
+    let close = show(flight(0.01)).expect("flown instead");
+    assert!(
+        close.contains("closer than κ = 1.00 m") && close.contains("keypoint 2 of 4"),
+        "{close}"
+    );
+    let nan = show(flight(f32::NAN)).expect("flown instead");
+    assert!(
+        nan.contains("drone 1") && nan.contains("keypoint 2"),
+        "{nan}"
+    );
+    let mut short = flight(1.0);
+    short[0].pop();
+    let short = show(short).expect("flown instead");
+    assert!(short.contains("1 of 2 drones at its keypoint 1"), "{short}");
+    // The next part's first frame is the flight's last keypoint: it is checked too.
+    let mut parts = vec![
+        part(end.clone(), Approach::Flown(None)),
+        part(
+            vec![vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.001]]],
+            Approach::Recorded(flight(1.0)),
+        ),
+    ];
+    check_recorded_flights(&mut parts, scale_m, kappa_m);
+    let last = played(&parts).expect("flown instead");
+    assert!(last.contains("keypoint 3 of 4"), "{last}");
+}
