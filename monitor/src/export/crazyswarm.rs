@@ -7,7 +7,7 @@
 use std::fmt::Write as _;
 use std::io::{Seek, Write};
 
-use super::curve::{CurveExtremes, Track, norm, norm_xy};
+use super::curve::{CurveExtremes, Track, per_segment};
 use super::skyc::drone_name;
 
 /// Accelerations per keypoint (m/s²): the change of the chord velocities over the mean of the
@@ -87,9 +87,10 @@ pub fn segment_extremes(
     v: &[Vec<[f64; 3]>],
     a: &[Vec<[f64; 3]>],
 ) -> Vec<CurveExtremes> {
-    let mut out = Vec::with_capacity(track.frames.len().saturating_sub(1));
-    for k in 0..track.frames.len().saturating_sub(1) {
+    per_segment(track, |k| {
         let mut e = CurveExtremes::default();
+        // Squared horizontal speed and acceleration: one square root each per segment.
+        let (mut xy2, mut acc2) = (0.0f64, 0.0f64);
         for i in 0..track.drones() {
             let q = piece(track, v, a, k, i);
             for s in 0..=SAMPLES {
@@ -99,15 +100,16 @@ pub fn segment_extremes(
                 });
                 let acc =
                     q.map(|c| 2.0 * c[2] + s * (6.0 * c[3] + s * (12.0 * c[4] + s * 20.0 * c[5])));
-                e.speed_xy = e.speed_xy.max(norm_xy(vel));
+                xy2 = xy2.max(vel[0] * vel[0] + vel[1] * vel[1]);
                 e.speed_z_up = e.speed_z_up.max(vel[2]);
                 e.speed_z_down = e.speed_z_down.max(-vel[2]);
-                e.accel = e.accel.max(norm(acc));
+                acc2 = acc2.max(acc.iter().map(|c| c * c).sum());
             }
         }
-        out.push(e.at_period(track.segment_s(k)));
-    }
-    out
+        e.speed_xy = xy2.sqrt();
+        e.accel = acc2.sqrt();
+        e.at_period(track.segment_s(k))
+    })
 }
 
 /// Writes one CSV per drone (`drone_0001.csv`, …) into a ZIP: coefficient i of a piece is

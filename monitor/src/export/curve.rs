@@ -131,10 +131,6 @@ pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
-pub(crate) fn norm_xy(a: [f64; 3]) -> f64 {
-    a[0].hypot(a[1])
-}
-
 pub(crate) fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
@@ -160,9 +156,10 @@ const SPEED_SAMPLES: usize = 16;
 
 /// The extremes of every drone's Hermite curves (m/s, m/s²), segment by segment.
 pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes> {
-    let mut out = Vec::with_capacity(track.frames.len().saturating_sub(1));
-    for k in 0..track.frames.len().saturating_sub(1) {
+    per_segment(track, |k| {
         let mut e = CurveExtremes::default();
+        // The largest squared horizontal speed: one square root per segment, not per sample.
+        let mut xy2 = 0.0f64;
         for i in 0..track.drones() {
             let p0 = track.frames[k][i];
             let p3 = track.frames[k + 1][i];
@@ -173,37 +170,79 @@ pub fn segment_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> Vec<CurveExtremes
                 let (a, b, c) = ((1.0 - u) * (1.0 - u), 2.0 * u * (1.0 - u), u * u);
                 [0, 1, 2].map(|j| 3.0 * (a * d0[j] + b * d1[j] + c * d2[j]))
             };
-            let mut zs = vec![velocity(0.0)[2], velocity(1.0)[2]];
             // z'(u) is quadratic: its vertex, where its derivative 2[(d1−d0)(1−u) + (d2−d1)u]
             // vanishes, may lie inside the segment.
             let (p, q) = (d1[2] - d0[2], d2[2] - d1[2]);
-            if (p - q).abs() > 1e-15 {
-                let u = p / (p - q);
-                if (0.0..=1.0).contains(&u) {
-                    zs.push(velocity(u)[2]);
-                }
-            }
-            for z in zs {
+            let vertex = ((p - q).abs() > 1e-15)
+                .then(|| p / (p - q))
+                .filter(|u| (0.0..=1.0).contains(u));
+            for z in [velocity(0.0)[2], velocity(1.0)[2]]
+                .into_iter()
+                .chain(vertex.map(|u| velocity(u)[2]))
+            {
                 e.speed_z_up = e.speed_z_up.max(z);
                 e.speed_z_down = e.speed_z_down.max(-z);
             }
             for s in 0..=SPEED_SAMPLES {
                 let u = s as f64 / SPEED_SAMPLES as f64;
-                e.speed_xy = e.speed_xy.max(norm_xy(velocity(u)));
+                let [x, y, _] = velocity(u);
+                xy2 = xy2.max(x * x + y * y);
             }
             // B''(u) = 6[(1−u)(d1 − d0) + u(d2 − d1)]: linear, so largest at an end.
             let a0 = sub(d1, d0).map(|c| 6.0 * c);
             let a1 = sub(d2, d1).map(|c| 6.0 * c);
             e.accel = e.accel.max(norm(a0)).max(norm(a1));
         }
-        out.push(e.at_period(track.segment_s(k)));
-    }
-    out
+        e.speed_xy = xy2.sqrt();
+        e.at_period(track.segment_s(k))
+    })
 }
 
 /// The extremes over all segments.
 pub fn curve_extremes(track: &Track, v: &[Vec<[f64; 3]>]) -> CurveExtremes {
     CurveExtremes::max_of(&segment_extremes(track, v))
+}
+
+/// `measure` of every segment of `track`, in order, on every core: each segment's curves
+/// depend only on its own keypoints and their velocities.
+pub(crate) fn per_segment(
+    track: &Track,
+    measure: impl Fn(usize) -> CurveExtremes + Sync,
+) -> Vec<CurveExtremes> {
+    let segments = track.frames.len().saturating_sub(1);
+    par_map(segments, track.drones(), || (), |(), k| measure(k))
+}
+
+/// `f(state, i)` for i in 0..n, in order, with the items shared out over the cores in
+/// contiguous runs, each run with its own `state` from `init` (buffers reused within a run).
+/// `cost` (work per item, in drones) keeps small jobs on one thread, where starting threads
+/// would cost more than it saves.
+pub(crate) fn par_map<S, T: Send>(
+    n: usize,
+    cost: usize,
+    init: impl Fn() -> S + Sync,
+    f: impl Fn(&mut S, usize) -> T + Sync,
+) -> Vec<T> {
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let run = |range: Range<usize>| {
+        let mut state = init();
+        range.map(|i| f(&mut state, i)).collect::<Vec<_>>()
+    };
+    if threads < 2 || n.saturating_mul(cost) < 4096 {
+        return run(0..n);
+    }
+    let chunk = n.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let run = &run;
+        let parts: Vec<_> = (0..n)
+            .step_by(chunk)
+            .map(|start| scope.spawn(move || run(start..(start + chunk).min(n))))
+            .collect();
+        parts
+            .into_iter()
+            .flat_map(|p| p.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
 }
 
 impl CurveExtremes {

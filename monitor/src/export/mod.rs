@@ -40,7 +40,7 @@ pub use curve::{
     CurveExtremes, Pace, TimedPhase, Track, curve_extremes, limit_ratio, milli, segment_extremes,
     shortest_period_ms, time_phases,
 };
-use curve::{norm, sub};
+use curve::{norm, par_map, sub};
 
 /// Positions per keypoint and drone (m).
 type Frames = Vec<Vec<[f64; 3]>>;
@@ -931,20 +931,38 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
         title: &title,
         phases: &phases,
     };
-    write_zip(&skyc_path, |f| {
-        skyc::write(f, &track, &velocities, &info).map(drop)
-    })?;
     let blender_path = options.out.join("blender.zip");
-    write_zip(&blender_path, |f| {
-        blender::write(f, &track, &lights).map(drop)
+    let crazyswarm_path = options.out.join("crazyswarm.zip");
+    // The archives are independent, and compressing them is most of their cost: one thread
+    // each.
+    std::thread::scope(|scope| {
+        let skyc = scope.spawn(|| {
+            write_zip(&skyc_path, |f| {
+                skyc::write(f, &track, &velocities, &info).map(drop)
+            })
+        });
+        let blender = scope.spawn(|| {
+            write_zip(&blender_path, |f| {
+                blender::write(f, &track, &lights).map(drop)
+            })
+        });
+        let crazyswarm = accelerations.as_ref().map(|a| {
+            scope.spawn(|| {
+                write_zip(&crazyswarm_path, |f| {
+                    crazyswarm::write(f, &track, &velocities, a).map(drop)
+                })
+            })
+        });
+        let join = |h: std::thread::ScopedJoinHandle<'_, Result<(), ExportError>>| {
+            h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))
+        };
+        join(skyc)?;
+        join(blender)?;
+        crazyswarm.map(join).transpose()
     })?;
     let mut files = vec![skyc_path.clone(), blender_path];
-    if let Some(a) = &accelerations {
-        let path = options.out.join("crazyswarm.zip");
-        write_zip(&path, |f| {
-            crazyswarm::write(f, &track, &velocities, a).map(drop)
-        })?;
-        files.push(path);
+    if accelerations.is_some() {
+        files.push(crazyswarm_path);
     }
     round_trip(&skyc_path, &expected, &times_ms)?;
     let figure_path = options.out.join("export.png");
@@ -1786,18 +1804,17 @@ fn check_recorded_flights(parts: &mut [Part], scale_m: f64, kappa_m: f64) {
 
 /// The closest pair per frame, at its keypoint and halfway along the segment that starts there.
 fn closest_pairs(track: &Track, velocities: &[Vec<[f64; 3]>]) -> Vec<f64> {
-    let mut nn = NearestNeighbours::default();
-    let mut d = Vec::new();
-    let mut out = Vec::with_capacity(track.frames.len());
-    for (k, f) in track.frames.iter().enumerate() {
-        let mut m = closest_pair(&mut nn, &mut d, f.iter().copied());
-        if k + 1 < track.frames.len() {
+    let keypoints = track.frames.len();
+    let init = || (NearestNeighbours::default(), Vec::new());
+    par_map(keypoints, 2 * track.drones(), init, |(nn, d), k| {
+        let m = closest_pair(nn, d, track.frames[k].iter().copied());
+        if k + 1 < keypoints {
             let mid = (0..track.drones()).map(|i| track.midpoint(velocities, k, i));
-            m = m.min(closest_pair(&mut nn, &mut d, mid));
+            m.min(closest_pair(nn, d, mid))
+        } else {
+            m
         }
-        out.push(m);
-    }
-    out
+    })
 }
 
 /// Every limit against what was measured; `start` names frame 0 in the distance details.

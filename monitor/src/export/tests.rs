@@ -503,3 +503,21 @@ fn a_recorded_flight_is_played_only_when_it_is_whole_finite_and_clear_of_kappa()
     let last = played(&parts).expect("flown instead");
     assert!(last.contains("keypoint 3 of 4"), "{last}");
 }
+
+#[test]
+fn par_map_keeps_the_order_and_gives_each_run_its_own_state() {
+    // Enough work to be shared out over the cores where there are several.
+    let out = curve::par_map(10_000, 1000, Vec::<usize>::new, |seen, i| {
+        seen.push(i);
+        // Each run's state sees only its own contiguous run of items.
+        assert_eq!(seen.len(), i - seen[0] + 1);
+        i * i
+    });
+    assert_eq!(out, (0..10_000).map(|i| i * i).collect::<Vec<_>>());
+    // Small jobs stay on one thread, in order, with one state.
+    let out = curve::par_map(10, 1, Vec::<usize>::new, |seen, i| {
+        seen.push(i);
+        seen.len()
+    });
+    assert_eq!(out, (1..=10).collect::<Vec<_>>());
+}
