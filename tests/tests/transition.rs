@@ -294,16 +294,17 @@ fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
         assert_eq!(part["frames"][0], 0, "{part}");
         assert!(part["order"].is_array(), "{part}");
     }
-    // Episode 2 does not follow episode 0: that flight is the export's, and it says why; the
-    // flight from episode 2 into episode 1 is not in the recording either.
+    // Episode 2 does not follow episode 0, nor episode 0 episode 2: those flights are the
+    // export's, and say why. Episode 1 follows episode 0: its recorded flight is played, by
+    // the physical drones that the export's flight before it paired with episode 0's.
     let skipping = export_transition_show(
         t,
         "export-skip",
-        &["--episode", "0,2,1", "--transitions", "recorded"],
+        &["--episode", "0,2,0,1", "--transitions", "recorded"],
     );
     let why = sources(&skipping);
-    assert_eq!(why.len(), 2);
-    for ((source, because), (after, episode)) in why.iter().zip([(0, 2), (2, 1)]) {
+    assert_eq!(why.len(), 3);
+    for ((source, because), (after, episode)) in why[..2].iter().zip([(0, 2), (2, 0)]) {
         assert_eq!(source, "flown");
         let because = because.as_deref().expect("the reason");
         assert!(
@@ -313,6 +314,10 @@ fn monitor_export_flies_every_episode_of_a_transition_show_as_one_show() {
             "{because}"
         );
     }
+    assert_eq!(why[2], ("recorded".to_string(), None));
+    let parts = skipping["parts"].as_array().unwrap();
+    assert!(parts[2]["order"].is_array(), "{}", parts[2]);
+    assert_eq!(parts[3]["order"], parts[2]["order"]);
     assert!(
         skipping["notes"]
             .as_array()
