@@ -81,7 +81,8 @@ enum Cmd {
     /// cloud in the air, with pairs closer than κ: --takeoff starts the show on the ground
     /// instead, --hold holds each formation at rest, and --landing ends the show on the
     /// ground. The recorded frames play at one period; a take-off, hold, transition or landing
-    /// steps as fast as the limits allow, each step on its own.
+    /// steps as fast as the limits allow, each step on its own. A line on stderr names the
+    /// stage the export is in (not with --json).
     Export {
         /// The recording (show.mcap); several recordings make one show of several shapes, in
         /// the order given: after each shape the swarm flies to the next with ORCA-3D, each
@@ -240,6 +241,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
             hover_m: hover_height,
             lights,
             out,
+            progress: !json,
         };
         let summary = export::export(&runs, &options).map_err(genswarms_monitor::Error::from)?;
         if json {

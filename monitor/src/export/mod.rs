@@ -191,6 +191,8 @@ pub struct ExportOptions {
     pub lights: LightDesign,
     /// Output folder.
     pub out: PathBuf,
+    /// Show on stderr which stage the export is in.
+    pub progress: bool,
 }
 
 /// Errors of an export.
@@ -576,8 +578,10 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 /// recordings (1 mm at every keypoint).
 pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
+    let bar = progress(options.progress);
     let mut parts = Vec::new();
     for path in paths {
+        bar.set_message(format!("reading {}", path.display()));
         parts.extend(Part::read(path, &options.episodes, options.transitions)?);
     }
     let Some(part0) = parts.first() else {
@@ -618,7 +622,10 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
         .iter()
         .map(|p| f64::from(p.config.metrics.kappa) * scale_m)
         .fold(0.0, f64::max);
-    check_recorded_flights(&mut parts, scale_m, kappa_m);
+    if options.transitions == TransitionSource::Recorded {
+        bar.set_message("checking the recorded flights");
+        check_recorded_flights(&mut parts, scale_m, kappa_m);
+    }
     let (mut lifted, mut arrivals, offset) = place(&parts, scale_m, options.min_altitude_m);
     // The tracks hold what the files store: millimetres.
     let mut recorded: Vec<Track> = lifted
@@ -641,6 +648,7 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
         &mut arrivals,
         kappa_m,
         options,
+        &bar,
     )?;
     let (first, last) = (flights.spans[0].first, flights.spans[parts.len() - 1].last);
     let (frames, expected, phase_keypoints) = flights.assemble(&recorded, &lifted);
@@ -664,7 +672,13 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
         velocities,
         accelerations,
         segments,
-    } = Timing::of(&mut track, options, &timed);
+    } = {
+        bar.set_message(format!(
+            "timing {} keypoints to the limits",
+            track.frames.len()
+        ));
+        Timing::of(&mut track, options, &timed)
+    };
     let times_ms = track.times_ms();
     let phases: Vec<Phase> = phase_keypoints
         .iter()
@@ -754,7 +768,10 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     let profile = Profile {
         time_s: times_ms.iter().map(|&t| t as f64 / 1000.0).collect(),
         segment_ms: track.segment_ms.clone(),
-        min_distance_m: closest_pairs(&track, &velocities),
+        min_distance_m: {
+            bar.set_message("measuring the closest pairs");
+            closest_pairs(&track, &velocities)
+        },
         altitude_min_m: track.frames.iter().map(|f| lowest(f)).collect(),
         altitude_max_m: track.frames.iter().map(|f| highest(f)).collect(),
         segments: segments.clone(),
@@ -935,6 +952,7 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     let crazyswarm_path = options.out.join("crazyswarm.zip");
     // The archives are independent, and compressing them is most of their cost: one thread
     // each.
+    bar.set_message(format!("writing {}", options.out.display()));
     std::thread::scope(|scope| {
         let skyc = scope.spawn(|| {
             write_zip(&skyc_path, |f| {
@@ -964,7 +982,9 @@ pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummar
     if accelerations.is_some() {
         files.push(crazyswarm_path);
     }
+    bar.set_message("reading show.skyc back");
     round_trip(&skyc_path, &expected, &times_ms)?;
+    bar.set_message("drawing export.png");
     let figure_path = options.out.join("export.png");
     figure::draw(
         &figure_path,
@@ -1095,6 +1115,7 @@ impl Flights {
         arrivals: &mut [Frames],
         kappa_m: f64,
         options: &ExportOptions,
+        bar: &indicatif::ProgressBar,
     ) -> Result<Self, ExportError> {
         let mut flights = Self {
             takeoff: None,
@@ -1145,6 +1166,7 @@ impl Flights {
                 closest,
                 arriving: false,
             };
+            bar.set_message("flying the take-off");
             let (frames, c, hover_m) = fly(Ground::TakeOff, &recorded[0], from, None)?;
             (flights.spans[0].first, flights.takeoff, centre) =
                 (k, Some((frames, hover_m)), Some(c));
@@ -1225,6 +1247,7 @@ impl Flights {
                     ..from
                 };
                 let goals = recorded[p + 1].frames[j].clone();
+                bar.set_message(format!("flying transition {}", p + 1));
                 let (frames, _, _) = fly(Ground::Between(&goals), &recorded[p], from, None)?;
                 let Approach::Flown(why) = &parts[p + 1].approach else {
                     unreachable!("a recorded flight is played above")
@@ -1236,6 +1259,7 @@ impl Flights {
                     flown_because: why.clone(),
                 });
             } else if options.landing {
+                bar.set_message("flying the landing");
                 let (frames, _, hover_m) = fly(Ground::Land, &recorded[p], from, centre)?;
                 flights.landing = Some((frames, hover_m));
             }
@@ -1539,6 +1563,25 @@ fn fly_ground(
         }
     }
     Ok((frames, flight.centre_xy, f64::from(flight.hover_m)))
+}
+
+/// One line on stderr naming the stage the export is in, with the time spent (hidden without
+/// `show`, and where stderr is not a terminal).
+fn progress(show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    // Cleared when dropped, on success or error alike.
+    let bar = indicatif::ProgressBar::new_spinner()
+        .with_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} monitor export {spinner} {msg}",
+            )
+            .expect("a valid progress template"),
+        )
+        .with_finish(indicatif::ProgressFinish::AndClear);
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar
 }
 
 fn input(path: &Path, message: String) -> ExportError {
