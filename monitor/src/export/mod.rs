@@ -1249,14 +1249,15 @@ impl Flights {
                 let goals = recorded[p + 1].frames[j].clone();
                 bar.set_message(format!("flying transition {}", p + 1));
                 let (frames, _, _) = fly(Ground::Between(&goals), &recorded[p], from, None)?;
-                let Approach::Flown(why) = &parts[p + 1].approach else {
-                    unreachable!("a recorded flight is played above")
+                let flown_because = match &parts[p + 1].approach {
+                    Approach::Flown(why) => why.clone(),
+                    Approach::Recorded(_) => None,
                 };
                 flights.transitions.push(Flight {
                     expected: frames.clone(),
                     played: frames,
                     source: TransitionSource::Flown,
-                    flown_because: why.clone(),
+                    flown_because,
                 });
             } else if options.landing {
                 bar.set_message("flying the landing");

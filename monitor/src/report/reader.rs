@@ -157,14 +157,16 @@ impl Decoder<'_> {
     }
 }
 
-/// Reads `path`.
+/// Reads `path`, streaming: the file is read a block at a time (mcap's sans-io reader), so
+/// memory holds the decoded frames, not the file.
 pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
-    let bytes = std::fs::read(path).map_err(|e| err(path, e))?;
-    let reader = mcap::read::LinearReader::new_with_options(
-        &bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    )
-    .map_err(|e| err(path, format!("not an MCAP file ({e})")))?;
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    use std::io::Read;
+
+    let mut file = std::fs::File::open(path).map_err(|e| err(path, e))?;
+    // A recording cut short (a killed monitor) lacks the end magic.
+    let mut reader =
+        LinearReader::new_with_options(LinearReaderOptions::default().with_skip_end_magic(true));
     let mut d = Decoder {
         path,
         channels: BTreeMap::new(),
@@ -173,9 +175,23 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
         metadata: BTreeMap::new(),
     };
     let mut truncated = false;
-    for record in reader {
-        let whole = match record {
-            Ok(r) => d.record(r)?,
+    let mut records = 0usize;
+    while let Some(event) = reader.next_event() {
+        let whole = match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = file.read(reader.insert(need)).map_err(|e| err(path, e))?;
+                reader.notify_read(n);
+                continue;
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                records += 1;
+                match mcap::parse_record(opcode, data) {
+                    Ok(r) => d.record(r)?,
+                    Err(_) => false,
+                }
+            }
+            // Not even the magic and the header: not a recording.
+            Err(e) if records == 0 => return Err(err(path, format!("not an MCAP file ({e})"))),
             Err(_) => false,
         };
         if !whole {
