@@ -55,29 +55,10 @@ pub fn concat(
 mod tests {
     use super::*;
     use crate::report::read_recording;
-    use genswarms_common::planes::{Planes, to_planes};
 
     fn part(path: &Path, episode: u64, offset: f32) {
-        let mut rec = super::super::Recorder::create(path, 1_000_000).unwrap();
         let cloud = [[offset, 0.0, 0.0], [offset, 5.0, 0.0]];
-        let planes = to_planes(&cloud);
-        let still = [0.0f32; 6];
-        for tick in 0..3u32 {
-            rec.points(
-                tick as u64,
-                Planes::new(&planes, 2).unwrap(),
-                Planes::new(&still, 2).unwrap(),
-                |_| false,
-            )
-            .unwrap();
-            let m = crate::metrics::TickMetrics {
-                episode,
-                tick,
-                ..Default::default()
-            };
-            rec.metrics(tick as u64, &m).unwrap();
-        }
-        rec.finish().unwrap();
+        crate::record::write_test_recording(path, episode, 3, |_| cloud.to_vec());
     }
 
     #[test]

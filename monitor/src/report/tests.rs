@@ -146,39 +146,17 @@ fn runs_are_named_by_their_file_with_as_many_folders_as_tell_them_apart() {
     assert_eq!(run_names(&[p("/tmp/run/show.mcap")]), ["show"]);
 }
 
-/// A recording of `ticks` ticks of 50 drones, each tick its own frame, flushed as the monitor
-/// writes it.
-fn write_recording(path: &Path, ticks: u32) {
-    use genswarms_common::planes::{Planes, to_planes};
-    let mut rec = crate::record::Recorder::create(path, 1_000_000).unwrap();
-    let still = [0.0f32; 150];
-    for tick in 0..ticks {
-        let cloud: Vec<[f32; 3]> = (0..50)
-            .map(|i| [i as f32, tick as f32, 0.5 * i as f32])
-            .collect();
-        let planes = to_planes(&cloud);
-        rec.points(
-            tick as u64,
-            Planes::new(&planes, 50).unwrap(),
-            Planes::new(&still, 50).unwrap(),
-            |_| false,
-        )
-        .unwrap();
-        let m = crate::metrics::TickMetrics {
-            tick,
-            ..Default::default()
-        };
-        rec.metrics(tick as u64, &m).unwrap();
-    }
-    rec.finish().unwrap();
-}
-
 #[test]
 fn a_recording_cut_anywhere_reads_back_as_a_prefix_of_its_frames() {
     let dir = std::env::temp_dir().join(format!("gs-cut-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let whole_path = dir.join("whole.mcap");
-    write_recording(&whole_path, 40);
+    // 40 ticks of 50 drones.
+    crate::record::write_test_recording(&whole_path, 0, 40, |tick| {
+        (0..50)
+            .map(|i| [i as f32, tick as f32, 0.5 * i as f32])
+            .collect()
+    });
     let whole = read_recording(&whole_path).unwrap();
     assert!(!whole.truncated);
     let frames = &whole.episodes[0].frames;
