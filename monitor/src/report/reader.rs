@@ -38,7 +38,8 @@ pub struct Recording {
     pub metadata: BTreeMap<String, String>,
     /// Episodes in recording order.
     pub episodes: Vec<EpisodeFrames>,
-    /// Whether the file ended early (its tail could not be read).
+    /// Whether the file was cut short: its tail could not be read, or it ends without the
+    /// footer that a finished recording has.
     pub truncated: bool,
 }
 
@@ -84,6 +85,8 @@ struct Decoder<'p> {
     /// Episode, tick and the part of the show it belongs to, per metrics message.
     ticks: Vec<(u64, u64, Part)>,
     metadata: BTreeMap<String, String>,
+    /// Whether the file's footer was read: a recording without one was cut short.
+    footer: bool,
 }
 
 impl Decoder<'_> {
@@ -127,8 +130,8 @@ impl Decoder<'_> {
         Ok(())
     }
 
-    /// Handles one record; `Ok(false)` when the data ends here (a damaged tail).
-    fn record(&mut self, record: mcap::records::Record<'_>) -> Result<bool, ReadError> {
+    /// Handles one record (the reader opens the chunks and hands over what they hold).
+    fn record(&mut self, record: mcap::records::Record<'_>) -> Result<(), ReadError> {
         use mcap::records::Record;
         match record {
             Record::Channel(c) => {
@@ -136,24 +139,10 @@ impl Decoder<'_> {
             }
             Record::Message { header, data } => self.message(header.channel_id, &data)?,
             Record::Metadata(m) if m.name == "genswarms" => self.metadata = m.metadata,
-            Record::Chunk { header, data } => {
-                let Ok(inner) = mcap::read::ChunkReader::new(header, &data) else {
-                    return Ok(false);
-                };
-                for r in inner {
-                    match r {
-                        Ok(r) => {
-                            if !self.record(r)? {
-                                return Ok(false);
-                            }
-                        }
-                        Err(_) => return Ok(false),
-                    }
-                }
-            }
+            Record::Footer(_) => self.footer = true,
             _ => {}
         }
-        Ok(true)
+        Ok(())
     }
 }
 
@@ -173,6 +162,7 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
         clouds: Vec::new(),
         ticks: Vec::new(),
         metadata: BTreeMap::new(),
+        footer: false,
     };
     let mut truncated = false;
     let mut records = 0usize;
@@ -186,7 +176,10 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 records += 1;
                 match mcap::parse_record(opcode, data) {
-                    Ok(r) => d.record(r)?,
+                    Ok(r) => {
+                        d.record(r)?;
+                        true
+                    }
                     Err(_) => false,
                 }
             }
@@ -199,11 +192,13 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
             break;
         }
     }
+    // A file cut between two records (a monitor killed right after a flush) reads to its end
+    // without an error, but lacks the footer.
     let mut rec = Recording {
         path: path.to_path_buf(),
         metadata: std::mem::take(&mut d.metadata),
         episodes: Vec::new(),
-        truncated,
+        truncated: truncated || !d.footer,
     };
     // A cloud is complete with its metrics message (written right after it).
     let n = d.clouds.len().min(d.ticks.len());

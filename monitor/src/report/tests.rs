@@ -165,7 +165,11 @@ fn a_recording_cut_anywhere_reads_back_as_a_prefix_of_its_frames() {
     let bytes = std::fs::read(&whole_path).unwrap();
     let cut_path = dir.join("cut.mcap");
     let mut last = 0;
-    for cut in (0..bytes.len()).step_by(97) {
+    // Every 97th byte, and each byte of the file's last 40: its footer and closing magic.
+    let cuts = (0..bytes.len())
+        .step_by(97)
+        .chain(bytes.len() - 40..bytes.len());
+    for cut in cuts {
         std::fs::write(&cut_path, &bytes[..cut]).unwrap();
         match read_recording(&cut_path) {
             // Too short for one whole frame: an error naming the file.
@@ -174,8 +178,16 @@ fn a_recording_cut_anywhere_reads_back_as_a_prefix_of_its_frames() {
                 assert_eq!(last, 0, "a longer cut lost frames at byte {cut}");
             }
             Ok(rec) => {
-                assert!(rec.truncated, "cut at byte {cut} of {}", bytes.len());
                 let got = &rec.episodes[0].frames;
+                // Only a cut within the closing magic, after the footer, loses nothing.
+                let whole = cut + 8 >= bytes.len();
+                assert!(
+                    rec.truncated != whole && (rec.truncated || got.len() == 40),
+                    "cut at byte {cut} of {}: truncated {}, {} frames",
+                    bytes.len(),
+                    rec.truncated,
+                    got.len()
+                );
                 assert!(got.len() >= last, "fewer frames at a longer cut ({cut})");
                 assert_eq!(got[..], frames[..got.len()], "cut at byte {cut}");
                 last = got.len();
