@@ -21,6 +21,7 @@ Exit code 0 when nothing is wrong, 1 otherwise, 2 on bad usage.
 import argparse
 import base64
 import csv
+import functools
 import io
 import json
 import sys
@@ -38,15 +39,15 @@ OPCODES = {
 }
 
 
-def recorded_frames(path, episode, flight=False):
-    """Positions of every frame of `episode`, in recording order, and the show config; with
-    `flight`, of transition mode's recorded flight into it instead."""
-    frames, ticks = [], []
+@functools.lru_cache(maxsize=None)
+def decoded(path):
+    """Every recorded cloud of `path` with its (episode, kind), and the show config; read once
+    per file, however many parts and flights come from it."""
     with open(path, "rb") as f:
         meta = next(m for m in make_reader(f).iter_metadata() if m.name == "genswarms")
         config = tomllib.loads(meta.metadata["config_toml"])
+    clouds, ticks = [], []
     with open(path, "rb") as f:
-        clouds = []
         for _, channel, message in make_reader(f).iter_messages(
                 topics=["/swarm/points", "/swarm/metrics"], log_time_order=False):
             doc = json.loads(message.data)
@@ -59,12 +60,17 @@ def recorded_frames(path, episode, flight=False):
                 kind = ("flight" if doc.get("transition", False) else
                         "hold" if doc.get("hold", False) else "frame")
                 ticks.append((doc["episode"], kind))
+    return list(zip(clouds, ticks)), config
+
+
+def recorded_frames(path, episode, flight=False):
+    """Positions of every frame of `episode`, in recording order, and the show config; with
+    `flight`, of transition mode's recorded flight into it instead."""
+    clouds, config = decoded(str(path))
     # Transition mode's flights into an episode and its held final frames are not part of its
     # frames.
     wanted = "flight" if flight else "frame"
-    for cloud, (ep, kind) in zip(clouds, ticks):
-        if ep == episode and kind == wanted:
-            frames.append(cloud)
+    frames = [cloud for cloud, (ep, kind) in clouds if ep == episode and kind == wanted]
     return np.stack(frames) if frames else np.zeros((0, 0, 3)), config
 
 

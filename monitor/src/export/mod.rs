@@ -1185,14 +1185,21 @@ impl Flights {
             } else {
                 "hold"
             };
+            // A recorded flight leaves the last frame (checked clear with it); a flown one the
+            // last frame without pairs closer than κ.
             let playing = next && matches!(parts[p + 1].approach, Approach::Recorded(_));
+            let (k, closest) = if playing {
+                (n - 1, f64::INFINITY)
+            } else {
+                clear_frame(&recorded[p], kappa_m, (0..n).rev())
+                    .ok_or_else(|| no_formation(p, leave))?
+            };
+            let span = &mut flights.spans[p];
+            span.last = k;
+            if holding {
+                span.hold = Some(k.saturating_sub(BRAKING_SEGMENTS).max(span.first));
+            }
             if playing {
-                // The recorded flight leaves the last frame (checked clear with it).
-                let span = &mut flights.spans[p];
-                span.last = n - 1;
-                if holding {
-                    span.hold = Some((n - 1).saturating_sub(BRAKING_SEGMENTS).max(span.first));
-                }
                 flights.transitions.push(Self::play(
                     p,
                     &flights.spans[p],
@@ -1203,13 +1210,6 @@ impl Flights {
                 flights.spans[p + 1].first = 0;
                 flights.spans[p + 1].order = flights.spans[p].order.clone();
                 continue;
-            }
-            let (k, closest) = clear_frame(&recorded[p], kappa_m, (0..n).rev())
-                .ok_or_else(|| no_formation(p, leave))?;
-            let span = &mut flights.spans[p];
-            span.last = k;
-            if holding {
-                span.hold = Some(k.saturating_sub(BRAKING_SEGMENTS).max(span.first));
             }
             // After a hold the drones set off at rest.
             let from = Formation {
@@ -1741,21 +1741,25 @@ fn whole_episode<'a>(
             ),
         ));
     }
-    for (k, f) in ep.frames.iter().enumerate() {
-        if f.len() != drones {
-            return Err(input(
-                path,
-                format!("frame {k} has {} of {drones} drones", f.len()),
-            ));
-        }
-        if let Some(i) = f.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
-            return Err(input(
-                path,
-                format!("drone {i} is not finite at frame {k}: {:?}", f[i]),
-            ));
-        }
+    if let Some((k, fault)) = ep
+        .frames
+        .iter()
+        .enumerate()
+        .find_map(|(k, f)| frame_fault(f, drones).map(|fault| (k, fault)))
+    {
+        return Err(input(path, format!("frame {k} {fault}")));
     }
     Ok(ep)
+}
+
+/// What keeps a recorded frame out of a show: fewer or more than `drones` drones, or a
+/// position that is not finite.
+fn frame_fault(f: &[[f32; 3]], drones: usize) -> Option<String> {
+    if f.len() != drones {
+        return Some(format!("has {} of {drones} drones", f.len()));
+    }
+    let i = f.iter().position(|p| p.iter().any(|c| !c.is_finite()))?;
+    Some(format!("has drone {i} at {:?}, not finite", f[i]))
 }
 
 fn lowest(f: &[[f64; 3]]) -> f64 {
@@ -1822,14 +1826,8 @@ fn check_recorded_flights(parts: &mut [Part], scale_m: f64, kappa_m: f64) {
             .chain(flight)
             .chain(part.frames.first());
         let why = frames.enumerate().find_map(|(j, f)| {
-            if f.len() != drones {
-                return Some(format!(
-                    "has {} of {drones} drones at its keypoint {j}",
-                    f.len()
-                ));
-            }
-            if let Some(i) = f.iter().position(|q| q.iter().any(|c| !c.is_finite())) {
-                return Some(format!("has drone {i} at {:?}, at its keypoint {j}", f[i]));
+            if let Some(fault) = frame_fault(f, drones) {
+                return Some(format!("{fault} at its keypoint {j}"));
             }
             let scaled = f.iter().map(|q| q.map(|c| f64::from(c) * factor));
             let closest = closest_pair(&mut nn, &mut d, scaled);
