@@ -30,7 +30,7 @@ use genswarms_common::config::{
 use genswarms_common::episode::show_to_model;
 use genswarms_common::points;
 use genswarms_monitor::record::concat::concat;
-use genswarms_monitor::report::{self, ReportOptions, RunReport, Stat, read_recording};
+use genswarms_monitor::report::{self, ReportOptions, RunReport, Stat, read_episodes};
 
 use crate::data::{self, Category, ScaleMode, Selection, Split};
 use crate::network::WeightsProvenance;
@@ -560,15 +560,20 @@ fn fly_run(
                 r
             }
         };
-        let rec = read_recording(&part_mcap).map_err(|e| io(&part_mcap, e))?;
-        for ep in &rec.episodes {
-            let last = ep.frames.last().expect("an episode has frames");
+        // Each episode's final shape, one episode in memory at a time.
+        read_episodes(&part_mcap, |_, ep| {
+            let last = ep.frames.last().ok_or_else(|| report::reader::ReadError {
+                path: part_mcap.clone(),
+                message: format!("episode {} holds no frame", ep.episode),
+            })?;
             finals.push(
                 last.iter()
                     .map(|p| show_to_model(*p, config.metrics.scale_m))
                     .collect(),
             );
-        }
+            Ok::<_, report::reader::ReadError>(())
+        })
+        .map_err(|e| io(&part_mcap, e))?;
         part_mcaps.push(part_mcap);
         records.push(record);
         bar.set_position(first + count as u64);

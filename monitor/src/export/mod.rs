@@ -33,7 +33,7 @@ use genswarms_common::nearest::NearestNeighbours;
 use genswarms_navigator::ground::{self, GroundOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
-use crate::report::{nearest_distances, read_recording};
+use crate::report::{nearest_distances, read_episodes};
 use lights::LightDesign;
 
 pub use curve::{
@@ -1626,7 +1626,31 @@ impl Part {
         episodes: &Episodes,
         transitions: TransitionSource,
     ) -> Result<Vec<Self>, ExportError> {
-        let mut rec = read_recording(path)?;
+        // Streamed: only the chosen episodes keep their frames; the others leave their number
+        // (for the recording's order and for errors).
+        let mut kept = Vec::new();
+        let info = read_episodes(path, |_, ep| {
+            let chosen = match episodes {
+                Episodes::First => kept.is_empty(),
+                Episodes::These(list) => list.contains(&ep.episode),
+                Episodes::All => true,
+            };
+            kept.push(if chosen {
+                ep
+            } else {
+                EpisodeFrames {
+                    episode: ep.episode,
+                    ..EpisodeFrames::default()
+                }
+            });
+            Ok::<_, ExportError>(())
+        })?;
+        let mut rec = Recording {
+            path: info.path,
+            metadata: info.metadata,
+            episodes: kept,
+            truncated: info.truncated,
+        };
         let config = ShowConfig::from_toml(
             rec.metadata.get("config_toml").map_or("", String::as_str),
             path,

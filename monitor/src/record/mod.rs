@@ -16,15 +16,29 @@ pub(crate) fn write_test_recording(
     ticks: u32,
     cloud: impl Fn(u32) -> Vec<[f32; 3]>,
 ) {
-    use genswarms_common::planes::{Planes, to_planes};
     let mut rec = Recorder::create(path, 1_000_000).unwrap();
+    write_test_frames(&mut rec, episode, 0, ticks, cloud);
+    rec.finish().unwrap();
+}
+
+/// Writes `ticks` frames of episode `episode` for tests, from frame number `first` on.
+#[cfg(test)]
+pub(crate) fn write_test_frames(
+    rec: &mut Recorder,
+    episode: u64,
+    first: u64,
+    ticks: u32,
+    cloud: impl Fn(u32) -> Vec<[f32; 3]>,
+) {
+    use genswarms_common::planes::{Planes, to_planes};
     for tick in 0..ticks {
         let positions = cloud(tick);
         let m = positions.len();
         let planes = to_planes(&positions);
         let still = vec![0.0f32; 3 * m];
+        let frame = first + tick as u64;
         rec.points(
-            tick as u64,
+            frame,
             Planes::new(&planes, m).unwrap(),
             Planes::new(&still, m).unwrap(),
             |_| false,
@@ -35,7 +49,6 @@ pub(crate) fn write_test_recording(
             tick,
             ..Default::default()
         };
-        rec.metrics(tick as u64, &metrics).unwrap();
+        rec.metrics(frame, &metrics).unwrap();
     }
-    rec.finish().unwrap();
 }

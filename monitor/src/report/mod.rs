@@ -22,7 +22,7 @@ use genswarms_common::planes::{Planes, to_planes};
 use crate::metrics::quality::{Cloud, quality};
 use crate::metrics::smoothness::smoothness_of;
 
-pub use reader::{EpisodeFrames, Recording, read_recording};
+pub use reader::{EpisodeFrames, Recording, RecordingInfo, read_episodes, read_recording};
 
 /// Errors of a report.
 #[derive(Debug, thiserror::Error)]
@@ -379,67 +379,77 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
     let names = run_names(paths);
     let mut rows = Vec::new();
     for (path, name) in paths.iter().zip(names) {
-        let rec = read_recording(path)?;
-        let config_toml = rec.metadata.get("config_toml").cloned().unwrap_or_default();
-        let config = ShowConfig::from_toml(&config_toml, path).unwrap_or_else(|e| {
-            log::warn!(
-                "{}: no usable config in the metadata ({e}); paper defaults",
-                path.display()
-            );
-            ShowConfig::default()
-        });
-        let profile = options.profile.unwrap_or(config.profile);
-        let show_kappa = config.metrics.kappa * config.metrics.scale_m;
-        let mut kappa_m = show_kappa;
-        let mut metrics = Vec::with_capacity(rec.episodes.len());
-        for e in &rec.episodes {
-            let (frames, k) = profile_frames(e, profile, show_kappa);
+        // One episode at a time: what the row needs of each is its metrics, its final shape
+        // and, for the figures, the first episode and the first flight between two.
+        let mut run: Option<(ShowConfig, Profile, f32)> = None;
+        let mut kappa_m = 0.0;
+        let mut metrics = Vec::new();
+        let mut finals: Vec<Cloud> = Vec::new();
+        let mut figs = Vec::new();
+        let mut last_frame: Option<Vec<[f32; 3]>> = None;
+        let mut drew_flight = false;
+        let info = read_episodes(path, |metadata, ep| {
+            let (config, profile, show_kappa) = run.get_or_insert_with(|| {
+                let toml = metadata.get("config_toml").map_or("", String::as_str);
+                let config = ShowConfig::from_toml(toml, path).unwrap_or_else(|e| {
+                    log::warn!(
+                        "{}: no usable config in the metadata ({e}); paper defaults",
+                        path.display()
+                    );
+                    ShowConfig::default()
+                });
+                let profile = options.profile.unwrap_or(config.profile);
+                let show_kappa = config.metrics.kappa * config.metrics.scale_m;
+                (config, profile, show_kappa)
+            });
+            let (frames, k) = profile_frames(&ep, *profile, *show_kappa);
             kappa_m = k;
-            metrics.push(episode_metrics(&frames, k));
-        }
+            let m = episode_metrics(&frames, k);
+            if options.figures && metrics.is_empty() {
+                figs = figures::run_figures(&options.out, &name, &ep, &m, *show_kappa as f64)?;
+            }
+            metrics.push(m);
+            // The first transition flight, from the end of the episode before it.
+            if options.figures
+                && !drew_flight
+                && !ep.transition.is_empty()
+                && let Some(from) = &last_frame
+            {
+                drew_flight = true;
+                figs.extend(figures::transition_figure(&options.out, &name, from, &ep)?);
+            }
+            if references.is_some()
+                && let Some(f) = ep.frames.last()
+            {
+                let model: Vec<[f32; 3]> = f
+                    .iter()
+                    .map(|p| show_to_model(*p, config.metrics.scale_m))
+                    .collect();
+                finals.push(quality_cloud(&model));
+            }
+            last_frame = ep.frames.last().cloned();
+            Ok::<_, ReportError>(())
+        })?;
+        let (config, profile, _) = run.expect("read_episodes hands over at least one episode");
         let stat = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
             Stat::of(&metrics.iter().map(f).collect::<Vec<_>>())
         };
         let (mut cov, mut mmd, mut nna) = (None, None, None);
         if let Some(refs) = &references {
-            let finals: Vec<Cloud> = rec
-                .episodes
-                .iter()
-                .filter_map(|e| e.frames.last())
-                .map(|f| {
-                    let model: Vec<[f32; 3]> = f
-                        .iter()
-                        .map(|p| show_to_model(*p, config.metrics.scale_m))
-                        .collect();
-                    quality_cloud(&model)
-                })
-                .collect();
             let q = quality(&finals, refs, options.nna, threads);
             (cov, mmd, nna) = (Some(q.cov), Some(q.mmd), q.nna);
         }
-        let mut figs = Vec::new();
-        if options.figures
-            && let (Some(ep), Some(m)) = (rec.episodes.first(), metrics.first())
-        {
-            figs = figures::run_figures(&options.out, &name, ep, m, show_kappa as f64)?;
-        }
-        // The first transition flight, from the end of the episode before it.
-        let flight = rec
-            .episodes
-            .windows(2)
-            .find(|w| !w[1].transition.is_empty());
-        if options.figures
-            && let Some([before, ep]) = flight
-            && let Some(from) = before.frames.last()
-        {
-            figs.extend(figures::transition_figure(&options.out, &name, from, ep)?);
-        }
+        let config_toml = info
+            .metadata
+            .get("config_toml")
+            .cloned()
+            .unwrap_or_default();
         rows.push(RunReport {
             method: method_of(&config),
             metrics_profile: format!("{profile:?}").to_lowercase(),
             path: path.clone(),
-            episodes: rec.episodes.len(),
-            truncated: rec.truncated,
+            episodes: metrics.len(),
+            truncated: info.truncated,
             traj: stat(&|m| m.traj),
             fin: stat(&|m| m.fin),
             init: stat(&|m| m.init),
@@ -455,7 +465,11 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             mmd,
             nna,
             kappa_m: kappa_m as f64,
-            config_hash: rec.metadata.get("config_hash").cloned().unwrap_or_default(),
+            config_hash: info
+                .metadata
+                .get("config_hash")
+                .cloned()
+                .unwrap_or_default(),
             config_toml,
             figures: figs,
             name,

@@ -2,7 +2,7 @@
 //! drones' positions at every tick (from `/swarm/points`, paired with `/swarm/metrics` for the
 //! episode and tick). A truncated file (a killed monitor) is read up to its last whole record.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 
 use base64::Engine;
@@ -77,14 +77,23 @@ fn decode_points(doc: &serde_json::Value) -> Option<Vec<[f32; 3]>> {
     )
 }
 
-/// Collects what a report needs from a stream of records.
+/// Turns a stream of records into episodes, handing each one over as soon as a frame of the
+/// next episode (or the end of the file) shows it is complete.
 struct Decoder<'p> {
     path: &'p Path,
     channels: BTreeMap<u16, String>,
-    clouds: Vec<Vec<[f32; 3]>>,
+    /// Clouds and metrics messages not yet paired: a cloud is complete with its metrics
+    /// message (written right after it), so the n-th of each belong together.
+    clouds: VecDeque<Vec<[f32; 3]>>,
     /// Episode, tick and the part of the show it belongs to, per metrics message.
-    ticks: Vec<(u64, u64, Part)>,
+    ticks: VecDeque<(u64, u64, Part)>,
+    /// The episode being read.
+    current: Option<EpisodeFrames>,
+    /// Episodes read whole, not yet handed over.
+    done: Vec<EpisodeFrames>,
     metadata: BTreeMap<String, String>,
+    /// Whether a `genswarms` metadata record was read: episodes wait for it.
+    has_metadata: bool,
     /// Whether the file's footer was read: a recording without one was cut short.
     footer: bool,
 }
@@ -108,7 +117,7 @@ impl Decoder<'_> {
                     "a /swarm/points message is not a valid point cloud",
                 )
             })?;
-            self.clouds.push(cloud);
+            self.clouds.push_back(cloud);
         } else {
             let (Some(e), Some(t)) = (doc["episode"].as_u64(), doc["tick"].as_u64()) else {
                 return Err(err(
@@ -125,9 +134,34 @@ impl Decoder<'_> {
             } else {
                 Part::Trajectory
             };
-            self.ticks.push((e, t, part));
+            self.ticks.push_back((e, t, part));
+        }
+        while !self.clouds.is_empty() && !self.ticks.is_empty() {
+            let cloud = self.clouds.pop_front().expect("not empty");
+            let tick = self.ticks.pop_front().expect("not empty");
+            self.frame(cloud, tick);
         }
         Ok(())
+    }
+
+    /// Files one complete frame under its episode.
+    fn frame(&mut self, cloud: Vec<[f32; 3]>, (episode, tick, part): (u64, u64, Part)) {
+        if self.current.as_ref().is_some_and(|e| e.episode != episode) {
+            self.done.extend(self.current.take());
+        }
+        let ep = self.current.get_or_insert_with(|| EpisodeFrames {
+            episode,
+            ..EpisodeFrames::default()
+        });
+        match part {
+            Part::Transition => ep.transition.push(cloud),
+            // Copies of the last frame: nothing a reader needs that `frames` lacks.
+            Part::Hold => {}
+            Part::Trajectory => {
+                ep.ticks.push(tick);
+                ep.frames.push(cloud);
+            }
+        }
     }
 
     /// Handles one record (the reader opens the chunks and hands over what they hold).
@@ -138,7 +172,10 @@ impl Decoder<'_> {
                 self.channels.insert(c.id, c.topic.clone());
             }
             Record::Message { header, data } => self.message(header.channel_id, &data)?,
-            Record::Metadata(m) if m.name == "genswarms" => self.metadata = m.metadata,
+            Record::Metadata(m) if m.name == "genswarms" => {
+                self.metadata = m.metadata;
+                self.has_metadata = true;
+            }
             Record::Footer(_) => self.footer = true,
             _ => {}
         }
@@ -146,9 +183,31 @@ impl Decoder<'_> {
     }
 }
 
-/// Reads `path`, streaming: the file is read a block at a time (mcap's sans-io reader), so
-/// memory holds the decoded frames, not the file.
-pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
+/// What a recording holds besides its frames.
+#[derive(Debug, Clone, Default)]
+pub struct RecordingInfo {
+    /// The file.
+    pub path: PathBuf,
+    /// The `genswarms` metadata (config_toml, config_hash, genswarms_version, git_revision).
+    pub metadata: BTreeMap<String, String>,
+    /// Episodes read (whole or, the last of a file cut short, in part).
+    pub episodes: usize,
+    /// Whether the file was cut short: its tail could not be read, or it ends without the
+    /// footer that a finished recording has.
+    pub truncated: bool,
+}
+
+/// Reads `path`, streaming, and hands `visit` each episode, in recording order, with the
+/// recording's metadata, as soon as the episode is read whole. The file is read a block at a
+/// time (mcap's sans-io reader), so memory holds one episode's frames, not the file or the
+/// recording: a 607-episode recording reads in the memory of one episode. An episode read
+/// before the metadata record (every genswarms recording writes it first) waits for it, or for
+/// the end of the file. The last episode of a file cut short is handed over as far as it was
+/// recorded. A file with no complete frame is an error.
+pub fn read_episodes<E: From<ReadError>>(
+    path: &Path,
+    mut visit: impl FnMut(&BTreeMap<String, String>, EpisodeFrames) -> Result<(), E>,
+) -> Result<RecordingInfo, E> {
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
     use std::io::Read;
 
@@ -159,13 +218,17 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
     let mut d = Decoder {
         path,
         channels: BTreeMap::new(),
-        clouds: Vec::new(),
-        ticks: Vec::new(),
+        clouds: VecDeque::new(),
+        ticks: VecDeque::new(),
+        current: None,
+        done: Vec::new(),
         metadata: BTreeMap::new(),
+        has_metadata: false,
         footer: false,
     };
     let mut truncated = false;
     let mut records = 0usize;
+    let mut episodes = 0usize;
     while let Some(event) = reader.next_event() {
         let whole = match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
@@ -184,44 +247,54 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
                 }
             }
             // Not even the magic and the header: not a recording.
-            Err(e) if records == 0 => return Err(err(path, format!("not an MCAP file ({e})"))),
+            Err(e) if records == 0 => {
+                return Err(err(path, format!("not an MCAP file ({e})")).into());
+            }
             Err(_) => false,
         };
         if !whole {
             truncated = true;
             break;
         }
-    }
-    // A file cut between two records (a monitor killed right after a flush) reads to its end
-    // without an error, but lacks the footer.
-    let mut rec = Recording {
-        path: path.to_path_buf(),
-        metadata: std::mem::take(&mut d.metadata),
-        episodes: Vec::new(),
-        truncated: truncated || !d.footer,
-    };
-    // A cloud is complete with its metrics message (written right after it).
-    let n = d.clouds.len().min(d.ticks.len());
-    for (cloud, (episode, tick, part)) in d.clouds.into_iter().take(n).zip(d.ticks) {
-        if rec.episodes.last().is_none_or(|e| e.episode != episode) {
-            rec.episodes.push(EpisodeFrames {
-                episode,
-                ..EpisodeFrames::default()
-            });
-        }
-        let ep = rec.episodes.last_mut().expect("pushed above");
-        match part {
-            Part::Transition => ep.transition.push(cloud),
-            // Copies of the last frame: nothing a reader needs that `frames` lacks.
-            Part::Hold => {}
-            Part::Trajectory => {
-                ep.ticks.push(tick);
-                ep.frames.push(cloud);
+        if d.has_metadata {
+            for ep in d.done.drain(..) {
+                episodes += 1;
+                visit(&d.metadata, ep)?;
             }
         }
     }
-    if rec.episodes.is_empty() {
-        return Err(err(path, "the recording holds no complete frame"));
+    // The episode being read at the end (a cloud without its metrics message was cut off and
+    // is left out).
+    d.done.extend(d.current.take());
+    for ep in d.done.drain(..) {
+        episodes += 1;
+        visit(&d.metadata, ep)?;
     }
-    Ok(rec)
+    if episodes == 0 {
+        return Err(err(path, "the recording holds no complete frame").into());
+    }
+    // A file cut between two records (a monitor killed right after a flush) reads to its end
+    // without an error, but lacks the footer.
+    Ok(RecordingInfo {
+        path: path.to_path_buf(),
+        metadata: d.metadata,
+        episodes,
+        truncated: truncated || !d.footer,
+    })
+}
+
+/// Reads every episode of `path` into memory (see [`read_episodes`], which reads one at a
+/// time).
+pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
+    let mut episodes = Vec::new();
+    let info = read_episodes(path, |_, ep| {
+        episodes.push(ep);
+        Ok::<_, ReadError>(())
+    })?;
+    Ok(Recording {
+        path: info.path,
+        metadata: info.metadata,
+        episodes,
+        truncated: info.truncated,
+    })
 }

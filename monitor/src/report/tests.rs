@@ -200,3 +200,59 @@ fn a_recording_cut_anywhere_reads_back_as_a_prefix_of_its_frames() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn episodes_stream_out_one_at_a_time_in_order_with_the_metadata() {
+    let dir = std::env::temp_dir().join(format!("gs-stream-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("three.mcap");
+    let cloud = |e: u64| move |t: u32| vec![[e as f32, t as f32, 0.0], [e as f32, 0.0, 5.0]];
+    let mut rec = crate::record::Recorder::create(&path, 1_000_000).unwrap();
+    crate::record::write_test_frames(&mut rec, 0, 0, 4, cloud(0));
+    crate::record::write_test_frames(&mut rec, 1, 4, 4, cloud(1));
+    // Written after two episodes (genswarms writes it first): they wait for it.
+    let meta = std::collections::BTreeMap::from([("config_toml".into(), "steps = 3".into())]);
+    rec.metadata("genswarms", meta).unwrap();
+    crate::record::write_test_frames(&mut rec, 2, 8, 3, cloud(2));
+    rec.finish().unwrap();
+
+    let mut seen = Vec::new();
+    let info = read_episodes(&path, |metadata, ep| {
+        assert_eq!(
+            metadata["config_toml"], "steps = 3",
+            "episode {}",
+            ep.episode
+        );
+        seen.push(ep);
+        Ok::<_, reader::ReadError>(())
+    })
+    .unwrap();
+    assert_eq!((info.episodes, info.truncated), (3, false));
+    let numbers: Vec<u64> = seen.iter().map(|e| e.episode).collect();
+    assert_eq!(numbers, [0, 1, 2]);
+    assert_eq!(seen[1].ticks, [0, 1, 2, 3]);
+    assert_eq!(seen[2].frames.len(), 3);
+    assert_eq!(seen[2].frames[2][0], [2.0, 2.0, 0.0]);
+    let whole = read_recording(&path).unwrap();
+    assert_eq!(whole.episodes.len(), 3);
+    for (a, b) in whole.episodes.iter().zip(&seen) {
+        assert_eq!(
+            (a.episode, &a.ticks, &a.frames),
+            (b.episode, &b.ticks, &b.frames)
+        );
+    }
+
+    // A visitor's error ends the read, and is what the read returns.
+    let mut visits = 0;
+    let e = read_episodes(&path, |_, ep| {
+        visits += 1;
+        Err(reader::ReadError {
+            path: path.clone(),
+            message: format!("stop at episode {}", ep.episode),
+        })
+    })
+    .expect_err("the visitor stops it");
+    assert_eq!(visits, 1);
+    assert!(e.to_string().ends_with("stop at episode 0"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
