@@ -28,6 +28,7 @@ pub mod figures;
 pub mod live;
 pub mod metrics;
 pub mod node;
+mod progress;
 pub mod record;
 pub mod report;
 

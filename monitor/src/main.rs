@@ -40,9 +40,11 @@ enum Cmd {
     /// x/y/z over time, trajectories coloured by time, collisions and speed over time; and
     /// transition mode's first flight between episodes, when the show has one).
     ///
-    /// Reads only the files; runs are rows, labelled by file name, with as many of its folders
-    /// in front as it takes to tell runs apart (out/a/show.mcap and out/b/show.mcap: a-show,
-    /// b-show), which also name their figures.
+    /// Reads only the files, one episode at a time (memory holds one episode, however long
+    /// the recording); runs are rows, labelled by file name, with as many of its folders in
+    /// front as it takes to tell runs apart (out/a/show.mcap and out/b/show.mcap: a-show,
+    /// b-show), which also name their figures. A line on stderr names the recording and
+    /// episode being read (not with --json).
     Report {
         /// Recordings (show.mcap files)
         #[arg(required = true, value_name = "RUN.mcap")]
@@ -268,6 +270,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
             nna,
             out: out.clone(),
             figures: !no_figures,
+            progress: !json,
         };
         let rows = report::report(&runs, &options).map_err(genswarms_monitor::Error::from)?;
         if json {

@@ -367,6 +367,7 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
             nna: options.nna,
             out: report_dir.clone(),
             figures: options.figures,
+            progress: false,
         },
     )
     .map_err(|e| io(&report_dir, e))?;

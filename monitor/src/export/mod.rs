@@ -578,7 +578,7 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 /// recordings (1 mm at every keypoint).
 pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
-    let bar = progress(options.progress);
+    let bar = crate::progress::stage_line(options.progress, "monitor export");
     let mut parts = Vec::new();
     for path in paths {
         bar.set_message(format!("reading {}", path.display()));
@@ -1564,25 +1564,6 @@ fn fly_ground(
         }
     }
     Ok((frames, flight.centre_xy, f64::from(flight.hover_m)))
-}
-
-/// One line on stderr naming the stage the export is in, with the time spent (hidden without
-/// `show`, and where stderr is not a terminal).
-fn progress(show: bool) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    // Cleared when dropped, on success or error alike.
-    let bar = indicatif::ProgressBar::new_spinner()
-        .with_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} monitor export {spinner} {msg}",
-            )
-            .expect("a valid progress template"),
-        )
-        .with_finish(indicatif::ProgressFinish::AndClear);
-    bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    bar
 }
 
 fn input(path: &Path, message: String) -> ExportError {

@@ -302,6 +302,8 @@ pub struct ReportOptions {
     pub out: PathBuf,
     /// Draw figures.
     pub figures: bool,
+    /// A line on stderr naming the recording and episode being read.
+    pub progress: bool,
 }
 
 /// A name per run, for its row and its figures' files: the file's stem (`show` for
@@ -377,8 +379,9 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
     };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let names = run_names(paths);
+    let bar = crate::progress::stage_line(options.progress, "monitor report");
     let mut rows = Vec::new();
-    for (path, name) in paths.iter().zip(names) {
+    for (n, (path, name)) in paths.iter().zip(names).enumerate() {
         // One episode at a time: what the row needs of each is its metrics, its final shape
         // and, for the figures, the first episode and the first flight between two.
         let mut run: Option<(ShowConfig, Profile, f32)> = None;
@@ -388,6 +391,12 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         let mut figs = Vec::new();
         let mut last_frame: Option<Vec<[f32; 3]>> = None;
         let mut drew_flight = false;
+        let of = if paths.len() > 1 {
+            format!(" ({} of {})", n + 1, paths.len())
+        } else {
+            String::new()
+        };
+        bar.set_message(format!("reading {}{of}", path.display()));
         let info = read_episodes(path, |metadata, ep| {
             let (config, profile, show_kappa) = run.get_or_insert_with(|| {
                 let toml = metadata.get("config_toml").map_or("", String::as_str);
@@ -402,6 +411,14 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
                 let show_kappa = config.metrics.kappa * config.metrics.scale_m;
                 (config, profile, show_kappa)
             });
+            bar.set_message(format!(
+                "measuring {}{of}: episode {} ({} of {} episodes), {} frames",
+                path.display(),
+                ep.episode,
+                metrics.len() + 1,
+                config.episodes.max(metrics.len() as u32 + 1),
+                ep.frames.len()
+            ));
             let (frames, k) = profile_frames(&ep, *profile, *show_kappa);
             kappa_m = k;
             let m = episode_metrics(&frames, k);
@@ -436,6 +453,11 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         };
         let (mut cov, mut mmd, mut nna) = (None, None, None);
         if let Some(refs) = &references {
+            bar.set_message(format!(
+                "COV and MMD of {name}'s {} final shapes against {} references",
+                finals.len(),
+                refs.len()
+            ));
             let q = quality(&finals, refs, options.nna, threads);
             (cov, mmd, nna) = (Some(q.cov), Some(q.mmd), q.nna);
         }
