@@ -481,3 +481,78 @@ fn every_episode_final_frame_is_checked_not_only_the_last_one() {
     );
     assert!(rows.iter().all(|r| r["subject"] == "airplane"));
 }
+
+/// The generator's latent and field for a chair, against the network written again in NumPy
+/// from method-spec §2 with the bundled weights read straight from their file
+/// (`tests/python/check_network.py`): z = F⁻¹(w | c) through the 14 couplings, and v at three
+/// flow times on more drones than one tile, in the show frame.
+#[test]
+fn an_independent_numpy_network_from_the_spec_gives_the_generators_latent_and_field() {
+    use genswarms_common::episode::{Stream, initial_positions, rng};
+    use genswarms_common::planes::{Planes, PlanesMut};
+    use genswarms_common::points::{write_npy_f32, write_points};
+    use genswarms_generator::field::FieldSource;
+    use rand_distr::{Distribution, StandardNormal};
+
+    let t = TestRun::new("numpy-network");
+    let dir = t.path("case");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut config = ShowConfig::default();
+    config.field.category = Some("chair".into());
+    // Past one tile of the field (2048 points): a whole tile and part of one.
+    config.drones = 3000;
+    let m = config.drones as usize;
+    let seed = 7;
+    let mut field = NetworkField::from_config(&config).expect("the bundled model");
+    let start = initial_positions(&config, 0).expect("X_T");
+    let positions = Planes::new(&start, m).unwrap();
+    field.begin_episode(&config, 0, seed, positions).unwrap();
+
+    // w of an episode seed: the first 256 standard normals of its latent stream.
+    let mut r = rng(seed, Stream::Latent);
+    let w: Vec<f32> = (0..256).map(|_| StandardNormal.sample(&mut r)).collect();
+    let z: Vec<f32> = field.latent(seed).into_data().try_to_vec::<f32>().unwrap();
+    let times = [1.0f32, 0.5, 0.01];
+    let mut fields = Vec::new();
+    for &time in &times {
+        let mut out = vec![0.0f32; 3 * m];
+        field.field(time, positions, PlanesMut::new(&mut out, m).unwrap());
+        fields.extend((0..m).flat_map(|i| [out[i], out[m + i], out[2 * m + i]]));
+    }
+    write_npy_f32(&dir.join("w.npy"), &[256], &w).unwrap();
+    write_npy_f32(&dir.join("z.npy"), &[256], &z).unwrap();
+    let points: Vec<[f32; 3]> = (0..m).map(|i| positions.point(i)).collect();
+    write_points(&dir.join("positions.npy"), &points).unwrap();
+    write_npy_f32(
+        &dir.join("fields.npy"),
+        &[times.len() as u64, m as u64, 3],
+        &fields,
+    )
+    .unwrap();
+    let case = serde_json::json!({
+        "category": "chair",
+        "scale_m": config.metrics.scale_m,
+        "times": times,
+        // float32 against float64 through 14 couplings or 6 layers, relative to the largest
+        // value.
+        "tolerance": 1e-5,
+    });
+    std::fs::write(dir.join("case.json"), case.to_string()).unwrap();
+
+    let output = std::process::Command::new(genswarms_tests::python())
+        .arg(workspace().join("tests/python/check_network.py"))
+        .arg(&dir)
+        .arg(workspace().join("models/default"))
+        .output()
+        .expect("running check_network.py");
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "check_network.py printed no JSON ({e}): {}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    assert!(output.status.success(), "{report}");
+    assert_eq!(report["drones"], 3000);
+    // A latent, not zeros: the check compared something.
+    assert!(report["z_norm"].as_f64().unwrap() > 1.0, "{report}");
+}
