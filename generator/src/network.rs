@@ -25,6 +25,7 @@ use genswarms_common::planes::{Planes, PlanesMut};
 use crate::data::Category;
 use crate::field::FieldSource;
 use crate::model::diffusion::{self, Schedule};
+use crate::model::kernel::FieldKernel;
 use crate::model::{self, GenSwarms, ModelConfig, weights};
 
 /// A model compiled into the binary: its folder name, config and weights.
@@ -148,6 +149,11 @@ pub struct NetworkField {
     scale_m: f32,
     z: Option<Tensor<2>>,
     input: Vec<f32>,
+    /// The CFM field on the matrix kernel (`None` for a diffusion model), with the current
+    /// latent as values and the field's output buffer.
+    kernel: Option<FieldKernel>,
+    z_values: Vec<f32>,
+    output: Vec<f32>,
     /// The diffusion model's schedule, Δt and the episode's noise stream.
     diffusion: Option<DiffusionSampler>,
 }
@@ -214,6 +220,7 @@ impl NetworkField {
             }
         };
         Ok(Self {
+            kernel: FieldKernel::new(&model.velocity),
             config: model_config,
             model,
             category: categories[0],
@@ -221,6 +228,8 @@ impl NetworkField {
             scale_m: config.metrics.scale_m,
             z: None,
             input: Vec::new(),
+            z_values: Vec::new(),
+            output: Vec::new(),
             diffusion,
         })
     }
@@ -239,6 +248,16 @@ impl NetworkField {
     /// v_θ at `points` (model units, M×3 as a flat row-major slice) and flow time `t`; for
     /// a diffusion model, the displacement of DDPM step round(t·T) divided by Δt.
     pub fn velocity(&mut self, z: &Tensor<2>, t: f32, points: Vec<f32>) -> Vec<f32> {
+        if let Some(kernel) = &mut self.kernel {
+            self.z_values = z
+                .to_data()
+                .convert::<f32>()
+                .try_to_vec::<f32>()
+                .expect("a float tensor");
+            let mut out = std::mem::take(&mut self.output);
+            kernel.field(&points, t, &self.z_values, &mut out);
+            return out;
+        }
         let device = model::cpu();
         let m = points.len() / 3;
         let x = Tensor::<3>::from_data(TensorData::new(points, [1, m, 3]), &device);
@@ -305,6 +324,8 @@ impl FieldSource for NetworkField {
             out.y[i] = s[1];
             out.z[i] = s[2];
         }
+        // The kernel's output buffer, for the next tick.
+        self.output = v;
     }
 }
 

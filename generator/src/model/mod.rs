@@ -6,6 +6,7 @@
 //! - [`layers`]: ConcatSquashLinear and the sin/cos time embedding;
 //! - [`velocity`], [`encoder`], [`flow`]: the three networks;
 //! - [`GenSwarms`]: the three together, the training loss and sampling;
+//! - [`kernel`]: the sampling field on the matrix kernel directly (what a show evaluates);
 //! - [`grow`]: a trained model embedded in wider per-point networks, computing the same
 //!   function;
 //! - [`diffusion`]: the DDPM objective and sampler of the Diffusion baseline (method-spec §7.1);
@@ -20,6 +21,7 @@ pub mod diffusion;
 pub mod encoder;
 pub mod flow;
 pub mod grow;
+pub mod kernel;
 pub mod layers;
 pub mod velocity;
 pub mod weights;
