@@ -355,24 +355,35 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
         .collect()
 }
 
-/// Runs the independent Python reader on a recording and returns its JSON report and whether
-/// it passed.
-pub fn python_check(path: &Path, truncated: bool) -> (serde_json::Value, bool) {
-    let mut cmd = Command::new(python());
-    cmd.arg(workspace().join("tests/python/check_mcap.py"))
-        .arg(path);
-    if truncated {
-        cmd.arg("--truncated");
-    }
-    let out = cmd.output().expect("running the Python MCAP check");
+/// Runs the independent Python checker `tests/python/{script}` with `args` and returns the JSON
+/// report it prints and whether it passed (exit 0).
+pub fn python_checker<S: AsRef<std::ffi::OsStr>>(
+    script: &str,
+    args: impl IntoIterator<Item = S>,
+) -> (serde_json::Value, bool) {
+    let out = Command::new(python())
+        .arg(workspace().join("tests/python").join(script))
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("running {script}: {e}"));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!(
-            "check_mcap.py printed no JSON ({e})\n{}\n{}",
+            "{script} printed no JSON ({e})\n{}\n{}",
             String::from_utf8_lossy(&out.stdout),
             String::from_utf8_lossy(&out.stderr)
         )
     });
     (report, out.status.success())
+}
+
+/// Runs the independent Python reader on a recording and returns its JSON report and whether
+/// it passed.
+pub fn python_check(path: &Path, truncated: bool) -> (serde_json::Value, bool) {
+    let mut args = vec![path.as_os_str()];
+    if truncated {
+        args.push("--truncated".as_ref());
+    }
+    python_checker("check_mcap.py", args)
 }
 
 /// Sends SIGTERM to a running `generator show --json`, checks that it stops as interrupted

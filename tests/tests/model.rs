@@ -539,19 +539,11 @@ fn an_independent_numpy_network_from_the_spec_gives_the_generators_latent_and_fi
     });
     std::fs::write(dir.join("case.json"), case.to_string()).unwrap();
 
-    let output = std::process::Command::new(genswarms_tests::python())
-        .arg(workspace().join("tests/python/check_network.py"))
-        .arg(&dir)
-        .arg(workspace().join("models/default"))
-        .output()
-        .expect("running check_network.py");
-    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
-        panic!(
-            "check_network.py printed no JSON ({e}): {}",
-            String::from_utf8_lossy(&output.stderr)
-        )
-    });
-    assert!(output.status.success(), "{report}");
+    let (report, ok) = genswarms_tests::python_checker(
+        "check_network.py",
+        [dir.clone(), workspace().join("models/default")],
+    );
+    assert!(ok, "{report}");
     assert_eq!(report["drones"], 3000);
     // A latent, not zeros: the check compared something.
     assert!(report["z_norm"].as_f64().unwrap() > 1.0, "{report}");

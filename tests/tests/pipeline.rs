@@ -166,23 +166,18 @@ fn monitor_report_reads_the_recording_and_agrees_with_the_live_summary() {
 /// Runs the independent Python check of an export (PyPI `mcap` for the recording, the standard
 /// library for the archives) and returns its report.
 fn python_export_check(s: &Show, out: &std::path::Path) -> serde_json::Value {
-    let output = std::process::Command::new(genswarms_tests::python())
-        .arg(genswarms_tests::workspace().join("tests/python/check_skyc.py"))
-        .arg(out.join("show.skyc"))
-        .arg(out.join("blender.zip"))
-        .arg(s.run.path("out/show.mcap"))
-        .arg(out.join("export.json"))
-        .arg("--crazyswarm")
-        .arg(out.join("crazyswarm.zip"))
-        .output()
-        .expect("running check_skyc.py");
-    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
-        panic!(
-            "check_skyc.py printed no JSON ({e}): {}",
-            String::from_utf8_lossy(&output.stderr)
-        )
-    });
-    assert!(output.status.success(), "{report}");
+    let (report, ok) = genswarms_tests::python_checker(
+        "check_skyc.py",
+        [
+            out.join("show.skyc").as_os_str(),
+            out.join("blender.zip").as_os_str(),
+            s.run.path("out/show.mcap").as_os_str(),
+            out.join("export.json").as_os_str(),
+            "--crazyswarm".as_ref(),
+            out.join("crazyswarm.zip").as_os_str(),
+        ],
+    );
+    assert!(ok, "{report}");
     report
 }
 

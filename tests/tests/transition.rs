@@ -11,8 +11,8 @@ use genswarms_common::planes::to_planes;
 use genswarms_generator::target::TargetField;
 use genswarms_navigator::transition;
 use genswarms_tests::{
-    Proc, TestRun, in_process_episode, interrupt_show, python, python_check, recorded_frames, run,
-    wait_until, workspace,
+    Proc, TestRun, in_process_episode, interrupt_show, python_check, python_checker,
+    recorded_frames, run, wait_until,
 };
 
 fn show(t: &TestRun, extra: &[&str]) -> serde_json::Value {
@@ -179,21 +179,16 @@ fn export_transition_show(t: &TestRun, name: &str, args: &[&str]) -> serde_json:
     done.assert_code(0);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("export.json")).unwrap()).unwrap();
-    let output = std::process::Command::new(python())
-        .arg(workspace().join("tests/python/check_skyc.py"))
-        .arg(out.join("show.skyc"))
-        .arg(out.join("blender.zip"))
-        .arg(&rec)
-        .arg(out.join("export.json"))
-        .output()
-        .expect("running check_skyc.py");
-    assert!(
-        output.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
+    let (report, ok) = python_checker(
+        "check_skyc.py",
+        [
+            out.join("show.skyc").as_os_str(),
+            out.join("blender.zip").as_os_str(),
+            rec.as_os_str(),
+            out.join("export.json").as_os_str(),
+        ],
     );
-    let report: serde_json::Value = serde_json::from_slice(&output.stdout).expect("its report");
+    assert!(ok, "{report}");
     assert!(
         report["max_position_error_m"].as_f64().unwrap() < 1e-3,
         "{report}"
