@@ -149,8 +149,8 @@ pub struct NetworkField {
     scale_m: f32,
     z: Option<Tensor<2>>,
     input: Vec<f32>,
-    /// The CFM field on the matrix kernel (`None` for a diffusion model), with the current
-    /// latent as values and the field's output buffer.
+    /// The CFM field on the matrix kernel (`None` for a diffusion model), the episode's
+    /// latent as values, and the field's output (model units, M×3), reused tick to tick.
     kernel: Option<FieldKernel>,
     z_values: Vec<f32>,
     output: Vec<f32>,
@@ -245,26 +245,33 @@ impl NetworkField {
         self.model.latent(w, c)
     }
 
-    /// v_θ at `points` (model units, M×3 as a flat row-major slice) and flow time `t`; for
-    /// a diffusion model, the displacement of DDPM step round(t·T) divided by Δt.
-    pub fn velocity(&mut self, z: &Tensor<2>, t: f32, points: Vec<f32>) -> Vec<f32> {
+    /// Sets the episode's latent (`latent(seed)`), and its values for the kernel.
+    fn set_latent(&mut self, episode_seed: u64) {
+        let z = self.latent(episode_seed);
+        self.z_values = z
+            .to_data()
+            .convert::<f32>()
+            .try_to_vec::<f32>()
+            .expect("a float tensor");
+        self.z = Some(z);
+    }
+
+    /// v_θ at `self.input` (model units, M×3 row-major) and flow time `t` into
+    /// `self.output`; for a diffusion model, the displacement of DDPM step round(t·T) divided
+    /// by Δt.
+    fn velocity(&mut self, t: f32) {
+        let z = self.z.clone().expect("set_latent ran first");
         if let Some(kernel) = &mut self.kernel {
-            self.z_values = z
-                .to_data()
-                .convert::<f32>()
-                .try_to_vec::<f32>()
-                .expect("a float tensor");
-            let mut out = std::mem::take(&mut self.output);
-            kernel.field(&points, t, &self.z_values, &mut out);
-            return out;
+            kernel.field(&self.input, t, &self.z_values, &mut self.output);
+            return;
         }
         let device = model::cpu();
-        let m = points.len() / 3;
-        let x = Tensor::<3>::from_data(TensorData::new(points, [1, m, 3]), &device);
+        let m = self.input.len() / 3;
+        let x = Tensor::<3>::from_data(TensorData::new(self.input.clone(), [1, m, 3]), &device);
         let v = match &mut self.diffusion {
             None => {
                 let t = Tensor::<2>::full([1, 1], t, &device);
-                self.model.velocity.field(x, t, z.clone())
+                self.model.velocity.field(x, t, z)
             }
             Some(d) => {
                 let steps = d.schedule.steps();
@@ -274,13 +281,13 @@ impl NetworkField {
                     &d.schedule,
                     step,
                     x.clone(),
-                    z.clone(),
+                    z,
                     &mut d.noise,
                 );
                 (next - x).div_scalar(d.dt)
             }
         };
-        v.into_data().try_to_vec::<f32>().expect("a float tensor")
+        self.output = v.into_data().try_to_vec::<f32>().expect("a float tensor");
     }
 }
 
@@ -301,7 +308,7 @@ impl FieldSource for NetworkField {
         _initial: Planes<'_>,
     ) -> crate::Result<()> {
         self.category = self.categories[(episode % self.categories.len() as u64) as usize];
-        self.z = Some(self.latent(seed));
+        self.set_latent(seed);
         if let Some(d) = &mut self.diffusion {
             d.noise = rng(seed, Stream::Diffusion);
         }
@@ -310,22 +317,22 @@ impl FieldSource for NetworkField {
 
     fn field(&mut self, t: f32, positions: Planes<'_>, out: PlanesMut<'_>) {
         let m = positions.len();
-        let z = self.z.clone().unwrap_or_else(|| self.latent(0));
+        if self.z.is_none() {
+            self.set_latent(0);
+        }
         self.input.clear();
         for i in 0..m {
             self.input
                 .extend(show_to_model(positions.point(i), self.scale_m));
         }
-        let input = std::mem::take(&mut self.input);
-        let v = self.velocity(&z, t, input);
+        self.velocity(t);
+        let v = &self.output;
         for i in 0..m {
             let s = model_to_show([v[3 * i], v[3 * i + 1], v[3 * i + 2]], self.scale_m);
             out.x[i] = s[0];
             out.y[i] = s[1];
             out.z[i] = s[2];
         }
-        // The kernel's output buffer, for the next tick.
-        self.output = v;
     }
 }
 

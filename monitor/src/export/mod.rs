@@ -33,7 +33,7 @@ use genswarms_common::nearest::NearestNeighbours;
 use genswarms_navigator::ground::{self, GroundOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
-use crate::report::{nearest_distances, read_episodes};
+use crate::report::{nearest_distances, read_recording_keeping};
 use lights::LightDesign;
 
 pub use curve::{
@@ -1607,31 +1607,12 @@ impl Part {
         episodes: &Episodes,
         transitions: TransitionSource,
     ) -> Result<Vec<Self>, ExportError> {
-        // Streamed: only the chosen episodes keep their frames; the others leave their number
-        // (for the recording's order and for errors).
-        let mut kept = Vec::new();
-        let info = read_episodes(path, |_, ep| {
-            let chosen = match episodes {
-                Episodes::First => kept.is_empty(),
-                Episodes::These(list) => list.contains(&ep.episode),
-                Episodes::All => true,
-            };
-            kept.push(if chosen {
-                ep
-            } else {
-                EpisodeFrames {
-                    episode: ep.episode,
-                    ..EpisodeFrames::default()
-                }
-            });
-            Ok::<_, ExportError>(())
+        // Only the chosen episodes keep their frames.
+        let mut rec = read_recording_keeping(path, |index, episode| match episodes {
+            Episodes::First => index == 0,
+            Episodes::These(list) => list.contains(&episode),
+            Episodes::All => true,
         })?;
-        let mut rec = Recording {
-            path: info.path,
-            metadata: info.metadata,
-            episodes: kept,
-            truncated: info.truncated,
-        };
         let config = ShowConfig::from_toml(
             rec.metadata.get("config_toml").map_or("", String::as_str),
             path,

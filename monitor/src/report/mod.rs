@@ -22,7 +22,9 @@ use genswarms_common::planes::{Planes, to_planes};
 use crate::metrics::quality::{Cloud, quality};
 use crate::metrics::smoothness::smoothness_of;
 
-pub use reader::{EpisodeFrames, Recording, RecordingInfo, read_episodes, read_recording};
+pub use reader::{
+    EpisodeFrames, Recording, RecordingInfo, read_episodes, read_recording, read_recording_keeping,
+};
 
 /// Errors of a report.
 #[derive(Debug, thiserror::Error)]

@@ -286,9 +286,26 @@ pub fn read_episodes<E: From<ReadError>>(
 /// Reads every episode of `path` into memory (see [`read_episodes`], which reads one at a
 /// time).
 pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
+    read_recording_keeping(path, |_, _| true)
+}
+
+/// [`read_recording`], keeping the frames of only the episodes `keep` picks, by their position
+/// in the recording and their number: every other episode keeps just its number (for the
+/// recording's order and for errors), so memory holds the chosen episodes only.
+pub fn read_recording_keeping(
+    path: &Path,
+    mut keep: impl FnMut(usize, u64) -> bool,
+) -> Result<Recording, ReadError> {
     let mut episodes = Vec::new();
     let info = read_episodes(path, |_, ep| {
-        episodes.push(ep);
+        episodes.push(if keep(episodes.len(), ep.episode) {
+            ep
+        } else {
+            EpisodeFrames {
+                episode: ep.episode,
+                ..EpisodeFrames::default()
+            }
+        });
         Ok::<_, ReadError>(())
     })?;
     Ok(Recording {
