@@ -447,6 +447,16 @@ struct TrainArgs {
     /// not move the encoder's batch statistics
     #[arg(long, value_name = "CATEGORY=N", value_delimiter = ',', value_parser = parse_category_weight)]
     category_weights: Vec<(Category, u32)>,
+    /// Which noise point starts each shape point's CFM path: independent (method-spec §4.1)
+    /// or optimal (each shape's noise reordered by the exact assignment of least total squared
+    /// distance, mini-batch optimal transport, so that the paths of a shape barely cross)
+    #[arg(
+        long,
+        value_enum,
+        default_value = "independent",
+        conflicts_with = "resume"
+    )]
+    coupling: genswarms_generator::train::Coupling,
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
     stop_after: Option<u64>,
@@ -558,6 +568,7 @@ fn run_train(a: TrainArgs) -> anyhow::Result<u8> {
             .then(|| a.categories.clone()),
         freeze_encoder_norm: a.freeze_encoder_norm,
         category_weights: a.category_weights.into_iter().collect(),
+        coupling: a.coupling,
         init,
         ..fresh
     };

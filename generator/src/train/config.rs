@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::data::{Category, DATA_SEED, ScaleMode};
-use crate::model::{ModelConfig, PRIOR_WEIGHT};
+use crate::model::{ModelConfig, Objective, PRIOR_WEIGHT};
 
 fn spec_prior_weight() -> f32 {
     PRIOR_WEIGHT
@@ -76,6 +76,33 @@ pub struct TrainConfig {
     /// categories that lag spends more of the steps on them without dropping the others.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub category_weights: CategoryWeights,
+    /// Which noise point each shape point's CFM path starts from (`generator train
+    /// --coupling`); runs written before the field existed drew them independently.
+    #[serde(default, skip_serializing_if = "Coupling::is_independent")]
+    pub coupling: Coupling,
+}
+
+/// How a step pairs each shape's points with its noise points, the two ends of the CFM paths.
+///
+/// Any pairing that keeps both marginals (the noise N(0, I), the points the shape's) makes a
+/// flow from the noise to the shape; the pairing decides which flow is learnt.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Coupling {
+    /// Independent draws (method-spec §4.1): the paths of one shape cross, and the regression
+    /// target at a point is the mean over every path through it.
+    #[default]
+    Independent,
+    /// Each shape's noise points reordered by the exact assignment of minimum total squared
+    /// distance to its points (mini-batch optimal transport, Tong et al. 2023; Pooladian et
+    /// al. 2023): the paths barely cross, so the target at a point is nearly one path's.
+    Optimal,
+}
+
+impl Coupling {
+    fn is_independent(&self) -> bool {
+        *self == Coupling::Independent
+    }
 }
 
 /// Visits per epoch of each shape of a category (see [`TrainConfig::category_weights`]).
@@ -120,6 +147,7 @@ impl TrainConfig {
             train_categories: None,
             freeze_encoder_norm: false,
             category_weights: CategoryWeights::new(),
+            coupling: Coupling::Independent,
         }
     }
 
@@ -213,6 +241,13 @@ impl TrainConfig {
                 "train.freeze_encoder_norm needs a warm start (init): a fresh model's \
                  running statistics are 0 and 1, so freezing them would train the encoder \
                  unnormalised"
+                    .into(),
+            );
+        }
+        if self.coupling == Coupling::Optimal && self.model.objective != Objective::Cfm {
+            return Err(
+                "train.coupling = \"optimal\" pairs the ends of CFM paths; the diffusion \
+                 objective regresses independent noise"
                     .into(),
             );
         }

@@ -9,8 +9,9 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::data::{self, Category, Selection, Split};
 use crate::model::{self, Batch};
 
-use super::config::{CategoryWeights, TrainConfig};
+use super::config::{CategoryWeights, Coupling, TrainConfig};
 use burn::tensor::{Device, Tensor, TensorData};
+use genswarms_common::assign::optimal_assignment;
 
 /// The shapes a run trains on.
 pub struct Pool {
@@ -149,6 +150,39 @@ fn normal(r: &mut ChaCha8Rng) -> f32 {
     StandardNormal.sample(r)
 }
 
+/// Reorders each shape's `p` noise points (`noise`, like `x0`, is shapes × p × 3, flat) so that
+/// noise point j starts the path to shape point j in the pairing of least total squared
+/// distance. Draws nothing, so the batch's other draws are those of an independent run. The
+/// shapes are shared among the cores, which the network leaves idle between steps.
+fn couple_optimally(x0: &[f32], noise: &mut [f32], p: usize) {
+    let shapes = x0.len() / (p * 3);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per_thread = shapes.div_ceil(threads.max(1)).max(1) * p * 3;
+    std::thread::scope(|scope| {
+        for (x0, noise) in x0.chunks(per_thread).zip(noise.chunks_mut(per_thread)) {
+            scope.spawn(move || {
+                for (shape, eps) in x0.chunks_exact(p * 3).zip(noise.chunks_exact_mut(p * 3)) {
+                    couple_shape(shape, eps);
+                }
+            });
+        }
+    });
+}
+
+/// [`couple_optimally`] for one shape's points and noise (flat, equal lengths).
+fn couple_shape(shape: &[f32], eps: &mut [f32]) {
+    let points =
+        |v: &[f32]| -> Vec<[f32; 3]> { v.chunks_exact(3).map(|q| [q[0], q[1], q[2]]).collect() };
+    let drawn = points(eps);
+    // Both clouds are finite, so the solver cannot refuse them; were it to, the shape keeps
+    // the independent pairing, which is also a valid one.
+    if let Ok(pairs) = optimal_assignment(&points(shape), &drawn) {
+        for (slot, &k) in eps.chunks_exact_mut(3).zip(&pairs) {
+            slot.copy_from_slice(&drawn[k]);
+        }
+    }
+}
+
 /// Builds batch `step` of the run on `device`.
 pub struct Batcher {
     order: Vec<usize>,
@@ -213,7 +247,10 @@ impl Batcher {
                 x0.extend(cloud[i]);
             }
         }
-        let noise: Vec<f32> = (0..b * p * 3).map(|_| normal(&mut r)).collect();
+        let mut noise: Vec<f32> = (0..b * p * 3).map(|_| normal(&mut r)).collect();
+        if config.coupling == Coupling::Optimal {
+            couple_optimally(&x0, &mut noise, p);
+        }
         let t: Vec<f32> = (0..b).map(|_| r.random::<f32>()).collect();
         let latent_noise: Vec<f32> = (0..b * d).map(|_| normal(&mut r)).collect();
         let f3 =

@@ -29,7 +29,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-pub use config::{TrainConfig, WarmStart};
+pub use config::{Coupling, TrainConfig, WarmStart};
 
 use crate::model::{self, GenSwarms, LossTerms, ModelConfig, grow, weights};
 

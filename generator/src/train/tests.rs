@@ -480,3 +480,65 @@ fn category_weights_repeat_a_categorys_shapes_in_every_epoch() {
         assert!(err.contains(message), "{err}");
     }
 }
+
+#[test]
+fn an_optimal_coupling_reorders_each_shapes_noise_to_the_least_total_distance() {
+    let independent = tiny_run();
+    let optimal = TrainConfig {
+        coupling: Coupling::Optimal,
+        ..tiny_run()
+    };
+    optimal.validate().expect("valid");
+    let pool = data::Pool::build(&independent, &|_| {});
+    let device = crate::model::cpu();
+    let flat = |t: &Tensor<3>| t.to_data().try_to_vec::<f32>().expect("floats");
+    let points =
+        |v: &[f32]| -> Vec<[f32; 3]> { v.chunks_exact(3).map(|q| [q[0], q[1], q[2]]).collect() };
+    let p = independent.points;
+    for step in 0..2 {
+        let a = data::Batcher::new().batch(&independent, &pool, step, &device);
+        let b = data::Batcher::new().batch(&optimal, &pool, step, &device);
+        // Everything but the noise's order is the independent run's.
+        assert_eq!(flat(&a.x0), flat(&b.x0));
+        assert_eq!(flat(&a.encoder_points), flat(&b.encoder_points));
+        assert_eq!(a.t.to_data(), b.t.to_data());
+        assert_eq!(a.latent_noise.to_data(), b.latent_noise.to_data());
+        let (x0, drawn, paired) = (flat(&a.x0), flat(&a.noise), flat(&b.noise));
+        for s in 0..independent.batch {
+            let range = s * p * 3..(s + 1) * p * 3;
+            let (shape, drawn, paired) = (
+                points(&x0[range.clone()]),
+                points(&drawn[range.clone()]),
+                points(&paired[range]),
+            );
+            // The same noise points, each once ...
+            let key = |q: &[f32; 3]| q.map(f32::to_bits);
+            let mut left: Vec<_> = drawn.iter().map(key).collect();
+            let mut right: Vec<_> = paired.iter().map(key).collect();
+            left.sort_unstable();
+            right.sort_unstable();
+            assert_eq!(left, right, "step {step} shape {s}: a permutation");
+            // ... paired at the least total squared distance, which beats the draw's order.
+            let identity: Vec<usize> = (0..p).collect();
+            let cost = genswarms_common::assign::assignment_cost(&shape, &paired, &identity);
+            let best = genswarms_common::assign::assignment_cost(
+                &shape,
+                &drawn,
+                &genswarms_common::assign::optimal_assignment(&shape, &drawn).expect("finite"),
+            );
+            let as_drawn = genswarms_common::assign::assignment_cost(&shape, &drawn, &identity);
+            assert!((cost - best).abs() <= 1e-9 * best, "{cost} against {best}");
+            assert!(cost < 0.8 * as_drawn, "{cost} against {as_drawn} as drawn");
+        }
+    }
+    // The diffusion objective regresses independent noise: refused.
+    let diffusion = TrainConfig {
+        model: ModelConfig {
+            objective: crate::model::Objective::Diffusion,
+            ..optimal.model.clone()
+        },
+        ..optimal
+    };
+    let err = diffusion.validate().expect_err("diffusion");
+    assert!(err.contains("train.coupling"), "{err}");
+}
