@@ -157,7 +157,7 @@ fn normal(r: &mut ChaCha8Rng) -> f32 {
 fn couple_optimally(x0: &[f32], noise: &mut [f32], p: usize) {
     let shapes = x0.len() / (p * 3);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let per_thread = shapes.div_ceil(threads.max(1)).max(1) * p * 3;
+    let per_thread = shapes.div_ceil(threads).max(1) * p * 3;
     std::thread::scope(|scope| {
         for (x0, noise) in x0.chunks(per_thread).zip(noise.chunks_mut(per_thread)) {
             scope.spawn(move || {
@@ -171,14 +171,14 @@ fn couple_optimally(x0: &[f32], noise: &mut [f32], p: usize) {
 
 /// [`couple_optimally`] for one shape's points and noise (flat, equal lengths).
 fn couple_shape(shape: &[f32], eps: &mut [f32]) {
-    let points =
-        |v: &[f32]| -> Vec<[f32; 3]> { v.chunks_exact(3).map(|q| [q[0], q[1], q[2]]).collect() };
-    let drawn = points(eps);
+    let (shape, _) = shape.as_chunks::<3>();
+    let (slots, _) = eps.as_chunks_mut::<3>();
+    let drawn = slots.to_vec();
     // Both clouds are finite, so the solver cannot refuse them; were it to, the shape keeps
     // the independent pairing, which is also a valid one.
-    if let Ok(pairs) = optimal_assignment(&points(shape), &drawn) {
-        for (slot, &k) in eps.chunks_exact_mut(3).zip(&pairs) {
-            slot.copy_from_slice(&drawn[k]);
+    if let Ok(pairs) = optimal_assignment(shape, &drawn) {
+        for (slot, &k) in slots.iter_mut().zip(&pairs) {
+            *slot = drawn[k];
         }
     }
 }

@@ -483,6 +483,7 @@ fn category_weights_repeat_a_categorys_shapes_in_every_epoch() {
 
 #[test]
 fn an_optimal_coupling_reorders_each_shapes_noise_to_the_least_total_distance() {
+    use genswarms_common::assign::{assignment_cost, optimal_assignment};
     let independent = tiny_run();
     let optimal = TrainConfig {
         coupling: Coupling::Optimal,
@@ -492,8 +493,6 @@ fn an_optimal_coupling_reorders_each_shapes_noise_to_the_least_total_distance() 
     let pool = data::Pool::build(&independent, &|_| {});
     let device = crate::model::cpu();
     let flat = |t: &Tensor<3>| t.to_data().try_to_vec::<f32>().expect("floats");
-    let points =
-        |v: &[f32]| -> Vec<[f32; 3]> { v.chunks_exact(3).map(|q| [q[0], q[1], q[2]]).collect() };
     let p = independent.points;
     for step in 0..2 {
         let a = data::Batcher::new().batch(&independent, &pool, step, &device);
@@ -507,9 +506,9 @@ fn an_optimal_coupling_reorders_each_shapes_noise_to_the_least_total_distance() 
         for s in 0..independent.batch {
             let range = s * p * 3..(s + 1) * p * 3;
             let (shape, drawn, paired) = (
-                points(&x0[range.clone()]),
-                points(&drawn[range.clone()]),
-                points(&paired[range]),
+                x0[range.clone()].as_chunks::<3>().0,
+                drawn[range.clone()].as_chunks::<3>().0,
+                paired[range].as_chunks::<3>().0,
             );
             // The same noise points, each once ...
             let key = |q: &[f32; 3]| q.map(f32::to_bits);
@@ -520,13 +519,13 @@ fn an_optimal_coupling_reorders_each_shapes_noise_to_the_least_total_distance() 
             assert_eq!(left, right, "step {step} shape {s}: a permutation");
             // ... paired at the least total squared distance, which beats the draw's order.
             let identity: Vec<usize> = (0..p).collect();
-            let cost = genswarms_common::assign::assignment_cost(&shape, &paired, &identity);
-            let best = genswarms_common::assign::assignment_cost(
-                &shape,
-                &drawn,
-                &genswarms_common::assign::optimal_assignment(&shape, &drawn).expect("finite"),
+            let cost = assignment_cost(shape, paired, &identity);
+            let best = assignment_cost(
+                shape,
+                drawn,
+                &optimal_assignment(shape, drawn).expect("finite"),
             );
-            let as_drawn = genswarms_common::assign::assignment_cost(&shape, &drawn, &identity);
+            let as_drawn = assignment_cost(shape, drawn, &identity);
             assert!((cost - best).abs() <= 1e-9 * best, "{cost} against {best}");
             assert!(cost < 0.8 * as_drawn, "{cost} against {as_drawn} as drawn");
         }
