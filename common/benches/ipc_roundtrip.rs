@@ -46,9 +46,9 @@ fn echo(run_id: &str, n: usize) {
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .expect("waitset");
-    let _g = waitset
-        .attach_notification(states.listener())
-        .expect("attach");
+    // Polled too, so a lost iceoryx2 wake-up cannot hang the echo (ipc::POLL_QUIET_LISTENER).
+    let _g =
+        genswarms_common::ipc::attach_polled(&waitset, states.listener(), "state").expect("attach");
     println!("ready");
     let mut reply = vec![0.0f32; 6 * n];
     let total = rounds(n) + 50;

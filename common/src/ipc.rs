@@ -1,7 +1,9 @@
 //! Per-run iceoryx2 settings: the run id that prefixes every service and shared-memory file,
 //! and an optional root directory, so parallel runs and tests never see each other.
 
+use std::fmt::Debug;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
@@ -41,6 +43,37 @@ pub fn process_until_stopped<S: iceoryx2::service::Service>(
         }
         log::debug!("a signal other than SIGINT or SIGTERM interrupted the wait; waiting again");
     }
+}
+
+/// How long a listener may stay quiet before its owner drains it anyway ([`attach_polled`]).
+///
+/// iceoryx2 0.10 coalesces wake-ups: a notifier skips the socket write while the listener's
+/// shared state says "notified". A notification that lands between the listener's reset of that
+/// state and its emptying of the socket leaves the state "notified" with the socket empty, and
+/// every later notification is then skipped: a WaitSet never wakes for that listener again.
+/// This stalled a CI show for a minute (the generator never heard a state while the navigator
+/// held position). Draining the listener resets the state, so a lost wake-up costs at most this
+/// long, well inside the smallest field deadline the tests use (100 ms).
+pub const POLL_QUIET_LISTENER: Duration = Duration::from_millis(50);
+
+/// Attaches `listener` to `waitset` so that its owner hears of it when it is notified *and*
+/// whenever it has been quiet for [`POLL_QUIET_LISTENER`]; [`due`] tells either apart from
+/// other wake-ups. An event loop that only drains a listener on its notifications can hang
+/// for good on a lost one (see [`POLL_QUIET_LISTENER`]).
+pub fn attach_polled<'w, 'a, S: Service, T: SynchronousMultiplexing + Debug + ?Sized>(
+    waitset: &'w WaitSet<S>,
+    listener: &'a T,
+    what: &str,
+) -> Result<WaitSetGuard<'w, 'a, S>> {
+    waitset
+        .attach_deadline(listener, POLL_QUIET_LISTENER)
+        .map_err(|e| Error::ipc(format!("attach {what} listener"), e))
+}
+
+/// Whether the wake-up `id` asks its owner to drain the listener behind `guard` (attached with
+/// [`attach_polled`]): it was notified, or it has been quiet for [`POLL_QUIET_LISTENER`].
+pub fn due<S: Service>(id: &WaitSetAttachmentId<S>, guard: &WaitSetGuard<S>) -> bool {
+    id.has_event_from(guard) || id.has_missed_deadline(guard)
 }
 
 /// Longest root path plus file prefix that leaves room for iceoryx2's socket names.
@@ -147,6 +180,95 @@ impl IpcSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::IpcConfig;
+    use crate::msg::FrameHeader;
+    use crate::topic::{FrameTopic, LOCKSTEP_BUFFER, Topics};
+
+    /// The lost wake-up of [`POLL_QUIET_LISTENER`], made on purpose: after a notification the
+    /// listener's datagram is taken off its socket behind iceoryx2's back, as the racing
+    /// listener does, so its shared state still says "notified" with the socket empty.
+    #[test]
+    fn a_listener_whose_wake_up_was_lost_is_drained_when_quiet_and_heals() {
+        let run_id = format!("lost-wake-{}", std::process::id());
+        let root = PathBuf::from(format!("/tmp/gs-ipc-{run_id}"));
+        let ipc = IpcSettings::new(&run_id, Some(root.clone())).expect("settings");
+        let node = ipc.create_node("test").expect("node");
+        let frames = Topics::new(&ipc)
+            .open_frames(&node, FrameTopic::State, &IpcConfig::default())
+            .expect("state service");
+        let mut publisher = frames.publisher(1).expect("publisher");
+        let subscriber = frames.subscriber(LOCKSTEP_BUFFER).expect("subscriber");
+        let state = [0.0f32; 6];
+        let publish = |publisher: &mut crate::topic::FramePublisher, tick| {
+            let header = FrameHeader {
+                tick,
+                ..FrameHeader::default()
+            };
+            publisher.publish(header, &state).expect("publish");
+        };
+
+        publish(&mut publisher, 0);
+        // SAFETY: the fd is the listener's open socket; recv(2) writes at most `buf.len()` bytes.
+        let taken = unsafe {
+            let fd = subscriber.listener().file_descriptor().native_handle();
+            let mut buf = [0u8; 16];
+            libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), libc::MSG_DONTWAIT)
+        };
+        assert_eq!(taken, 1, "one wake-up datagram was queued");
+        publish(&mut publisher, 1);
+
+        // Waiting on notifications alone sleeps through both frames.
+        let plain = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .expect("waitset");
+        let plain_guard = plain
+            .attach_notification(subscriber.listener())
+            .expect("attach");
+        let mut woke = false;
+        let wait = Duration::from_secs(1);
+        let once = |w: &WaitSet<ipc::Service>,
+                    f: &mut dyn FnMut(WaitSetAttachmentId<ipc::Service>)| {
+            w.wait_and_process_once_with_timeout(
+                |id| {
+                    f(id);
+                    CallbackProgression::Continue
+                },
+                wait,
+            )
+            .expect("wait")
+        };
+        once(&plain, &mut |_| woke = true);
+        assert!(
+            !woke,
+            "iceoryx2 delivered the skipped wake-up: the workaround of POLL_QUIET_LISTENER may \
+             no longer be needed"
+        );
+
+        // Attached polled, the quiet listener is drained within one wait, and that heals it.
+        let polled = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .expect("waitset");
+        let guard = attach_polled(&polled, subscriber.listener(), "state").expect("attach");
+        let mut ticks = Vec::new();
+        once(&polled, &mut |id| {
+            if due(&id, &guard) {
+                subscriber.clear_wakeups();
+                while let Some(sample) = subscriber.receive().expect("receive") {
+                    ticks.push(sample.user_header().tick);
+                }
+            }
+        });
+        assert_eq!(ticks, [0, 1]);
+        publish(&mut publisher, 2);
+        once(&plain, &mut |_| woke = true);
+        assert!(
+            woke,
+            "after a drain, a notification wakes the listener again"
+        );
+        drop((guard, plain_guard));
+        drop((subscriber, publisher, frames, node));
+        let _ = std::fs::remove_dir_all(root);
+    }
 
     #[test]
     fn run_ids_are_restricted_to_safe_characters() {

@@ -857,10 +857,12 @@ fn run(args: Args) -> anyhow::Result<u8> {
             let source = network::field_source(&config)?;
             let (report, _stop) = node::run(&ipc, &config, source)?;
             log::info!(
-                "generator done: {} episodes, {} fields, {} frames ignored",
+                "generator done: {} episodes, {} fields, {} frames ignored, {} found without \
+                 their wake-up",
                 report.episodes,
                 report.fields,
-                report.ignored
+                report.ignored,
+                report.lost_wakeups
             );
             Ok(EXIT_OK)
         }

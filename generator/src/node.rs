@@ -2,7 +2,7 @@
 //! [`FieldSource`] at exactly those positions. It sleeps on a WaitSet between frames.
 
 use genswarms_common::config::ShowConfig;
-use genswarms_common::ipc::{IpcSettings, process_until_stopped};
+use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
 use genswarms_common::msg::{FrameHeader, Role, Stage, flags};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
@@ -24,6 +24,9 @@ pub struct NodeReport {
     pub ignored: u64,
     /// Total time spent in the field source (ns).
     pub field_ns: u64,
+    /// States found by polling whose iceoryx2 wake-up never came
+    /// ([`genswarms_common::ipc::POLL_QUIET_LISTENER`]).
+    pub lost_wakeups: u64,
 }
 
 struct Episode {
@@ -53,12 +56,9 @@ pub fn run(
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| CommonError::ipc("create waitset", e))?;
-    let state_guard = waitset
-        .attach_notification(states.listener())
-        .map_err(|e| CommonError::ipc("attach state listener", e))?;
-    let control_guard = waitset
-        .attach_notification(session.listener())
-        .map_err(|e| CommonError::ipc("attach control listener", e))?;
+    // Polled as well as notified: an iceoryx2 wake-up can be lost (`ipc::POLL_QUIET_LISTENER`).
+    let state_guard = attach_polled(&waitset, states.listener(), "state")?;
+    let control_guard = attach_polled(&waitset, session.listener(), "control")?;
     let ready_guard = waitset
         .attach_interval(READY_INTERVAL)
         .map_err(|e| CommonError::ipc("attach ready interval", e))?;
@@ -134,7 +134,7 @@ pub fn run(
             failure = Some(e.into());
             return CallbackProgression::Stop;
         }
-        if id.has_event_from(&control_guard) {
+        if due(&id, &control_guard) {
             match session.poll() {
                 Ok(events) => {
                     for ev in events {
@@ -169,12 +169,21 @@ pub fn run(
                 }
             }
         }
-        if id.has_event_from(&state_guard) {
-            session.heard_navigator();
+        if due(&id, &state_guard) {
+            let polled = !id.has_event_from(&state_guard);
             states.clear_wakeups();
             loop {
                 match states.receive() {
                     Ok(Some(sample)) => {
+                        if polled {
+                            report.lost_wakeups += 1;
+                            log::info!(
+                                "a state arrived without its iceoryx2 wake-up (tick {}); \
+                                 found by polling",
+                                sample.user_header().tick
+                            );
+                        }
+                        session.heard_navigator();
                         if let Err(e) = on_state(&sample, &mut episode, &mut report) {
                             failure = Some(e);
                             return CallbackProgression::Stop;

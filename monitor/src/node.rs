@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use crossbeam::channel::{self, Receiver, Sender};
 use genswarms_common::Error as CommonError;
 use genswarms_common::config::ShowConfig;
-use genswarms_common::ipc::{IpcSettings, process_until_stopped};
+use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
 use genswarms_common::msg::Role;
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
 use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics};
@@ -84,14 +84,15 @@ impl Intake {
         }
     }
 
-    /// Copies every queued frame of `sub` into the channel.
-    fn drain(&mut self, sub: &FrameSubscriber, topic: FrameTopic) -> Result<()> {
+    /// Copies every queued frame of `sub` into the channel; returns how many arrived.
+    fn drain(&mut self, sub: &FrameSubscriber, topic: FrameTopic) -> Result<usize> {
         sub.clear_wakeups();
         let slot = (topic == FrameTopic::Field) as usize;
+        let mut arrived = 0;
         loop {
             let sample = match sub.receive() {
                 Ok(Some(s)) => s,
-                Ok(None) => return Ok(()),
+                Ok(None) => return Ok(arrived),
                 Err(CommonError::Frame { topic, message }) => {
                     log::warn!("dropping malformed {topic} frame: {message}");
                     self.dropped += 1;
@@ -99,6 +100,7 @@ impl Intake {
                 }
                 Err(e) => return Err(e.into()),
             };
+            arrived += 1;
             let h = *sample.user_header();
             if let Some(last) = self.last_seq[slot]
                 && h.seq > last + 1
@@ -226,15 +228,10 @@ fn receive_loop(
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| CommonError::ipc("create waitset", e))?;
-    let state_guard = waitset
-        .attach_notification(states.listener())
-        .map_err(|e| CommonError::ipc("attach state listener", e))?;
-    let field_guard = waitset
-        .attach_notification(fields.listener())
-        .map_err(|e| CommonError::ipc("attach field listener", e))?;
-    let control_guard = waitset
-        .attach_notification(session.listener())
-        .map_err(|e| CommonError::ipc("attach control listener", e))?;
+    // Polled as well as notified: an iceoryx2 wake-up can be lost (`ipc::POLL_QUIET_LISTENER`).
+    let state_guard = attach_polled(&waitset, states.listener(), "state")?;
+    let field_guard = attach_polled(&waitset, fields.listener(), "field")?;
+    let control_guard = attach_polled(&waitset, session.listener(), "control")?;
     let ready_guard = waitset
         .attach_interval(READY_INTERVAL)
         .map_err(|e| CommonError::ipc("attach ready interval", e))?;
@@ -254,18 +251,20 @@ fn receive_loop(
             return CallbackProgression::Stop;
         }
         // States before fields: field k is always queued after state k.
-        if id.has_event_from(&state_guard) || id.has_event_from(&field_guard) {
-            session.heard_navigator();
-            if let Err(e) = intake.drain(states, FrameTopic::State) {
-                failure = Some(e);
-                return CallbackProgression::Stop;
-            }
-            if let Err(e) = intake.drain(fields, FrameTopic::Field) {
-                failure = Some(e);
-                return CallbackProgression::Stop;
+        if due(&id, &state_guard) || due(&id, &field_guard) {
+            let drained = intake
+                .drain(states, FrameTopic::State)
+                .and_then(|s| Ok(s + intake.drain(fields, FrameTopic::Field)?));
+            match drained {
+                Ok(0) => {}
+                Ok(_) => session.heard_navigator(),
+                Err(e) => {
+                    failure = Some(e);
+                    return CallbackProgression::Stop;
+                }
             }
         }
-        if id.has_event_from(&control_guard) {
+        if due(&id, &control_guard) {
             let events = match session.poll() {
                 Ok(ev) => ev,
                 Err(e) => {

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::{episode_seed, initial_positions};
-use genswarms_common::ipc::{IpcSettings, stop_requested};
+use genswarms_common::ipc::{IpcSettings, POLL_QUIET_LISTENER, stop_requested};
 use genswarms_common::liveness::LOOK_AFTER;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, STAGE_SLOTS, Stage, flags};
 use genswarms_common::planes::Planes;
@@ -484,6 +484,8 @@ fn wait_for_field(
             .saturating_sub(last_wake.elapsed())
             .min(give_up.saturating_sub(waited))
             .min(LOOK_AFTER)
+            // A field whose wake-up iceoryx2 lost is found by the next poll.
+            .min(POLL_QUIET_LISTENER)
             .max(Duration::from_millis(1));
         let r = waitset
             .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
