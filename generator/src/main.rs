@@ -857,8 +857,8 @@ fn run(args: Args) -> anyhow::Result<u8> {
             let source = network::field_source(&config)?;
             let (report, _stop) = node::run(&ipc, &config, source)?;
             log::info!(
-                "generator done: {} episodes, {} fields, {} frames ignored, {} found without \
-                 their wake-up",
+                "generator done: {} episodes, {} fields, {} frames ignored, {} states found by \
+                 polling, not by their wake-up",
                 report.episodes,
                 report.fields,
                 report.ignored,

@@ -24,8 +24,8 @@ pub struct NodeReport {
     pub ignored: u64,
     /// Total time spent in the field source (ns).
     pub field_ns: u64,
-    /// States found by polling whose iceoryx2 wake-up never came
-    /// ([`genswarms_common::ipc::POLL_QUIET_LISTENER`]).
+    /// States found by polling, not by their iceoryx2 wake-up: lost ones, see
+    /// [`genswarms_common::ipc::POLL_QUIET_LISTENER`].
     pub lost_wakeups: u64,
 }
 
@@ -178,8 +178,8 @@ pub fn run(
                         if polled {
                             report.lost_wakeups += 1;
                             log::info!(
-                                "a state arrived without its iceoryx2 wake-up (tick {}); \
-                                 found by polling",
+                                "state of tick {} found by polling, not by its iceoryx2 \
+                                 wake-up (lost, or late by more than 50 ms)",
                                 sample.user_header().tick
                             );
                         }
