@@ -51,8 +51,8 @@ pub fn process_until_stopped<S: iceoryx2::service::Service>(
 /// shared state says "notified". A notification that lands between the listener's reset of that
 /// state and its emptying of the socket leaves the state "notified" with the socket empty, and
 /// every later notification is then skipped: a WaitSet never wakes for that listener again.
-/// This stalled a CI show for a minute (the generator never heard a state while the navigator
-/// held position). Draining the listener resets the state, so a lost wake-up costs at most this
+/// It is the likely cause of a CI show that stalled for a minute (the generator never heard a
+/// state while the navigator held position). Draining the listener resets the state, so a lost wake-up costs at most this
 /// long, well inside the smallest field deadline the tests use (100 ms).
 pub const POLL_QUIET_LISTENER: Duration = Duration::from_millis(50);
 
