@@ -4,11 +4,14 @@
 
 use std::path::PathBuf;
 
+use crate::config::overrides::{self, Override};
 use crate::config::{
-    Approach, Assignment, Avoidance, BuiltinShape, Frame, Objective, Profile, ShowConfig,
+    Approach, Assignment, Avoidance, BuiltinShape, CategoryField, FieldSource, Frame, Profile,
+    ShapeField, ShowConfig, TargetFile,
 };
 use crate::error::{Error, Result};
 use crate::ipc::IpcSettings;
+use crate::method::Method;
 use crate::session::SessionError;
 
 /// Exit code: success.
@@ -21,18 +24,8 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 /// Text for `--help` footers.
 pub const EXIT_CODES_HELP: &str = "Exit codes: 0 ok · 1 the run failed or a check did not pass · 2 bad input (config, flags, files)";
 
-/// How the field reaches the drones.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Method {
-    /// Closed loop with ORCA-3D (Gen-Swarms).
-    Genswarms,
-    /// Open loop, no avoidance (the CFM baseline).
-    Cfm,
-    /// The diffusion model (DPM's DDPM), open loop, no avoidance (the Diffusion baseline).
-    Diffusion,
-}
-
-/// Flags that build the show config: a TOML file, then these overrides.
+/// Flags that build the show config: a TOML file (or a profile's defaults), then `--set`
+/// overrides, then these typed shortcuts.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ConfigArgs {
     /// Show config (TOML); defaults to the chosen profile
@@ -41,6 +34,11 @@ pub struct ConfigArgs {
     /// Defaults to start from when no --config is given
     #[arg(long, value_enum)]
     pub profile: Option<Profile>,
+    /// Set any config key by its dotted TOML path, e.g. --set orca.radius=0.05 (repeatable;
+    /// applied after --config, before the flags below; see show.toml in an output folder for
+    /// every key)
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<Override>,
     /// Number of drones M
     #[arg(long, value_name = "M")]
     pub drones: Option<u32>,
@@ -73,9 +71,10 @@ pub struct ConfigArgs {
     /// Model folder for --category (model.toml + model.safetensors); default: the bundled model
     #[arg(long, value_name = "DIR")]
     pub model: Option<PathBuf>,
-    /// genswarms: the field goes through ORCA in the loop (closed loop); cfm: the field is
-    /// integrated as is (open loop, the CFM baseline); diffusion: the bundled diffusion model,
-    /// open loop (the Diffusion baseline). Shorthand for --avoidance and the model's objective
+    /// The method of the paper's comparison (docs/method.md §7): gen-swarms (the field through
+    /// ORCA in the loop), cfm (the field integrated as is, open loop), diffusion (the bundled
+    /// diffusion model, open loop) or cfm-orca (ORCA alone, goal-directed to --target's points
+    /// by index). Shorthand for --avoidance, the model's objective and the approach
     #[arg(long, value_enum, conflicts_with = "avoidance")]
     pub method: Option<Method>,
     /// How drones approach --target/--shape: cfm (land on it at t = 0) or goal (prefer goal − x,
@@ -85,15 +84,15 @@ pub struct ConfigArgs {
     /// Collision-avoidance stage of the navigator
     #[arg(long, value_enum)]
     pub avoidance: Option<Avoidance>,
-    /// Transition mode (method-spec §5.5): from the second episode on, the drones fly from
+    /// Transition mode (docs/method.md §5.5): from the second episode on, the drones fly from
     /// where the last episode ended to the next X_T (goal-directed, through the avoidance
     /// stage) instead of jumping there; the flights are recorded before each episode's tick 0,
-    /// and every episode's final frame is held for sample.transition_hold frames (20) after it
+    /// and every episode's final frame is held for transition.hold frames (20) after it
     #[arg(long)]
     pub transition: bool,
     /// With --transition, which drone flies to which point of the next X_T: index (drone i to
-    /// point i, method-spec §5.5) or optimal (the least total squared distance: the same cloud,
-    /// a far shorter flight; sample.transition_assignment)
+    /// point i, docs/method.md §5.5) or optimal (the least total squared distance: the same
+    /// cloud, a far shorter flight; transition.assignment)
     #[arg(long, value_enum, value_name = "HOW")]
     pub transition_assignment: Option<Assignment>,
     /// Do not wait for a monitor before starting
@@ -101,13 +100,21 @@ pub struct ConfigArgs {
     pub no_monitor: bool,
 }
 
+fn needs(flag: &'static str, what: &'static str) -> Error {
+    Error::Config {
+        field: flag,
+        value: "(given)".into(),
+        expected: what,
+    }
+}
+
 impl ConfigArgs {
-    /// Loads the config file (or the profile's defaults), applies the overrides and validates.
+    /// Loads the config file (or the profile's defaults), applies `--set`, then the typed
+    /// flags, and validates.
     pub fn resolve(&self) -> Result<ShowConfig> {
-        let mut c = match (&self.config, self.profile) {
+        let c = match (&self.config, self.profile) {
             (Some(path), _) => ShowConfig::load(path)?,
-            (None, Some(Profile::Release)) => ShowConfig::release(),
-            (None, _) => ShowConfig::default(),
+            (None, p) => ShowConfig::of_profile(p.unwrap_or(Profile::Paper)),
         };
         if let (Some(_), Some(p)) = (&self.config, self.profile)
             && p != c.profile
@@ -118,6 +125,7 @@ impl ConfigArgs {
                 expected: "must match the config file's profile (or be left out)",
             });
         }
+        let mut c = overrides::apply(&c, &self.set)?;
         if let Some(v) = self.drones {
             c.drones = v;
         }
@@ -131,40 +139,12 @@ impl ConfigArgs {
             c.episodes = v;
         }
         if self.transition {
-            c.sample.transition = true;
+            c.transition.enabled = true;
         }
         if let Some(v) = self.transition_assignment {
-            c.sample.transition_assignment = v;
+            c.transition.assignment = v;
         }
-        if let Some(v) = &self.target {
-            c.field.target = Some(v.clone());
-        }
-        if let Some(v) = self.target_frame {
-            c.field.target_frame = v;
-        }
-        if let Some(v) = self.shape {
-            c.field.shape = v;
-            c.field.target = None;
-        }
-        if let Some(v) = &self.category {
-            c.field.category = Some(v.clone());
-        }
-        if let Some(v) = &self.model {
-            c.field.model = Some(v.clone());
-        }
-        if let Some(m) = self.method {
-            c.navigator.avoidance = match m {
-                Method::Genswarms => Avoidance::Orca,
-                Method::Cfm | Method::Diffusion => Avoidance::None,
-            };
-            c.field.objective = match m {
-                Method::Diffusion => Objective::Diffusion,
-                Method::Genswarms | Method::Cfm => Objective::Cfm,
-            };
-        }
-        if let Some(v) = self.approach {
-            c.field.approach = v;
-        }
+        self.resolve_field(&mut c)?;
         if let Some(v) = &self.start {
             c.start.path = Some(v.clone());
         }
@@ -176,6 +156,88 @@ impl ConfigArgs {
         }
         c.validate()?;
         Ok(c)
+    }
+
+    /// The field flags: --category, --shape and --target pick the source (keeping the
+    /// config's pairing and approach for a flight, its model and objective for a category);
+    /// the others refine it, and are refused where the source has no such setting.
+    fn resolve_field(&self, c: &mut ShowConfig) -> Result<()> {
+        let flight = c.field.flight();
+        if let Some(v) = &self.category {
+            let (model, objective) = c.field.category().map_or((None, Default::default()), |f| {
+                (f.model.clone(), f.objective)
+            });
+            c.field = FieldSource::Category(CategoryField {
+                category: v.clone(),
+                model,
+                objective,
+            });
+        }
+        let (assignment, approach) = flight.unwrap_or((Assignment::Optimal, Approach::Cfm));
+        if let Some(shape) = self.shape {
+            c.field = FieldSource::Shape(ShapeField {
+                shape,
+                assignment,
+                approach,
+            });
+        }
+        if let Some(path) = &self.target {
+            let frame = match &c.field {
+                FieldSource::Target(t) => t.frame,
+                _ => Frame::Model,
+            };
+            c.field = FieldSource::Target(TargetFile {
+                path: path.clone(),
+                frame,
+                assignment,
+                approach,
+            });
+        }
+        if let Some(v) = &self.model {
+            match &mut c.field {
+                FieldSource::Category(f) => f.model = Some(v.clone()),
+                _ => {
+                    return Err(needs(
+                        "--model",
+                        "needs --category: a model samples a category, a --shape or --target \
+                         flight uses none",
+                    ));
+                }
+            }
+        }
+        if let Some(v) = self.target_frame {
+            match &mut c.field {
+                FieldSource::Target(t) => t.frame = v,
+                _ => return Err(needs("--target-frame", "needs --target")),
+            }
+        }
+        if let Some(m) = self.method {
+            if m == Method::CfmOrca && c.field.flight().is_none() {
+                return Err(needs(
+                    "--method",
+                    "cfm-orca flies to a target: give --target (the CFM run's final shapes)",
+                ));
+            }
+            if m != Method::CfmOrca && c.field.category().is_none() {
+                return Err(needs(
+                    "--method",
+                    "gen-swarms, cfm and diffusion sample a category: give --category",
+                ));
+            }
+            m.apply(c);
+        }
+        if let Some(v) = self.approach {
+            match c.field.flight_mut() {
+                Some((_, approach)) => *approach = v,
+                None => {
+                    return Err(needs(
+                        "--approach",
+                        "needs --shape or --target: a category show has no target to approach",
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -208,7 +270,10 @@ impl Classify for Error {
     fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            Error::Config { .. } | Error::ConfigParse { .. } | Error::Points { .. }
+            Error::Config { .. }
+                | Error::ConfigParse { .. }
+                | Error::Override { .. }
+                | Error::Points { .. }
         )
     }
 }
@@ -282,10 +347,14 @@ mod tests {
             ..ConfigArgs::default()
         };
         let c = args.resolve().unwrap();
-        assert_eq!(
-            (c.drones, c.steps, c.field.shape),
-            (64, 10, BuiltinShape::Torus)
-        );
+        assert_eq!((c.drones, c.steps), (64, 10));
+        assert!(matches!(
+            c.field,
+            FieldSource::Shape(ShapeField {
+                shape: BuiltinShape::Torus,
+                ..
+            })
+        ));
         let bad = ConfigArgs {
             steps: Some(0),
             ..ConfigArgs::default()

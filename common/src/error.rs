@@ -16,6 +16,14 @@ pub enum Error {
         /// What was expected instead.
         expected: &'static str,
     },
+    /// A `--set KEY=VALUE` override could not be applied.
+    #[error("--set {key}: {message}")]
+    Override {
+        /// The key (or the keys, when the result as a whole was refused).
+        key: String,
+        /// Why.
+        message: String,
+    },
     /// A configuration file could not be parsed.
     #[error("cannot parse config {path}: {message}")]
     ConfigParse {

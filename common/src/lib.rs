@@ -2,9 +2,12 @@
 //! iceoryx2 ([`msg`], [`planes`]), where those messages travel ([`topic`], [`ipc`]), how they
 //! start an episode and notice a lost peer ([`session`], [`liveness`]), the show configuration
 //! every process validates and hashes ([`config`]), the shared episode definition
-//! ([`episode`]) and the point files users hand in ([`points`]); and the geometry more than one
+//! ([`episode`]) and the point files users hand in ([`points`]); the geometry more than one
 //! process needs: drone-to-point pairing ([`assign`]), nearest neighbours ([`nearest`]) and the
-//! goal-directed velocity ([`approach`]).
+//! goal-directed velocity ([`approach`]); and what every crate measures and reports alike:
+//! the paper's methods ([`method`]), its metrics ([`metrics`]), the report's schema
+//! ([`report`]), statistics ([`stats`]), thread counts ([`threads`]), progress lines
+//! ([`progress`]) and, with the `figures` feature, the figures' font and colours (`figures`).
 //!
 //! Only this crate names a service, lays out a payload or defines a default, so a change to the
 //! protocol is a change here and nowhere else.
@@ -26,13 +29,21 @@ pub mod clock;
 pub mod config;
 pub mod episode;
 pub mod error;
+#[cfg(feature = "figures")]
+pub mod figures;
 pub mod ipc;
 pub mod liveness;
+pub mod method;
+pub mod metrics;
 pub mod msg;
 pub mod nearest;
 pub mod planes;
 pub mod points;
+pub mod progress;
+pub mod report;
 pub mod session;
+pub mod stats;
+pub mod threads;
 pub mod topic;
 
 pub use error::{Error, Result};

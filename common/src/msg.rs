@@ -9,30 +9,26 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Bits of [`FrameHeader::flags`].
 pub mod flags {
-    /// The frame is the last tick of its episode.
-    pub const LAST_TICK: u32 = 1 << 0;
-    /// Some drones received a non-finite field value this tick; they were given a zero
-    /// preferred velocity instead ([`super::FrameHeader::quarantined`] counts them).
-    pub const QUARANTINED: u32 = 1 << 1;
-    /// The navigator held position because its field did not arrive in time.
-    pub const HELD: u32 = 1 << 2;
-    /// The frame is the initial cloud X_T (tick 0 of the state topic).
-    pub const INITIAL: u32 = 1 << 3;
     /// The frame is step `tick` (from 1) of the transition that flies the drones from the
-    /// previous episode's last state to this episode's X_T (method-spec §5.5, transition mode).
-    /// It precedes the episode's tick 0 and asks for no field.
+    /// previous episode's last state to this episode's X_T (docs/method.md §5.5, transition
+    /// mode). It precedes the episode's tick 0 and asks for no field.
     pub const TRANSITION: u32 = 1 << 4;
     /// The frame is copy `tick − steps` (from 1) of the episode's final state, held after its
-    /// last tick in transition mode (method-spec §5.5's copies of the final frame): the same
+    /// last tick in transition mode (docs/method.md §5.5's copies of the final frame): the same
     /// positions, at rest. It follows the last tick and asks for no field.
-    pub const HOLD: u32 = 1 << 5;
+    pub const FINAL_HOLD: u32 = 1 << 5;
 }
+
+/// [`FrameHeader::source_seq`] of a state whose step applied no field (X_T, a transition
+/// step, a hold).
+pub const NO_SOURCE: u64 = u64::MAX;
 
 /// The stages of one tick whose timestamps travel in [`FrameHeader::stamps`], in
 /// `CLOCK_MONOTONIC` nanoseconds ([`crate::clock::monotonic_ns`]).
 ///
-/// A state frame k carries the stamps of the cycle that produced it (k − 1 → k) plus its own
-/// publication time; a field frame copies the state's publication time and adds the generator's.
+/// A state frame carries the stamps of the step that produced it plus its own publication
+/// time; the stamps of the field it applied (0–3) are copied from that field. A field frame
+/// carries the publication time of the state it was computed from and the generator's own.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(usize)]
 pub enum Stage {
@@ -44,19 +40,25 @@ pub enum Stage {
     FieldComputed = 2,
     /// The generator published the field.
     FieldPublished = 3,
-    /// The navigator received the field.
+    /// The navigator received the field (lockstep), or took it into the tick (realtime).
     FieldReceived = 4,
+    /// The navigator's intake (the non-finite guard) finished.
+    IntakeDone = 5,
     /// The navigator's avoidance stage finished.
-    AvoidanceDone = 5,
+    AvoidanceDone = 6,
     /// The navigator finished integrating.
-    Integrated = 6,
+    Integrated = 7,
+    /// Realtime: the control tick's deadline (start + k·period).
+    TickDeadline = 8,
+    /// Realtime: when the control loop woke for the tick.
+    TickWoke = 9,
 }
 
 /// Number of stamp slots in a frame header.
-pub const STAGE_SLOTS: usize = 8;
+pub const STAGE_SLOTS: usize = 12;
 
 /// Header of a state or field frame.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("genswarms.FrameHeader")]
 #[repr(C)]
 pub struct FrameHeader {
@@ -64,25 +66,48 @@ pub struct FrameHeader {
     pub episode: u64,
     /// Publisher sequence number, +1 per frame over the publisher's lifetime; gaps mean loss.
     pub seq: u64,
+    /// A field frame: the `seq` of the state it was computed from. A state frame: the `seq`
+    /// of the state whose field its step applied ([`NO_SOURCE`] when none). So a field is
+    /// paired with its state, and a step with the field it used, by number, never by timing.
+    pub source_seq: u64,
     /// Hash of the episode's show config ([`crate::config::ShowConfig::hash`]).
     pub config_hash: u64,
-    /// Tick k: state k holds X_k (k = 0 is X_T); field k is v(X_k, t_k).
+    /// Tick k: state k holds X_k (k = 0 is X_T); a field frame carries its state's tick. In
+    /// realtime a tick is one control period, and ticks whose deadline was missed are skipped.
     pub tick: u32,
-    /// Number of ticks K of the episode.
+    /// Number of ticks K of the episode (lockstep; realtime: its control ticks).
     pub steps: u32,
-    /// Flow time t_k at which the field is evaluated (1 = noise).
+    /// Flow time t of the frame (1 = noise): the state's, at which its field is evaluated.
     pub t_flow: f32,
     /// Number of drones n; the payload holds exactly `planes · n` values.
     pub n: u32,
     /// [`flags`] bits.
     pub flags: u32,
-    /// Drones whose field value was non-finite this tick (see [`flags::QUARANTINED`]).
+    /// Drones whose field value was non-finite in the step (they were given zero).
     pub quarantined: u32,
     /// Stage timestamps, indexed by [`Stage`]; 0 where unknown.
     pub stamps: [u64; STAGE_SLOTS],
 }
 
-const _: () = assert!(core::mem::size_of::<FrameHeader>() == 112);
+const _: () = assert!(core::mem::size_of::<FrameHeader>() == 152);
+
+impl Default for FrameHeader {
+    fn default() -> Self {
+        Self {
+            episode: 0,
+            seq: 0,
+            source_seq: NO_SOURCE,
+            config_hash: 0,
+            tick: 0,
+            steps: 0,
+            t_flow: 0.0,
+            n: 0,
+            flags: 0,
+            quarantined: 0,
+            stamps: [0; STAGE_SLOTS],
+        }
+    }
+}
 
 impl FrameHeader {
     /// Records `stage` at the current monotonic time.

@@ -23,8 +23,7 @@ use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 use serde::Serialize;
 
-use genswarms_monitor::metrics::quality::{Cloud, Quality, quality};
-use genswarms_monitor::report::quality_cloud;
+use genswarms_common::metrics::quality::{Cloud, Quality, quality, quality_cloud};
 
 use crate::data::{self, Category, ScaleMode, Selection, Split, gallery};
 use crate::model::{self, GenSwarms, ModelConfig};

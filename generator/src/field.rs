@@ -1,6 +1,6 @@
 //! The generator's one extension point: a source of velocity fields.
 //!
-//! The node hands every received state to a [`FieldSource`] and publishes what it writes.
+//! The node hands every received state to a [`VelocityField`] and publishes what it writes.
 //! Positions and velocities are in the show frame (metres, Z up; velocities in metres per unit
 //! of flow time), whatever space the source computes in.
 
@@ -11,7 +11,7 @@ use crate::Result;
 
 /// A velocity field over the swarm, evaluated tick by tick (closed loop: always at the
 /// positions the navigator actually reached).
-pub trait FieldSource {
+pub trait VelocityField {
     /// Short name for logs and summaries.
     fn name(&self) -> &'static str;
 

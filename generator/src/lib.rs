@@ -1,7 +1,7 @@
 //! The generator process: it turns the swarm state it receives into a velocity field, and its
 //! binary also launches whole shows.
 //!
-//! - [`field`]: the [`field::FieldSource`] trait, the one place a new field plugs in;
+//! - [`field`]: the [`field::VelocityField`] trait, the one place a new field plugs in;
 //! - [`network`]: the Gen-Swarms field, the trained network [`model`] (fitted by [`train`]);
 //! - [`target`]: the conditional flow-matching field toward a known formation;
 //! - [`shapes`]: the built-in formations (drone-to-target pairing is `genswarms_common::assign`);

@@ -263,10 +263,10 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<u8> {
         Some(path) => {
             let c = genswarms_common::config::ShowConfig::load(path)?;
             c.validate()?;
-            if c.sample.transition {
+            if c.transition.enabled {
                 // Each table row is an independent sample from its own X_T.
                 return Err(genswarms_common::Error::Config {
-                    field: "sample.transition",
+                    field: "transition.enabled",
                     value: "true".into(),
                     expected: "must be off for `generator eval`: method-spec §5.5 keeps transition mode out of the paper's tables",
                 }
@@ -842,7 +842,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         } => {
             let config = config.resolve()?;
             // Check the field's inputs here, so bad input fails before any process starts.
-            network::field_source(&config)?;
+            network::velocity_field(&config)?;
             let summary = show::run_show(&config, &out, ipc_root.as_deref(), json)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -854,7 +854,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
         Cmd::Node { config, ipc } => {
             let config = config.resolve()?;
             let ipc = ipc.resolve()?;
-            let source = network::field_source(&config)?;
+            let source = network::velocity_field(&config)?;
             let (report, _stop) = node::run(&ipc, &config, source)?;
             log::info!(
                 "generator done: {} episodes, {} fields, {} frames ignored, {} states found by \

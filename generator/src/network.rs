@@ -23,7 +23,7 @@ use genswarms_common::episode::{Stream, model_to_show, rng, show_to_model};
 use genswarms_common::planes::{Planes, PlanesMut};
 
 use crate::data::Category;
-use crate::field::FieldSource;
+use crate::field::VelocityField;
 use crate::model::diffusion::{self, Schedule};
 use crate::model::kernel::FieldKernel;
 use crate::model::{self, GenSwarms, ModelConfig, weights};
@@ -138,7 +138,7 @@ pub fn parse_category(name: &str, served: &[Category]) -> crate::Result<Category
     }
 }
 
-/// The network as a [`FieldSource`].
+/// The network as a [`VelocityField`].
 pub struct NetworkField {
     config: ModelConfig,
     model: GenSwarms,
@@ -174,8 +174,9 @@ impl NetworkField {
             names if names.is_empty() => vec!["airplane"],
             names => names,
         };
-        let objective = config.field.objective;
-        let (model_config, model) = load_model_for(config.field.model.as_deref(), objective)?;
+        let objective = config.field.objective();
+        let model_dir = config.field.category().and_then(|c| c.model.as_deref());
+        let (model_config, model) = load_model_for(model_dir, objective)?;
         if model_config.objective != objective {
             return Err(genswarms_common::Error::Config {
                 field: "field.objective",
@@ -291,7 +292,7 @@ impl NetworkField {
     }
 }
 
-impl FieldSource for NetworkField {
+impl VelocityField for NetworkField {
     fn name(&self) -> &'static str {
         if self.diffusion.is_some() {
             "diffusion"
@@ -336,10 +337,10 @@ impl FieldSource for NetworkField {
     }
 }
 
-/// The field `config` asks for: the network when `field.category` is set, otherwise the
-/// CFM-to-target field.
-pub fn field_source(config: &ShowConfig) -> crate::Result<Box<dyn FieldSource + Send>> {
-    if config.field.category.is_some() {
+/// The field `config` asks for: the network for a category show, otherwise the CFM-to-target
+/// field.
+pub fn velocity_field(config: &ShowConfig) -> crate::Result<Box<dyn VelocityField + Send>> {
+    if config.field.category().is_some() {
         Ok(Box::new(NetworkField::from_config(config)?))
     } else {
         Ok(Box::new(crate::target::TargetField::from_config(config)?))

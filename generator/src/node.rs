@@ -1,5 +1,5 @@
 //! The generator node: for every state frame k it publishes field frame k, computed by its
-//! [`FieldSource`] at exactly those positions. It sleeps on a WaitSet between frames.
+//! [`VelocityField`] at exactly those positions. It sleeps on a WaitSet between frames.
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
@@ -10,7 +10,7 @@ use genswarms_common::topic::{FrameTopic, Topics};
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
 
-use crate::field::FieldSource;
+use crate::field::VelocityField;
 use crate::{Error, Result};
 
 /// What the node did.
@@ -41,7 +41,7 @@ struct Episode {
 pub fn run(
     ipc: &IpcSettings,
     config: &ShowConfig,
-    mut source: Box<dyn FieldSource + Send>,
+    mut source: Box<dyn VelocityField + Send>,
 ) -> Result<(NodeReport, Stop)> {
     let node = ipc.create_node(Role::Generator.name())?;
     let topics = Topics::new(ipc);
@@ -114,7 +114,8 @@ pub fn run(
         let t1 = clock::monotonic_ns();
         report.field_ns += t1 - t0;
         let mut header = FrameHeader {
-            flags: h.flags & flags::LAST_TICK,
+            source_seq: h.seq,
+            flags: 0,
             stamps: [0; genswarms_common::msg::STAGE_SLOTS],
             ..h
         };

@@ -141,10 +141,10 @@ pub struct TransitionOutcome {
     pub steps: u64,
     /// ‖g − X‖_F at the end (model units).
     pub distance: f64,
-    /// Whether it reached `sample.transition_tolerance` (false: the step cap or the patience
+    /// Whether it reached `transition.tolerance` (false: the step cap or the patience
     /// ended it).
     pub reached: bool,
-    /// Whether it ended jammed, after `sample.transition_patience` steps without progress.
+    /// Whether it ended jammed, after `transition.patience` steps without progress.
     pub stalled: bool,
     /// The navigator's wall time for the flight, publication included (ms).
     pub wall_ms: f64,
@@ -175,6 +175,33 @@ fn sibling_binary(name: &str) -> anyhow::Result<PathBuf> {
         "cannot find the `{name}` binary next to {}: build the workspace (cargo build --release --bins)",
         me.display()
     )
+}
+
+/// Runs one of the monitor's offline commands (`monitor report`, `join`, `frames`: the
+/// recording format is the monitor's, so the generator reads recordings only through it) and
+/// returns its standard output; a failure carries the command and the tail of its stderr.
+pub fn monitor_tool<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> anyhow::Result<String> {
+    let bin = sibling_binary("monitor")?;
+    let out = Command::new(&bin)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("starting {}", bin.display()))?;
+    if !out.status.success() {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let tail: Vec<&str> = stderr.lines().rev().take(8).collect();
+        let shown: Vec<String> = args
+            .iter()
+            .map(|a| a.as_ref().to_string_lossy().into_owned())
+            .collect();
+        bail!(
+            "`monitor {}` exited with {}: {}",
+            shown.join(" "),
+            out.status,
+            tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
+        );
+    }
+    String::from_utf8(out.stdout).context("monitor printed non-UTF-8 output")
 }
 
 fn signal(child: &Child, sig: i32) {
@@ -434,12 +461,12 @@ fn summarise(
             ));
         }
     }
-    let held_frames = config.sample.transition.then(|| HeldFrames {
+    let held_frames = config.transition.enabled.then(|| HeldFrames {
         published: u(&nav, "hold_frames"),
         recorded: eps.iter().filter_map(|e| e["hold_frames"].as_u64()).sum(),
     });
     if let Some(h) = held_frames {
-        let asked = episodes * config.sample.transition_hold as u64;
+        let asked = episodes * config.transition.hold as u64;
         if h.published != asked && failed.is_empty() {
             failed.push(format!(
                 "the navigator held {} of {asked} copies of the episodes' final frames",

@@ -20,13 +20,13 @@
 
 use std::path::PathBuf;
 
-use genswarms_common::config::{Approach, Assignment, Frame, ShowConfig};
+use genswarms_common::config::{Approach, Assignment, FieldSource, Frame, ShowConfig};
 use genswarms_common::episode::{model_to_show, show_to_model};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::points;
 
 use crate::Result;
-use crate::field::FieldSource;
+use crate::field::VelocityField;
 use crate::shapes;
 use genswarms_common::assign::optimal_assignment;
 
@@ -52,38 +52,49 @@ impl TargetField {
     pub fn from_config(config: &ShowConfig) -> Result<Self> {
         let m = config.drones as usize;
         let scale = config.metrics.scale_m;
-        let (targets, origin) = match &config.field.target {
-            Some(path) => {
-                let is_npy = path
+        let (targets, origin, path, (assignment, approach)) = match &config.field {
+            FieldSource::Target(t) => {
+                let is_npy = t
+                    .path
                     .extension()
                     .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
                 let clouds = if is_npy {
-                    points::read_clouds(path)?
+                    points::read_clouds(&t.path)?
                 } else {
-                    vec![points::read_points(path)?]
+                    vec![points::read_points(&t.path)?]
                 };
-                let clouds = match config.field.target_frame {
+                let clouds = match t.frame {
                     Frame::Model => clouds,
                     Frame::Show => clouds
                         .into_iter()
                         .map(|c| c.into_iter().map(|p| show_to_model(p, scale)).collect())
                         .collect(),
                 };
-                (clouds, path.display().to_string())
+                let origin = t.path.display().to_string();
+                (clouds, origin, t.path.clone(), (t.assignment, t.approach))
             }
-            None => (
-                vec![shapes::sample(config.field.shape, m)],
-                format!("built-in {}", config.field.shape.name()),
-            ),
+            FieldSource::Shape(s) => {
+                let origin = format!("built-in {}", s.shape.name());
+                (
+                    vec![shapes::sample(s.shape, m)],
+                    origin.clone(),
+                    PathBuf::from(origin),
+                    (s.assignment, s.approach),
+                )
+            }
+            FieldSource::Category(_) => {
+                return Err(genswarms_common::Error::Config {
+                    field: "field.source",
+                    value: "category".into(),
+                    expected: "a target field flies to a shape or a target file, not a category",
+                }
+                .into());
+            }
         };
         let smallest = targets.iter().map(Vec::len).min().unwrap_or(0);
         if smallest < m {
             return Err(genswarms_common::Error::Points {
-                path: config
-                    .field
-                    .target
-                    .clone()
-                    .unwrap_or_else(|| PathBuf::from(&origin)),
+                path,
                 message: format!("holds {smallest} points but the show has {m} drones"),
             }
             .into());
@@ -91,7 +102,7 @@ impl TargetField {
         let last_episode = config.first_episode + config.episodes as u64 - 1;
         if targets.len() > 1 && last_episode >= targets.len() as u64 {
             return Err(genswarms_common::Error::Points {
-                path: config.field.target.clone().unwrap_or_default(),
+                path,
                 message: format!(
                     "holds {} per-episode targets but the show flies up to episode {last_episode}",
                     targets.len()
@@ -102,8 +113,8 @@ impl TargetField {
         Ok(Self {
             targets,
             origin,
-            assignment: config.field.assignment,
-            approach: config.field.approach,
+            assignment,
+            approach,
             max_speed: config.orca.max_speed,
             sigma_min: config.sample.sigma_min,
             dt: config.dt(),
@@ -123,7 +134,7 @@ impl TargetField {
     }
 }
 
-impl FieldSource for TargetField {
+impl VelocityField for TargetField {
     fn name(&self) -> &'static str {
         match self.approach {
             Approach::Cfm => "cfm-target",
@@ -320,9 +331,11 @@ mod tests {
         points::write_npy_f32(&path, &[2, 1, 3], &[1.0, 0.0, 0.0, 0.0, 20.0, 0.0]).unwrap();
         let mut c = config(1, 10);
         c.episodes = 2;
-        c.field.target = Some(path);
-        c.field.assignment = Assignment::Index;
-        c.field.approach = Approach::Goal;
+        c.field = FieldSource::Target(genswarms_common::config::TargetFile {
+            assignment: Assignment::Index,
+            approach: Approach::Goal,
+            ..genswarms_common::config::TargetFile::new(path)
+        });
         let s = c.metrics.scale_m;
         let origin = [0.0f32; 3];
         let mut f = TargetField::from_config(&c).unwrap();
@@ -359,7 +372,7 @@ mod tests {
         let path = dir.join("three.csv");
         std::fs::write(&path, "0,0,0\n1,0,0\n0,1,0\n").unwrap();
         let mut c = config(8, 10);
-        c.field.target = Some(path);
+        c.field = FieldSource::Target(genswarms_common::config::TargetFile::new(path));
         let e = TargetField::from_config(&c).unwrap_err().to_string();
         assert!(
             e.contains("three.csv") && e.contains("3 points") && e.contains("8 drones"),

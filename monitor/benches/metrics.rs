@@ -6,9 +6,9 @@
 
 use std::time::Instant;
 
+use genswarms_common::metrics::quality::{Cloud, chamfer, quality};
 use genswarms_common::nearest::NearestNeighbours;
 use genswarms_common::planes::Planes;
-use genswarms_monitor::metrics::quality::{Cloud, chamfer, quality};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 

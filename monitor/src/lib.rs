@@ -8,7 +8,6 @@
 //! - [`report`]: `monitor report`, the paper's metrics and figures from recordings;
 //! - [`export`]: `monitor export`, a recorded episode as a Skybrush `.skyc` show and a
 //!   Blender CSV archive, timed to and checked against real-show limits;
-//! - [`figures`]: the bundled font and colour map every figure uses.
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -24,11 +23,9 @@
 //! ```
 
 pub mod export;
-pub mod figures;
 pub mod live;
 pub mod metrics;
 pub mod node;
-mod progress;
 pub mod record;
 pub mod report;
 

@@ -9,11 +9,11 @@ use genswarms_common::msg::{FrameHeader, Stage, flags};
 use genswarms_common::planes::Planes;
 use serde::Serialize;
 
-use crate::metrics::smoothness::{Smoothness, SmoothnessMetrics};
 use crate::metrics::tick::Latency;
 use crate::metrics::{NearestNeighbours, frame_metrics};
 use crate::record::Recorder;
 use crate::record::mcap_sink::RecordError;
+use genswarms_common::metrics::smoothness::{Smoothness, SmoothnessMetrics};
 
 /// Most states kept waiting for their field frame (bounds the worker's memory).
 const RECENT_STATES: usize = 64;
@@ -127,17 +127,30 @@ pub struct RunSummary {
     pub finalised: bool,
 }
 
+/// A recorded state kept for the field computed from it.
+struct Recent {
+    /// The state's sequence number (what its field's `source_seq` names).
+    seq: u64,
+    /// Its frame on the recording's timeline.
+    frame: u64,
+    /// Its six planes.
+    data: Vec<f32>,
+}
+
 struct Active {
     summary: EpisodeSummary,
     steps: u32,
     kappa_m: f32,
-    dt: f32,
     collision_sum: f64,
-    /// The latest states, by tick, for pairing field frames: field k can arrive after
-    /// state k + 1 when the monitor drains both queues in one wake-up.
-    recent: VecDeque<(u32, Vec<f32>)>,
-    /// Fields that arrived before their states, oldest first.
+    /// The latest states, for the fields computed from them (a field names its state by
+    /// `source_seq`; in realtime it may answer a state several ticks old).
+    recent: VecDeque<Recent>,
+    /// Fields whose state has not arrived yet (the intake drains states before fields, but a
+    /// state can land in its queue after that drain), oldest first.
     pending_fields: VecDeque<(FrameHeader, Vec<f32>)>,
+    /// The positions of the frame before this one on the timeline, and its frame number,
+    /// for speeds (none at an episode's X_T and before its transition's first step).
+    previous: Option<(u64, Vec<f32>)>,
     frame_base: u64,
     /// Transition frames before tick 0: the episode's ticks follow them on the timeline.
     transition_frames: u64,
@@ -165,6 +178,21 @@ fn us(later: u64, earlier: u64) -> f64 {
     later.saturating_sub(earlier) as f64 / 1000.0
 }
 
+/// Adds a transition or hold frame's metrics to the episode's interlude summaries.
+fn interlude_summary(ep: &mut Active, m: &crate::metrics::TickMetrics) {
+    if m.transition {
+        let t = ep.summary.transition.get_or_insert_with(Default::default);
+        t.frames += 1;
+        t.frames_with_collisions += (m.collisions > 0) as u64;
+        t.max_collision_pct = t.max_collision_pct.max(m.collision_pct);
+        if let Some(d) = m.min_distance_m {
+            t.min_distance_m = Some(t.min_distance_m.map_or(d, |x| x.min(d)));
+        }
+    } else {
+        ep.summary.hold_frames += 1;
+    }
+}
+
 fn latency(h: &FrameHeader) -> Option<Latency> {
     let s = |st: Stage| h.stamp_of(st);
     if s(Stage::Integrated) == 0 {
@@ -174,7 +202,7 @@ fn latency(h: &FrameHeader) -> Option<Latency> {
         state_ipc: us(s(Stage::StateReceived), s(Stage::StatePublished)),
         field: us(s(Stage::FieldComputed), s(Stage::StateReceived)),
         field_ipc: us(s(Stage::FieldReceived), s(Stage::FieldPublished)),
-        avoidance: us(s(Stage::AvoidanceDone), s(Stage::FieldReceived)),
+        avoidance: us(s(Stage::AvoidanceDone), s(Stage::IntakeDone)),
         integrate: us(s(Stage::Integrated), s(Stage::AvoidanceDone)),
         cycle: us(s(Stage::Integrated), s(Stage::StatePublished)),
     })
@@ -242,10 +270,10 @@ impl Worker {
                     },
                     steps,
                     kappa_m,
-                    dt: 1.0 / steps as f32,
                     collision_sum: 0.0,
                     recent: VecDeque::with_capacity(RECENT_STATES + 1),
                     pending_fields: VecDeque::new(),
+                    previous: None,
                     frame_base: self.frames_written,
                     transition_frames: 0,
                     config_hash,
@@ -267,41 +295,63 @@ impl Worker {
             return Ok(Some(data));
         };
         let n = h.n as usize;
+        let frame = if h.has(flags::TRANSITION) {
+            let step = (h.tick as u64).max(1);
+            ep.transition_frames = ep.transition_frames.max(step);
+            ep.frame_base + step - 1
+        } else {
+            ep.frame_base + ep.transition_frames + h.tick as u64
+        };
+        // X_T starts the episode's own timeline: its speed is 0, as the report's.
+        if h.tick == 0 && !h.has(flags::TRANSITION) {
+            ep.previous = None;
+        }
         let positions = Planes::new(&data[..3 * n], n).expect("length checked on receive");
         let velocities = Planes::new(&data[3 * n..], n).expect("length checked on receive");
+        let previous = ep
+            .previous
+            .as_ref()
+            .filter(|(f, p)| *f < frame && p.len() == 3 * n)
+            .map(|(f, p)| (Planes::new(p, n).expect("3·n positions"), frame - f));
         let mut m = frame_metrics(
             &mut self.nn,
             positions,
-            velocities,
-            ep.dt,
+            previous,
             ep.kappa_m,
             &mut self.nn_out,
         );
+        let mut kept = ep.previous.take().map(|(_, p)| p).unwrap_or_default();
+        kept.clear();
+        kept.extend_from_slice(&data[..3 * n]);
+        ep.previous = Some((frame, kept));
         m.episode = h.episode;
         m.tick = h.tick;
         m.t_flow = h.t_flow;
         m.quarantined = h.quarantined;
         m.dropped_frames = ep.summary.dropped_frames;
         m.latency_us = latency(&h);
-        if h.has(flags::TRANSITION) {
-            m.transition = true;
-            return self.interlude_state(&h, data, m);
-        }
-        if h.has(flags::HOLD) {
-            m.hold = true;
-            let sm = ep.smooth.metrics();
-            m.acc = sm.acc;
-            m.jerk = sm.jerk;
-            return self.interlude_state(&h, data, m);
+        let kappa = ep.kappa_m;
+        let nn = &self.nn_out;
+        if h.has(flags::TRANSITION) || h.has(flags::FINAL_HOLD) {
+            m.transition = h.has(flags::TRANSITION);
+            m.hold = h.has(flags::FINAL_HOLD);
+            if m.hold {
+                let sm = ep.smooth.metrics();
+                (m.acc, m.jerk) = (sm.acc, sm.jerk);
+            }
+            self.recorder
+                .points(frame, positions, velocities, |i| nn[i] < kappa)?;
+            self.recorder.metrics(frame, &m)?;
+            interlude_summary(ep, &m);
+            self.frames_written = self.frames_written.max(frame + 1);
+            self.recorder.flush()?;
+            return Ok(Some(data));
         }
         ep.smooth
             .push((0..n).map(|i| [positions.x[i], positions.y[i], positions.z[i]]));
         let sm = ep.smooth.metrics();
         m.acc = sm.acc;
         m.jerk = sm.jerk;
-        let frame = ep.frame_base + ep.transition_frames + h.tick as u64;
-        let kappa = ep.kappa_m;
-        let nn = &self.nn_out;
         self.recorder
             .points(frame, positions, velocities, |i| nn[i] < kappa)?;
         self.recorder.metrics(frame, &m)?;
@@ -318,13 +368,20 @@ impl Worker {
             ep.summary.min_distance_m = Some(ep.summary.min_distance_m.map_or(d, |x| x.min(d)));
         }
         self.frames_written = self.frames_written.max(frame + 1);
-        // Keep the positions to pair with field k; recycle the oldest buffer.
-        ep.recent.push_back((h.tick, data));
+        // Keep the state for the field computed from it; recycle the oldest buffer.
+        ep.recent.push_back(Recent {
+            seq: h.seq,
+            frame,
+            data,
+        });
         let oldest = (ep.recent.len() > RECENT_STATES).then(|| ep.recent.pop_front());
         // A field that overtook this state can be written now; older ones never will be.
         let mut matched = None;
-        while let Some((fh, field)) = ep.pending_fields.pop_front_if(|(fh, _)| fh.tick <= h.tick) {
-            if fh.tick == h.tick {
+        while let Some((fh, field)) = ep
+            .pending_fields
+            .pop_front_if(|(fh, _)| fh.source_seq <= h.seq)
+        {
+            if fh.source_seq == h.seq {
                 matched = Some((fh, field));
             } else {
                 self.spare.push(field);
@@ -336,90 +393,44 @@ impl Worker {
         }
         // One chunk per tick, flushed: a killed monitor loses at most the tick in progress.
         self.recorder.flush()?;
-        Ok(oldest.flatten().map(|(_, buf)| buf))
-    }
-
-    /// Records a frame outside the episode's trajectory: step `h.tick` of the transition into
-    /// it (on the timeline before its tick 0, in the transition's summary) or a copy of its
-    /// final frame held after it (on the timeline after its last tick). Neither counts in an
-    /// episode metric.
-    fn interlude_state(
-        &mut self,
-        h: &FrameHeader,
-        data: Vec<f32>,
-        m: crate::metrics::TickMetrics,
-    ) -> Result<Option<Vec<f32>>, RecordError> {
-        let Some(ep) = self.active.as_mut() else {
-            return Ok(Some(data));
-        };
-        let n = h.n as usize;
-        let positions = Planes::new(&data[..3 * n], n).expect("length checked on receive");
-        let velocities = Planes::new(&data[3 * n..], n).expect("length checked on receive");
-        let frame = if m.transition {
-            let step = (h.tick as u64).max(1);
-            ep.transition_frames = ep.transition_frames.max(step);
-            ep.frame_base + step - 1
-        } else {
-            ep.frame_base + ep.transition_frames + h.tick as u64
-        };
-        let kappa = ep.kappa_m;
-        let nn = &self.nn_out;
-        self.recorder
-            .points(frame, positions, velocities, |i| nn[i] < kappa)?;
-        self.recorder.metrics(frame, &m)?;
-        if m.transition {
-            let t = ep.summary.transition.get_or_insert_with(Default::default);
-            t.frames += 1;
-            t.frames_with_collisions += (m.collisions > 0) as u64;
-            t.max_collision_pct = t.max_collision_pct.max(m.collision_pct);
-            if let Some(d) = m.min_distance_m {
-                t.min_distance_m = Some(t.min_distance_m.map_or(d, |x| x.min(d)));
-            }
-        } else {
-            ep.summary.hold_frames += 1;
-        }
-        self.frames_written = self.frames_written.max(frame + 1);
-        self.recorder.flush()?;
-        Ok(Some(data))
+        Ok(oldest.flatten().map(|r| r.data))
     }
 
     fn field(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
         let Some(ep) = self.active.as_mut() else {
             return Ok(Some(data));
         };
-        // States older than this field will get no field any more.
-        while ep.recent.front().is_some_and(|(tick, _)| *tick < h.tick) {
-            if let Some((_, buf)) = ep.recent.pop_front() {
-                self.spare.push(buf);
-            }
-        }
-        if ep.recent.front().is_some_and(|(tick, _)| *tick == h.tick) {
+        if ep.recent.iter().any(|r| r.seq == h.source_seq) {
             self.write_field(&h, &data)?;
             return Ok(Some(data));
         }
-        // The intake drains the state queue before the field queue, so field k can overtake
-        // state k when both arrive in one wake-up: hold it until its state comes.
-        if ep.recent.back().is_none_or(|(tick, _)| *tick < h.tick)
+        // The intake drains the state queue before the field queue, yet a state can land in
+        // its queue after that drain and its field before the next: hold the field for it.
+        if ep.recent.back().is_none_or(|r| r.seq < h.source_seq)
             && ep.pending_fields.len() < RECENT_STATES
         {
             ep.pending_fields.push_back((h, data));
             return Ok(None);
         }
-        log::debug!("field {} has no matching state; not recorded", h.tick);
+        log::debug!(
+            "the field computed from state {} has no recorded state; not recorded",
+            h.source_seq
+        );
         Ok(Some(data))
     }
 
+    /// Records `data` (the field of the state `h.source_seq`) at that state's positions and
+    /// on its frame of the timeline.
     fn write_field(&mut self, h: &FrameHeader, data: &[f32]) -> Result<(), RecordError> {
         let Some(ep) = self.active.as_ref() else {
             return Ok(());
         };
         let n = h.n as usize;
-        let frame = ep.frame_base + ep.transition_frames + h.tick as u64;
-        match ep.recent.iter().find(|(tick, _)| *tick == h.tick) {
-            Some((_, state)) if state.len() == 6 * n => {
-                let positions = Planes::new(&state[..3 * n], n).expect("6·n state values");
+        match ep.recent.iter().find(|r| r.seq == h.source_seq) {
+            Some(r) if r.data.len() == 6 * n => {
+                let positions = Planes::new(&r.data[..3 * n], n).expect("6·n state values");
                 let field = Planes::new(data, n).expect("length checked on receive");
-                self.recorder.field(frame, positions, field)
+                self.recorder.field(r.frame, positions, field)
             }
             _ => Ok(()),
         }

@@ -1,14 +1,7 @@
 //! The navigator process: it owns the drones. Each tick it publishes the swarm state, takes the
 //! generator's field for exactly that state as the preferred velocities, passes them through
-//! the avoidance stage and integrates.
-//!
-//! - [`swarm`]: the struct-of-arrays state, laid out as it travels;
-//! - [`intake`]: the one place non-finite field values are caught;
-//! - [`avoidance`]: the stage between the field and the integrator;
-//! - [`node`]: the lockstep iceoryx2 loop that drives episodes;
-//! - [`fly`], [`ground`]: ORCA-3D flights without a generator (formation flight, take-off and
-//!   landing);
-//! - [`transition`]: transition mode's flight from one episode's end to the next X_T.
+//! the avoidance stage and integrates. The maths of a tick is `genswarms_motion`; this crate
+//! is the node that drives episodes over iceoryx2 ([`node`]).
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};
@@ -18,15 +11,7 @@
 //! println!("{} ticks", report.ticks);
 //! ```
 
-pub mod avoidance;
-pub mod fly;
-pub mod ground;
-pub mod intake;
 pub mod node;
-pub mod orca;
-pub mod step;
-pub mod swarm;
-pub mod transition;
 
 /// Errors of the navigator library.
 #[derive(Debug, thiserror::Error)]

@@ -11,8 +11,8 @@ use genswarms_common::config::{
     Assignment, NeighborIndexKind, OrcaConfig, check_optimal_assignment_size,
 };
 use genswarms_common::points;
-use genswarms_navigator::fly::{FlyOptions, fly, write_trajectory};
-use genswarms_navigator::orca::OrcaParams;
+use genswarms_motion::fly::{FlyOptions, fly, write_trajectory};
+use genswarms_motion::orca::OrcaParams;
 
 /// Runs the navigator of a genswarms show: it owns the drones, publishes their state, applies
 /// the avoidance stage (ORCA-3D by default) to the generator's field and integrates, in
@@ -154,10 +154,7 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
             pairs.iter().map(|&j| to[j]).collect()
         }
     };
-    let threads = match a.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        t => t,
-    };
+    let threads = genswarms_common::threads::resolve(a.threads);
     let orca = OrcaConfig {
         neighbor_dist: a.neighbor_dist,
         max_neighbors: u32::try_from(a.max_neighbors).unwrap_or(u32::MAX),

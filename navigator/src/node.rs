@@ -10,17 +10,17 @@ use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::{episode_seed, initial_positions};
 use genswarms_common::ipc::{IpcSettings, POLL_QUIET_LISTENER, stop_requested};
 use genswarms_common::liveness::LOOK_AFTER;
-use genswarms_common::msg::{FrameHeader, PeerEvent, Role, STAGE_SLOTS, Stage, flags};
+use genswarms_common::msg::{FrameHeader, PeerEvent, Role, Stage, flags};
 use genswarms_common::planes::Planes;
 use genswarms_common::session::{NavigatorSession, SessionError};
 use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, drain_peer_events};
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
 
-use crate::step::Stepper;
-use crate::swarm::Swarm;
-use crate::transition::{self, Transition, TransitionEnd};
 use crate::{Error, Result};
+use genswarms_motion::step::Stepper;
+use genswarms_motion::swarm::Swarm;
+use genswarms_motion::transition::{self, Transition, TransitionEnd};
 
 /// What the navigator did, for the launcher's summary.
 #[derive(Debug, Clone, Default, serde::Serialize)]
@@ -75,12 +75,10 @@ enum Wait {
     Interrupted,
 }
 
-fn median(v: &mut [u64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_unstable();
-    v[v.len() / 2] as f64 / 1000.0
+/// The median of nanosecond durations, in µs.
+fn median_us(v: &[u64]) -> f64 {
+    let mut us: Vec<f64> = v.iter().map(|&ns| ns as f64 / 1e3).collect();
+    genswarms_common::stats::median(&mut us)
 }
 
 /// Runs all episodes of `config`.
@@ -140,7 +138,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         }
         let start = initial_positions(config, episode)?;
         let mut swarm = match last_state.take() {
-            Some(from) if config.sample.transition => {
+            Some(from) if config.transition.enabled => {
                 let flown = Instant::now();
                 let Some((swarm, end)) = fly_transition(
                     &node,
@@ -149,11 +147,12 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                     &mut states,
                     (episode, hash),
                     &from,
-                    transition::pair_goal(&from, start, config.sample.transition_assignment)
-                        .map_err(|source| CommonError::Assign {
+                    transition::pair_goal(&from, start, config.transition.assignment).map_err(
+                        |source| CommonError::Assign {
                             origin: format!("episode {episode}'s X_T"),
                             source,
-                        })?,
+                        },
+                    )?,
                 )?
                 else {
                     report.interrupted = true;
@@ -162,19 +161,19 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                 if !end.reached {
                     let why = if end.stalled {
                         format!(
-                            "jammed: no 1 % of progress in sample.transition_patience = {} steps",
-                            config.sample.transition_patience
+                            "jammed: no 1 % of progress in transition.patience = {} steps",
+                            config.transition.patience
                         )
                     } else {
-                        "sample.transition_max_steps".to_string()
+                        "transition.max_steps".to_string()
                     };
                     log::warn!(
                         "episode {episode}: the transition stopped after {} steps ({why}) at \
-                         ‖g − X‖ = {:.2}, above sample.transition_tolerance = {}; the episode \
+                         ‖g − X‖ = {:.2}, above transition.tolerance = {}; the episode \
                          starts from there",
                         end.steps,
                         end.distance,
-                        config.sample.transition_tolerance
+                        config.transition.tolerance
                     );
                 }
                 report.transitions.push(TransitionReport {
@@ -191,24 +190,20 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             episode,
             config_hash: hash,
             steps: config.steps,
-            flags: flags::INITIAL,
             ..FrameHeader::default()
         };
         for k in 0..=config.steps {
             header.tick = k;
             header.t_flow = config.t_flow(k);
-            if k == config.steps {
-                header.flags |= flags::LAST_TICK;
-            }
             header.stamp(Stage::StatePublished);
-            states.publish(header, swarm.frame())?;
+            let published_seq = states.publish(header, swarm.frame())?;
             report.ticks += 1;
             if k == config.steps {
                 last_state = Some(swarm.frame()[..3 * swarm.len()].to_vec());
-                if config.sample.transition {
+                if config.transition.enabled {
                     let held = publish_hold(&node, config, &mut states, header, &swarm)?;
                     report.hold_frames += held as u64;
-                    if held < config.sample.transition_hold {
+                    if held < config.transition.hold {
                         report.interrupted = true;
                         break 'episodes;
                     }
@@ -226,7 +221,6 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                 episode,
                 config_hash: hash,
                 steps: config.steps,
-                stamps: [0; STAGE_SLOTS],
                 ..FrameHeader::default()
             };
             match wait_for_field(
@@ -234,19 +228,20 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                 &fields,
                 &session,
                 config,
-                (episode, k, hash),
+                (episode, k, published_seq, hash),
                 deadline,
                 &mut report,
                 |field_header, field| {
                     let received = clock::monotonic_ns();
                     let step = stepper.step(&mut swarm, field);
                     next.stamps = field_header.stamps;
+                    next.source_seq = field_header.source_seq;
                     next.stamps[Stage::FieldReceived as usize] = received;
+                    next.stamps[Stage::IntakeDone as usize] = step.intake_at;
                     next.stamps[Stage::AvoidanceDone as usize] = step.avoided_at;
                     next.stamps[Stage::Integrated as usize] = step.integrated_at;
                     next.quarantined = step.quarantined;
                     if step.quarantined > 0 {
-                        next.flags |= flags::QUARANTINED;
                         log::warn!(
                             "tick {k}: {} drones had non-finite field values; they hold position",
                             step.quarantined
@@ -282,8 +277,8 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     }
     report.wall_s = started.elapsed().as_secs_f64();
     report.avoidance_guards = stepper.guard_hits();
-    report.median_field_wait_us = median(&mut waits);
-    report.median_step_us = median(&mut steps_ns);
+    report.median_field_wait_us = median_us(&waits);
+    report.median_step_us = median_us(&steps_ns);
     session.shutdown()?;
     Ok(report)
 }
@@ -318,11 +313,11 @@ fn fly_transition(
     };
     let start = transition.end(&swarm);
     log::info!(
-        "episode {episode}: flying to X_T from ‖g − X‖ = {:.2} (sample.transition_tolerance = {}, \
-         at most sample.transition_max_steps = {} steps)",
+        "episode {episode}: flying to X_T from ‖g − X‖ = {:.2} (transition.tolerance = {}, \
+         at most transition.max_steps = {} steps)",
         start.distance,
-        config.sample.transition_tolerance,
-        config.sample.transition_max_steps
+        config.transition.tolerance,
+        config.transition.max_steps
     );
     let mut last_report = Instant::now();
     let mut pending = false;
@@ -333,7 +328,7 @@ fn fly_transition(
             log::info!(
                 "episode {episode}: transition step {} of at most {}, ‖g − X‖ = {:.2}",
                 now.steps,
-                config.sample.transition_max_steps,
+                config.transition.max_steps,
                 now.distance
             );
             last_report = Instant::now();
@@ -354,8 +349,8 @@ fn fly_transition(
 }
 
 /// Publishes transition mode's hold after the episode's last tick (`last`, the header it went
-/// out with): `sample.transition_hold` copies of the final positions at rest, flagged
-/// [`flags::HOLD`] and numbered on from the last tick. Returns the copies published: fewer when
+/// out with): `transition.hold` copies of the final positions at rest, flagged
+/// [`flags::FINAL_HOLD`] and numbered on from the last tick. Returns the copies published: fewer when
 /// SIGINT or SIGTERM stopped it.
 fn publish_hold(
     node: &Node<ipc::Service>,
@@ -370,10 +365,10 @@ fn publish_hold(
         config_hash: last.config_hash,
         steps: last.steps,
         t_flow: last.t_flow,
-        flags: flags::HOLD,
+        flags: flags::FINAL_HOLD,
         ..FrameHeader::default()
     };
-    for copy in 1..=config.sample.transition_hold {
+    for copy in 1..=config.transition.hold {
         if node.wait(Duration::ZERO).is_err() {
             return Ok(copy - 1);
         }
@@ -381,11 +376,11 @@ fn publish_hold(
         header.stamp(Stage::StatePublished);
         states.publish(header, held.frame())?;
     }
-    Ok(config.sample.transition_hold)
+    Ok(config.transition.hold)
 }
 
-/// Waits for the field of `(episode, tick, hash)` and hands it to `on_field`. Stale frames are
-/// dropped; a missed deadline is counted (the drones hold position meanwhile) until
+/// Waits for the field computed from the state `(episode, seq, hash)` (its `source_seq` is the
+/// state's `seq`) and hands it to `on_field`. Stale frames are dropped; a missed deadline is counted (the drones hold position meanwhile) until
 /// `ipc.peer_timeout_ms` has passed in total since the wait began or since the generator last
 /// said it was working ([`PeerEvent::Working`], during its setup at tick 0).
 #[allow(clippy::too_many_arguments)] // one call site; a struct would only rename the arguments
@@ -394,7 +389,7 @@ fn wait_for_field(
     fields: &FrameSubscriber,
     session: &NavigatorSession,
     config: &ShowConfig,
-    (episode, tick, hash): (u64, u32, u64),
+    (episode, tick, state_seq, hash): (u64, u32, u64, u64),
     deadline: Duration,
     report: &mut NavReport,
     mut on_field: impl FnMut(&FrameHeader, Planes<'_>),
@@ -418,7 +413,7 @@ fn wait_for_field(
                 Err(e) => return Err(e.into()),
             };
             let h = *sample.user_header();
-            if h.episode == episode && h.tick == tick && h.config_hash == hash {
+            if h.episode == episode && h.source_seq == state_seq && h.config_hash == hash {
                 let n = h.n as usize;
                 let field = Planes::new(sample.payload(), n).expect("length checked on receive");
                 if n != config.drones as usize {

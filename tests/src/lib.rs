@@ -407,7 +407,7 @@ pub fn interrupt_show(show: Proc, mcap: &Path) -> serde_json::Value {
 /// intake, avoidance and Euler as the navigator, no IPC. Returns every frame's positions.
 pub fn in_process(
     config: &genswarms_common::config::ShowConfig,
-    field: &mut dyn genswarms_generator::field::FieldSource,
+    field: &mut dyn genswarms_generator::field::VelocityField,
 ) -> Vec<Vec<[f32; 3]>> {
     let start = genswarms_common::episode::initial_positions(config, 0).expect("initial cloud");
     in_process_episode(config, field, 0, &start)
@@ -417,13 +417,13 @@ pub fn in_process(
 /// metres; at rest), as [`in_process`] does for episode 0.
 pub fn in_process_episode(
     config: &genswarms_common::config::ShowConfig,
-    field: &mut dyn genswarms_generator::field::FieldSource,
+    field: &mut dyn genswarms_generator::field::VelocityField,
     episode: u64,
     start: &[f32],
 ) -> Vec<Vec<[f32; 3]>> {
     use genswarms_common::episode::episode_seed;
     use genswarms_common::planes::{Planes, PlanesMut, from_planes};
-    use genswarms_navigator::{step::Stepper, swarm::Swarm};
+    use genswarms_motion::{step::Stepper, swarm::Swarm};
     let m = config.drones as usize;
     let mut swarm = Swarm::new(start);
     field

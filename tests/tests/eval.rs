@@ -70,7 +70,7 @@ fn table1_runs_every_method_through_the_pipeline_into_one_mcap_each() {
     }
     assert_eq!(row("diffusion")["method"], "Diffusion");
     assert_eq!(row("cfm")["method"], "CFM");
-    assert_eq!(row("cfm-orca")["method"], "Goal+ORCA");
+    assert_eq!(row("cfm-orca")["method"], "CFM+ORCA");
     assert_eq!(row("gen-swarms")["method"], "Gen-Swarms");
     // ORCA in the loop: no final collision; DDPM's noise makes Diffusion the roughest.
     assert_eq!(row("gen-swarms")["fin"]["mean"], 0.0);

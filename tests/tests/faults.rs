@@ -284,7 +284,7 @@ fn a_generator_busy_with_its_setup_past_the_peer_timeout_is_waited_for() {
     let t = TestRun::new("long-setup");
     let cfg = t.write(
         "show.toml",
-        "drones = 8000\nsteps = 20\n[field]\nassignment = \"optimal\"\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 500\n",
+        "drones = 8000\nsteps = 20\n[field]\nsource = \"shape\"\nassignment = \"optimal\"\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 500\n",
     );
     let done = run(&t, "show", t.show_command(&cfg), LONG);
     let summary = done.passed_show();

@@ -54,7 +54,7 @@ fn the_bundled_model_flies_a_closed_loop_show_equal_to_an_in_process_run() {
         summary["fin_pct"], 0.0,
         "ORCA in the loop leaves no final collision"
     );
-    assert_eq!(config.field.category.as_deref(), Some("airplane"));
+    assert_eq!(config.field.category_of(0), Some("airplane"));
     assert_eq!(config.navigator.avoidance, Avoidance::Orca);
     let frames = recorded_frames(&t.path("out/show.mcap"));
     let recorded: Vec<Vec<[f32; 3]>> = frames.into_iter().map(|f| f.positions).collect();
@@ -113,7 +113,7 @@ fn the_bundled_diffusion_model_flies_dpms_sampler_through_the_pipeline() {
     let t = TestRun::new("model-diffusion");
     // Open loop like CFM: the final-frame check fails (exit 1), which the baseline is for.
     let (summary, config) = model_show(&t, &["--method", "diffusion", "--steps", "100"], 1);
-    assert_eq!(config.field.objective, Objective::Diffusion);
+    assert_eq!(config.field.objective(), Objective::Diffusion);
     assert_eq!(config.navigator.avoidance, Avoidance::None);
     assert_eq!(summary["ticks_recorded"], 101);
     let frames = recorded_frames(&t.path("out/show.mcap"));
@@ -491,14 +491,16 @@ fn an_independent_numpy_network_from_the_spec_gives_the_generators_latent_and_fi
     use genswarms_common::episode::{Stream, initial_positions, rng};
     use genswarms_common::planes::{Planes, PlanesMut};
     use genswarms_common::points::{write_npy_f32, write_points};
-    use genswarms_generator::field::FieldSource;
+    use genswarms_generator::field::VelocityField;
     use rand_distr::{Distribution, StandardNormal};
 
     let t = TestRun::new("numpy-network");
     let dir = t.path("case");
     std::fs::create_dir_all(&dir).unwrap();
     let mut config = ShowConfig::default();
-    config.field.category = Some("chair".into());
+    config.field = genswarms_common::config::FieldSource::Category(
+        genswarms_common::config::CategoryField::named("chair"),
+    );
     // Past one tile of the field (2048 points): a whole tile and part of one.
     config.drones = 3000;
     let m = config.drones as usize;

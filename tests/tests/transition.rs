@@ -9,7 +9,7 @@ use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::initial_positions;
 use genswarms_common::planes::to_planes;
 use genswarms_generator::target::TargetField;
-use genswarms_navigator::transition;
+use genswarms_motion::transition;
 use genswarms_tests::{
     Proc, TestRun, in_process_episode, interrupt_show, python_check, python_checker,
     recorded_frames, run, wait_until,
@@ -53,7 +53,7 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
     let (t, summary) = transition_show();
     assert_eq!(summary["ok"], true, "{summary}");
     let config = ShowConfig::load(&t.path("out/show.toml")).expect("the resolved config");
-    assert!(config.sample.transition);
+    assert!(config.transition.enabled);
     let m = config.drones as usize;
     let scale = config.metrics.scale_m;
 
@@ -114,7 +114,7 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
         }
         // Then the final frame, held (method-spec §5.5's copies of it), at rest after it.
         let last = expected.last().unwrap();
-        for copy in 1..=config.sample.transition_hold as u64 {
+        for copy in 1..=config.transition.hold as u64 {
             let f = &frames[at];
             assert!(
                 f.hold && !f.transition && f.episode == episode,
@@ -131,7 +131,7 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
         last_end = Some(last.clone());
     }
     assert_eq!(at, frames.len(), "nothing else was recorded");
-    assert_eq!(config.sample.transition_hold, 20, "the spec's 20 copies");
+    assert_eq!(config.transition.hold, 20, "the spec's 20 copies");
 
     // The episodes' own figures leave the flights out.
     assert_eq!(summary["ticks"], 303);
@@ -349,9 +349,9 @@ fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so(
         episodes: 2,
         ..ShowConfig::default()
     };
-    config.sample.transition = true;
-    config.sample.transition_max_steps = 5;
-    config.sample.transition_hold = 3;
+    config.transition.enabled = true;
+    config.transition.max_steps = 5;
+    config.transition.hold = 3;
     let path = t.write("show.toml", &config.to_toml());
     let p = path.to_str().unwrap();
     let summary = show(&t, &["--config", p]);
@@ -400,26 +400,26 @@ fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so(
 #[test]
 fn transition_mode_is_refused_by_the_tables_and_a_bad_tolerance_by_every_show() {
     let t = TestRun::new("transition-bad");
-    let on = t.write("on.toml", "[sample]\ntransition = true\n");
+    let on = t.write("on.toml", "[transition]\nenabled = true\n");
     let mut cmd = t.command("generator", &["eval", "--samples", "2", "--config"], false);
     cmd.arg(&on).arg("--out").arg(t.path("eval"));
     let done = run(&t, "eval", cmd, Duration::from_secs(60));
     done.assert_code(2);
     assert!(
-        done.stderr.contains("sample.transition = true") && done.stderr.contains("§5.5"),
+        done.stderr.contains("transition.enabled = true") && done.stderr.contains("§5.5"),
         "{}",
         done.stderr
     );
     let bad = t.write(
         "bad.toml",
-        "[sample]\ntransition = true\ntransition_tolerance = -1.0\n",
+        "[transition]\nenabled = true\ntolerance = -1.0\n",
     );
     let mut cmd = t.command("generator", &["show", "--config"], false);
     cmd.arg(&bad);
     let done = run(&t, "show", cmd, Duration::from_secs(60));
     done.assert_code(2);
     assert!(
-        done.stderr.contains("sample.transition_tolerance = -1"),
+        done.stderr.contains("transition.tolerance = -1"),
         "{}",
         done.stderr
     );
@@ -436,9 +436,9 @@ fn sigterm_stops_a_transition_cleanly_and_finalises_the_recording() {
         episodes: 2,
         ..ShowConfig::default()
     };
-    config.sample.transition = true;
-    config.sample.transition_tolerance = 1e-9; // never reached
-    config.sample.transition_max_steps = u32::MAX;
+    config.transition.enabled = true;
+    config.transition.tolerance = 1e-9; // never reached
+    config.transition.max_steps = u32::MAX;
     let path = t.write("show.toml", &config.to_toml());
     let out = t.path("out");
     let show = Proc::spawn(&t, "show", t.show_command(&path));

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-pub use genswarms_monitor::figures::ensure_font;
+pub use genswarms_common::figures::ensure_font;
 use plotters::prelude::*;
 
 /// Errors of gallery rendering.

@@ -6,11 +6,10 @@
 use std::path::{Path, PathBuf};
 
 use genswarms_common::episode::show_to_model;
-use genswarms_monitor::report::read_recording;
 
 use super::{EvalOptions, EvalSummary, Method, RunPlan, io, run_config};
 use crate::data::{Category, gallery};
-use crate::show::run_show;
+use crate::show::{monitor_tool, run_show};
 
 /// Final shapes shown per run.
 const FINALS_SHOWN: usize = 8;
@@ -71,14 +70,27 @@ pub fn evolution(options: &EvalOptions, categories: &[Category]) -> crate::Resul
         let show_dir = dir.join(category.name());
         let summary = run_show(&config, &show_dir, options.ipc_root.as_deref(), true)
             .map_err(|e| io(&show_dir, format!("{e:#}")))?;
-        let rec = read_recording(&summary.mcap).map_err(|e| io(&summary.mcap, e))?;
-        let episode = rec.episodes.first().expect("a recording holds an episode");
-        let frames = ticks
+        let picked = show_dir.join("evolution-frames.npy");
+        let list = ticks
             .iter()
-            .filter_map(|&k| episode.ticks.iter().position(|&t| t == k as u64))
-            .map(|i| {
-                episode.frames[i]
-                    .iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        monitor_tool(&[
+            "frames".as_ref(),
+            summary.mcap.as_os_str(),
+            "--episode".as_ref(),
+            "0".as_ref(),
+            "--ticks".as_ref(),
+            list.as_ref(),
+            "--out".as_ref(),
+            picked.as_os_str(),
+        ])
+        .map_err(|e| io(&summary.mcap, format!("{e:#}")))?;
+        let frames: Vec<Vec<[f32; 3]>> = genswarms_common::points::read_clouds(&picked)?
+            .iter()
+            .map(|f| {
+                f.iter()
                     .map(|p| show_to_model(*p, config.metrics.scale_m))
                     .collect()
             })

@@ -16,7 +16,6 @@
 pub mod figures;
 pub mod results;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,62 +24,16 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use genswarms_common::config::{
-    Approach, Assignment, Avoidance, Frame, Objective, OrcaConfig, ShowConfig,
+    CategoryField, FieldSource, Frame, Objective, OrcaConfig, ShowConfig, TargetFile,
 };
 use genswarms_common::episode::show_to_model;
+pub use genswarms_common::method::Method;
 use genswarms_common::points;
-use genswarms_monitor::record::concat::concat;
-use genswarms_monitor::report::{self, ReportOptions, RunReport, Stat, read_episodes};
+use genswarms_common::report::RunReport;
 
 use crate::data::{self, Category, ScaleMode, Selection, Split};
 use crate::network::WeightsProvenance;
-use crate::show::{ShowSummary, run_show};
-
-/// A method of Table 1 (method-spec §7).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum,
-)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// DPM's DDPM, open loop, no avoidance.
-    Diffusion,
-    /// The Gen-Swarms model open loop, no avoidance.
-    Cfm,
-    /// ORCA alone, from the same X_T to each CFM episode's final shape.
-    CfmOrca,
-    /// Closed-loop CFM with ORCA inside the loop.
-    GenSwarms,
-}
-
-impl Method {
-    /// Every method, in the paper's row order.
-    pub const ALL: [Method; 4] = [
-        Method::Diffusion,
-        Method::Cfm,
-        Method::CfmOrca,
-        Method::GenSwarms,
-    ];
-
-    /// File and row name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Diffusion => "diffusion",
-            Method::Cfm => "cfm",
-            Method::CfmOrca => "cfm-orca",
-            Method::GenSwarms => "gen-swarms",
-        }
-    }
-
-    /// The paper's label.
-    pub fn label(self) -> &'static str {
-        match self {
-            Method::Diffusion => "Diffusion",
-            Method::Cfm => "CFM",
-            Method::CfmOrca => "CFM+ORCA",
-            Method::GenSwarms => "Gen-Swarms",
-        }
-    }
-}
+use crate::show::{ShowSummary, monitor_tool, run_show};
 
 /// Which table to produce.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -291,31 +244,25 @@ pub fn run_config(options: &EvalOptions, plan: &RunPlan, goals: &Path) -> ShowCo
         seed: options.seed,
         ..options.base.clone()
     };
-    c.field = Default::default();
-    c.field.category = Some(options.category.name().into());
-    c.field.model = options.model.clone();
-    match plan.method {
-        Method::GenSwarms => c.navigator.avoidance = Avoidance::Orca,
-        Method::Cfm => c.navigator.avoidance = Avoidance::None,
-        Method::Diffusion => {
-            c.navigator.avoidance = Avoidance::None;
-            c.field.objective = Objective::Diffusion;
-            c.field.model = options.diffusion_model.clone();
-        }
-        Method::CfmOrca => {
-            c.navigator.avoidance = Avoidance::Orca;
-            c.field.category = None;
-            c.field.model = None;
-            c.field.target = Some(goals.to_path_buf());
-            c.field.target_frame = Frame::Model;
-            c.field.assignment = Assignment::Index;
-            c.field.approach = Approach::Goal;
-            if options.orca_start == OrcaStart::FreshNoise {
-                // Episode e keeps CFM episode e's goals (targets are by episode number) and
-                // starts from another cloud.
-                c.seed ^= FRESH_NOISE_SEED;
-            }
-        }
+    c.field = if plan.method.samples_a_category() {
+        FieldSource::Category(CategoryField {
+            model: match plan.method {
+                Method::Diffusion => options.diffusion_model.clone(),
+                _ => options.model.clone(),
+            },
+            ..CategoryField::named(options.category.name())
+        })
+    } else {
+        FieldSource::Target(TargetFile {
+            frame: Frame::Model,
+            ..TargetFile::new(goals.to_path_buf())
+        })
+    };
+    plan.method.apply(&mut c);
+    if plan.method == Method::CfmOrca && options.orca_start == OrcaStart::FreshNoise {
+        // Episode e keeps CFM episode e's goals (targets are by episode number) and starts
+        // from another cloud.
+        c.seed ^= FRESH_NOISE_SEED;
     }
     c
 }
@@ -359,18 +306,27 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
     // One folder may hold both tables: they share the reference set and the 100-step
     // Gen-Swarms run, and each keeps its own report.
     let report_dir = out.join(format!("report-{name}"));
-    let rows = report::report(
-        &mcaps,
-        &ReportOptions {
-            profile: None,
-            reference: Some(reference.clone()),
-            nna: options.nna,
-            out: report_dir.clone(),
-            figures: options.figures,
-            progress: false,
-        },
-    )
-    .map_err(|e| io(&report_dir, e))?;
+    let mut args: Vec<std::ffi::OsString> = vec!["report".into()];
+    args.extend(mcaps.iter().map(|m| m.as_os_str().to_owned()));
+    args.extend(["--reference".into(), reference.as_os_str().to_owned()]);
+    args.extend([
+        "--out".into(),
+        report_dir.as_os_str().to_owned(),
+        "--json".into(),
+    ]);
+    if options.nna {
+        args.push("--nna".into());
+    }
+    if !options.figures {
+        args.push("--no-figures".into());
+    }
+    let stdout = monitor_tool(&args).map_err(|e| io(&report_dir, format!("{e:#}")))?;
+    let rows: Vec<RunReport> = serde_json::from_str(&stdout).map_err(|e| {
+        io(
+            &report_dir,
+            format!("monitor report --json printed no rows: {e}"),
+        )
+    })?;
     let summary = EvalSummary {
         category: options.category.name().into(),
         samples: options.samples,
@@ -469,7 +425,7 @@ struct PartRecord {
 }
 
 fn median(v: impl Iterator<Item = f64>) -> f64 {
-    Stat::of(&v.collect::<Vec<_>>()).median
+    genswarms_common::stats::median(&mut v.collect::<Vec<_>>())
 }
 
 /// Flies every unfinished part of a run, joins the recordings and writes the run's finals.
@@ -561,36 +517,44 @@ fn fly_run(
                 r
             }
         };
-        // Each episode's final shape, one episode in memory at a time.
-        read_episodes(&part_mcap, |_, ep| {
-            let last = ep.frames.last().ok_or_else(|| report::reader::ReadError {
-                path: part_mcap.clone(),
-                message: format!("episode {} holds no frame", ep.episode),
-            })?;
-            finals.push(
-                last.iter()
-                    .map(|p| show_to_model(*p, config.metrics.scale_m))
-                    .collect(),
-            );
-            Ok::<_, report::reader::ReadError>(())
-        })
-        .map_err(|e| io(&part_mcap, e))?;
+        // Each episode's final shape, read by the monitor (which owns the recording format).
+        let part_finals = part_dir.join("finals-show.npy");
+        monitor_tool(&[
+            "frames".as_ref(),
+            part_mcap.as_os_str(),
+            "--episode".as_ref(),
+            "all".as_ref(),
+            "--ticks".as_ref(),
+            "last".as_ref(),
+            "--out".as_ref(),
+            part_finals.as_os_str(),
+        ])
+        .map_err(|e| io(&part_mcap, format!("{e:#}")))?;
+        let shown = points::read_clouds(&part_finals)?;
+        if shown.len() != count as usize {
+            return Err(io(
+                &part_mcap,
+                format!("holds {} final shapes for {count} episodes", shown.len()),
+            ));
+        }
+        finals.extend(shown.into_iter().map(|f| {
+            f.iter()
+                .map(|p| show_to_model(*p, config.metrics.scale_m))
+                .collect::<Vec<_>>()
+        }));
+        let _ = std::fs::remove_file(&part_finals);
         part_mcaps.push(part_mcap);
         records.push(record);
         bar.set_position(first + count as u64);
     }
     bar.finish_and_clear();
     write_clouds(&dir.join("finals.npy"), &finals)?;
-    let metadata = BTreeMap::from([
-        ("config_toml".to_string(), config.to_toml()),
-        ("config_hash".to_string(), hash.clone()),
-        (
-            "genswarms_version".to_string(),
-            env!("CARGO_PKG_VERSION").to_string(),
-        ),
-        ("parts".to_string(), parts.to_string()),
-    ]);
-    concat(&part_mcaps, &mcap, metadata).map_err(|e| io(&mcap, e))?;
+    // The parts joined message for message into one recording, by the monitor.
+    let mut join: Vec<std::ffi::OsString> = vec!["join".into()];
+    join.extend(part_mcaps.iter().map(|m| m.as_os_str().to_owned()));
+    join.extend(["--config".into(), marker.as_os_str().to_owned()]);
+    join.extend(["--out".into(), mcap.as_os_str().to_owned()]);
+    monitor_tool(&join).map_err(|e| io(&mcap, format!("{e:#}")))?;
     let record = RunRecord {
         plan: plan.clone(),
         episodes: finals.len() as u64,
@@ -642,7 +606,9 @@ fn check_complete(summary: &ShowSummary, config: &ShowConfig, dir: &Path) -> cra
 #[cfg(test)]
 mod tests {
     use super::*;
-    use genswarms_common::config::BuiltinShape;
+    use genswarms_common::config::{
+        Approach, Assignment, Avoidance, BuiltinShape, FieldSource, ShapeField,
+    };
 
     fn options() -> EvalOptions {
         EvalOptions {
@@ -671,7 +637,10 @@ mod tests {
     fn each_method_is_the_show_config_method_spec_7_describes() {
         let mut o = options();
         o.base.orca.radius = 0.03;
-        o.base.field.shape = BuiltinShape::Torus;
+        o.base.field = FieldSource::Shape(ShapeField {
+            shape: BuiltinShape::Torus,
+            ..ShapeField::default()
+        });
         let goals = Path::new("out/runs/cfm/finals.npy");
         let plans = plan(&o).unwrap();
         let names: Vec<&str> = plans.iter().map(|p| p.name.as_str()).collect();
@@ -679,22 +648,31 @@ mod tests {
         let c: Vec<ShowConfig> = plans.iter().map(|p| run_config(&o, p, goals)).collect();
         // The base config's ORCA values reach every run; its field does not.
         assert!(c.iter().all(|c| c.orca.radius == 0.03 && c.episodes == 3));
-        assert!(c.iter().all(|c| c.field.shape == BuiltinShape::Sphere));
-        assert_eq!(c[0].field.objective, Objective::Diffusion);
+        assert!(c.iter().all(|c| !matches!(c.field, FieldSource::Shape(_))));
+        assert_eq!(c[0].field.objective(), Objective::Diffusion);
         assert_eq!(c[0].navigator.avoidance, Avoidance::None);
         assert_eq!(c[1].navigator.avoidance, Avoidance::None);
-        assert_eq!(c[1].field.category.as_deref(), Some("airplane"));
-        assert_eq!(c[2].field.target.as_deref(), Some(goals));
-        assert_eq!(c[2].field.approach, Approach::Goal);
-        assert_eq!(c[2].field.assignment, Assignment::Index);
+        assert_eq!(c[1].field.category_of(0), Some("airplane"));
+        let FieldSource::Target(t) = &c[2].field else {
+            panic!("CFM+ORCA flies to a target: {:?}", c[2].field)
+        };
+        assert_eq!(t.path, goals);
+        assert_eq!(
+            (t.approach, t.assignment),
+            (Approach::Goal, Assignment::Index)
+        );
         assert_eq!(c[3].navigator.avoidance, Avoidance::Orca);
+        // Each run reads back as its own method.
+        for (p, c) in plans.iter().zip(&c) {
+            assert_eq!(Method::of(c), Some(p.method));
+        }
         // Same seed everywhere: sample e starts from one X_T for all methods …
         assert!(c.iter().all(|c| c.seed == 998));
         // … except CFM+ORCA from a fresh cloud, which keeps the goals.
         o.orca_start = OrcaStart::FreshNoise;
         let fresh = run_config(&o, &plans[2], goals);
         assert_ne!(fresh.seed, 998);
-        assert_eq!(fresh.field.target.as_deref(), Some(goals));
+        assert!(matches!(&fresh.field, FieldSource::Target(t) if t.path == goals));
     }
 
     #[test]

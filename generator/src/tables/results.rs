@@ -9,7 +9,7 @@
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::Path;
 
-use genswarms_monitor::report::RunReport;
+use genswarms_common::report::RunReport;
 
 use super::{EvalSummary, Method, Table, io, steps_run_name};
 

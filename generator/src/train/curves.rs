@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use genswarms_monitor::figures::{ensure_font, legend, magma};
+use genswarms_common::figures::{ensure_font, legend, magma};
 
 /// Draws `val.csv` (header `step,val_loss,val_cfm,mmd_<cat>,cov_<cat>,…`) into `png`.
 pub fn draw(val_csv: &str, png: &Path) -> Result<(), Box<dyn std::error::Error>> {

@@ -5,8 +5,7 @@
 use rand::SeedableRng;
 use rand::rngs::ChaCha8Rng;
 
-use genswarms_monitor::metrics::quality::{Cloud, quality};
-use genswarms_monitor::report::quality_cloud;
+use genswarms_common::metrics::quality::{Cloud, quality, quality_cloud};
 
 use crate::data::{self, Category, Selection, Split, gallery};
 use crate::model::{self, GenSwarms, LossTerms};

@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::{Limits, Phase, Profile};
-use crate::figures::{FigureError, LineChart, ensure_font, legend};
+use genswarms_common::figures::{FigureError, LineChart, ensure_font, legend};
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 

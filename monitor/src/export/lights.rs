@@ -6,7 +6,7 @@
 use std::str::FromStr;
 
 use super::skyc::put_varuint;
-use crate::figures::colour_map;
+use genswarms_common::figures::colour_map;
 
 /// White, full brightness.
 pub const WHITE: [u8; 3] = [255, 255, 255];

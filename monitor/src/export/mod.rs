@@ -30,7 +30,7 @@ use serde::Serialize;
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::nearest::NearestNeighbours;
-use genswarms_navigator::ground::{self, GroundOptions};
+use genswarms_motion::ground::{self, GroundOptions};
 
 use crate::report::reader::{EpisodeFrames, ReadError, Recording};
 use crate::report::{nearest_distances, read_recording_keeping};
@@ -229,7 +229,7 @@ pub enum ExportError {
     },
     /// The figure could not be drawn.
     #[error(transparent)]
-    Figure(#[from] crate::figures::FigureError),
+    Figure(#[from] genswarms_common::figures::FigureError),
     /// An output file could not be written, or did not read back.
     #[error("{}: {message}", path.display())]
     Output {
@@ -578,7 +578,7 @@ fn validate(o: &ExportOptions) -> Result<(), ExportError> {
 /// recordings (1 mm at every keypoint).
 pub fn export(paths: &[PathBuf], options: &ExportOptions) -> Result<ExportSummary, ExportError> {
     validate(options)?;
-    let bar = crate::progress::stage_line(options.progress, "monitor export");
+    let bar = genswarms_common::progress::stage_line(options.progress, "monitor export");
     let mut parts = Vec::new();
     for path in paths {
         bar.set_message(format!("reading {}", path.display()));

@@ -1,8 +1,6 @@
-//! The paper's metrics (method-spec §8): per-frame collisions and speeds ([`tick`]), trajectory
-//! smoothness and energy ([`smoothness`]), and set-level shape quality ([`quality`]).
+//! The live monitor's per-tick record ([`tick`]). The metrics themselves are defined once, in
+//! `genswarms_common::metrics`, for the live monitor and `monitor report` alike.
 
-pub mod quality;
-pub mod smoothness;
 pub mod tick;
 
 pub use genswarms_common::nearest::NearestNeighbours;

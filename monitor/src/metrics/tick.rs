@@ -1,12 +1,14 @@
 //! The per-tick metrics record, as written to the MCAP metrics channel.
 
+use genswarms_common::metrics::frame;
 use genswarms_common::planes::Planes;
 use serde::Serialize;
 
 use super::NearestNeighbours;
 
 /// Metrics of one state frame. Distances in metres; speeds as displacement per tick (metres per
-/// frame, the per-frame convention of method-spec §8.5).
+/// frame, the per-frame convention of docs/method.md §8.5; a realtime tick is one control
+/// period).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TickMetrics {
     /// Episode id.
@@ -23,10 +25,10 @@ pub struct TickMetrics {
     pub collision_pct: f64,
     /// Smallest distance between two drones (m); `None` for a lone drone.
     pub min_distance_m: Option<f32>,
-    /// Mean displacement per tick over the drones (m).
+    /// Mean displacement since the previous frame over the drones (m per tick; 0 at X_T).
     pub mean_speed_m_per_tick: f64,
-    /// Largest displacement per tick (m).
-    pub max_speed_m_per_tick: f32,
+    /// Largest displacement since the previous frame (m per tick).
+    pub max_speed_m_per_tick: f64,
     /// Drones quarantined in the step that produced this frame (non-finite field).
     pub quarantined: u32,
     /// Frames lost by the monitor so far in this episode (state and field).
@@ -62,41 +64,28 @@ pub struct Latency {
     pub cycle: f64,
 }
 
-/// Computes the metrics of one frame; `nn_out` is scratch of M values that receives the
-/// nearest-neighbour distances.
+/// Computes the metrics of one frame by the shared definitions
+/// (`genswarms_common::metrics::frame`): collisions at `kappa_m`, and speeds from `previous`
+/// (the positions `frames` frames before; `None` at an episode's first frame, whose speeds
+/// are 0). `nn_out` is scratch of M values that receives the nearest-neighbour distances.
 pub fn frame_metrics(
     nn: &mut NearestNeighbours,
     positions: Planes<'_>,
-    velocities: Planes<'_>,
-    dt: f32,
+    previous: Option<(Planes<'_>, u64)>,
     kappa_m: f32,
     nn_out: &mut Vec<f32>,
 ) -> TickMetrics {
-    let m = positions.len();
-    nn_out.resize(m, 0.0);
-    nn.distances(positions, nn_out);
-    let collisions = nn_out.iter().filter(|&&d| d < kappa_m).count() as u32;
-    let min = nn_out.iter().copied().fold(f32::INFINITY, f32::min);
-    let mut sum = 0.0f64;
-    let mut max = 0.0f32;
-    for i in 0..m {
-        let s = (velocities.x[i].powi(2) + velocities.y[i].powi(2) + velocities.z[i].powi(2))
-            .sqrt()
-            * dt;
-        sum += s as f64;
-        max = max.max(s);
-    }
+    let c = frame::collisions(nn, positions, kappa_m, nn_out);
+    let s = previous.map_or_else(frame::Speeds::default, |(p, frames)| {
+        frame::speeds(p, positions, frames)
+    });
     TickMetrics {
-        drones: m as u32,
-        collisions,
-        collision_pct: if m > 0 {
-            100.0 * collisions as f64 / m as f64
-        } else {
-            0.0
-        },
-        min_distance_m: min.is_finite().then_some(min),
-        mean_speed_m_per_tick: if m > 0 { sum / m as f64 } else { 0.0 },
-        max_speed_m_per_tick: max,
+        drones: positions.len() as u32,
+        collisions: c.count,
+        collision_pct: c.pct,
+        min_distance_m: c.min_distance_m,
+        mean_speed_m_per_tick: s.mean,
+        max_speed_m_per_tick: s.max,
         ..TickMetrics::default()
     }
 }
@@ -106,40 +95,26 @@ mod tests {
     use super::*;
 
     #[test]
-    fn collision_share_counts_both_drones_of_a_close_pair() {
-        // Drones 0 and 1 are 1.5 m apart (< κ = 2 m); drone 2 is 10 m away.
+    fn a_frame_counts_close_pairs_and_measures_speed_as_displacement() {
+        // Drones 0 and 1 are 1.5 m apart (< κ = 2 m); drone 2 is 10 m away and moved 2 m.
         let pos = [0.0, 1.5, 11.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let vel = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0];
+        let before = [0.0, 1.5, 9.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         let mut nn = NearestNeighbours::default();
         let mut scratch = Vec::new();
+        let planes = Planes::new(&pos, 3).unwrap();
         let m = frame_metrics(
             &mut nn,
-            Planes::new(&pos, 3).unwrap(),
-            Planes::new(&vel, 3).unwrap(),
-            0.5,
+            planes,
+            Some((Planes::new(&before, 3).unwrap(), 1)),
             2.0,
             &mut scratch,
         );
         assert_eq!(m.collisions, 2);
         assert!((m.collision_pct - 200.0 / 3.0).abs() < 1e-9);
         assert_eq!(m.min_distance_m, Some(1.5));
-        assert_eq!(m.max_speed_m_per_tick, 1.0);
-        assert!((m.mean_speed_m_per_tick - 0.5).abs() < 1e-9);
-    }
-
-    #[test]
-    fn a_pair_exactly_at_kappa_is_not_a_collision() {
-        let pos = [0.0, 2.0, 0.0, 0.0, 0.0, 0.0];
-        let mut nn = NearestNeighbours::default();
-        let mut scratch = Vec::new();
-        let m = frame_metrics(
-            &mut nn,
-            Planes::new(&pos, 2).unwrap(),
-            Planes::new(&[0.0; 6], 2).unwrap(),
-            1.0,
-            2.0,
-            &mut scratch,
-        );
-        assert_eq!(m.collisions, 0);
+        assert_eq!(m.max_speed_m_per_tick, 2.0);
+        assert!((m.mean_speed_m_per_tick - 2.0 / 3.0).abs() < 1e-9);
+        let first = frame_metrics(&mut nn, planes, None, 2.0, &mut scratch);
+        assert_eq!(first.max_speed_m_per_tick, 0.0, "X_T has no previous frame");
     }
 }

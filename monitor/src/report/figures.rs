@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use crate::figures::{FigureError, ensure_font, legend, magma};
+use genswarms_common::figures::{FigureError, ensure_font, legend, magma};
 
 use super::{EpisodeFrames, EpisodeMetrics};
 

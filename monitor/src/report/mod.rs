@@ -12,15 +12,18 @@ pub mod reader;
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-use genswarms_common::config::{Approach, Avoidance, Objective, Profile, ShowConfig};
+use genswarms_common::config::{Profile, ShowConfig};
 use genswarms_common::episode::show_to_model;
+use genswarms_common::method::Method;
+use genswarms_common::metrics::frame;
+use genswarms_common::metrics::quality::{Cloud, bbox_scaled, quality, quality_cloud};
+use genswarms_common::metrics::smoothness::smoothness_of;
 use genswarms_common::nearest::NearestNeighbours;
 use genswarms_common::planes::{Planes, to_planes};
-
-use crate::metrics::quality::{Cloud, quality};
-use crate::metrics::smoothness::smoothness_of;
+pub use genswarms_common::report::RunReport;
+pub use genswarms_common::stats::Stat;
 
 pub use reader::{
     EpisodeFrames, Recording, RecordingInfo, read_episodes, read_recording, read_recording_keeping,
@@ -37,7 +40,7 @@ pub enum ReportError {
     Reference(#[from] genswarms_common::Error),
     /// A figure.
     #[error(transparent)]
-    Figure(#[from] crate::figures::FigureError),
+    Figure(#[from] genswarms_common::figures::FigureError),
     /// An output file.
     #[error("{}: {message}", path.display())]
     Output {
@@ -46,47 +49,6 @@ pub enum ReportError {
         /// What failed.
         message: String,
     },
-}
-
-/// Mean, median, std (population), min and max over episodes.
-#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
-pub struct Stat {
-    /// Mean.
-    pub mean: f64,
-    /// Median.
-    pub median: f64,
-    /// Population standard deviation.
-    pub std: f64,
-    /// Minimum.
-    pub min: f64,
-    /// Maximum.
-    pub max: f64,
-}
-
-impl Stat {
-    /// The statistics of `v` (zeros when empty).
-    pub fn of(v: &[f64]) -> Self {
-        if v.is_empty() {
-            return Self::default();
-        }
-        let n = v.len() as f64;
-        let mean = v.iter().sum::<f64>() / n;
-        let std = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
-        let mut s = v.to_vec();
-        s.sort_by(f64::total_cmp);
-        let median = if s.len() % 2 == 1 {
-            s[s.len() / 2]
-        } else {
-            0.5 * (s[s.len() / 2 - 1] + s[s.len() / 2])
-        };
-        Self {
-            mean,
-            median,
-            std,
-            min: s[0],
-            max: s[s.len() - 1],
-        }
-    }
 }
 
 /// The metrics of one episode.
@@ -128,31 +90,24 @@ pub fn nearest_distances(nn: &mut NearestNeighbours, frame: &[[f32; 3]], out: &m
     nn.distances(Planes::new(&planes, frame.len()).expect("3·M values"), out);
 }
 
-/// Computes the metrics of `ep` with collision threshold `kappa_m` (metres).
+/// Computes the metrics of `ep` with collision threshold `kappa_m` (metres), by the
+/// definitions the live monitor uses (`genswarms_common::metrics`).
 pub fn episode_metrics(ep: &EpisodeFrames, kappa_m: f32) -> EpisodeMetrics {
     let mut nn = NearestNeighbours::default();
     let mut d = Vec::new();
     let (mut pct, mut mind) = (Vec::new(), Vec::new());
-    for f in &ep.frames {
-        nearest_distances(&mut nn, f, &mut d);
-        let c = d.iter().filter(|&&x| x < kappa_m).count();
-        pct.push(100.0 * c as f64 / f.len().max(1) as f64);
-        mind.push(d.iter().copied().fold(f32::INFINITY, f32::min) as f64);
+    let planes: Vec<Vec<f32>> = ep.frames.iter().map(|f| to_planes(f)).collect();
+    let view = |k: usize| Planes::new(&planes[k], ep.frames[k].len()).expect("3·M values");
+    for k in 0..planes.len() {
+        let c = frame::collisions(&mut nn, view(k), kappa_m, &mut d);
+        pct.push(c.pct);
+        mind.push(c.min_distance_m.map_or(f64::INFINITY, f64::from));
     }
     let (mut sm, mut sx) = (Vec::new(), Vec::new());
-    for w in ep.frames.windows(2) {
-        let s: Vec<f64> = w[0]
-            .iter()
-            .zip(&w[1])
-            .map(|(a, b)| {
-                (0..3)
-                    .map(|k| ((b[k] - a[k]) as f64).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .collect();
-        sm.push(s.iter().sum::<f64>() / s.len().max(1) as f64);
-        sx.push(s.iter().copied().fold(0.0, f64::max));
+    for k in 1..planes.len() {
+        let s = frame::speeds(view(k - 1), view(k), 1);
+        sm.push(s.mean);
+        sx.push(s.max);
     }
     let smooth = smoothness_of(&ep.frames);
     EpisodeMetrics {
@@ -169,75 +124,6 @@ pub fn episode_metrics(ep: &EpisodeFrames, kappa_m: f32) -> EpisodeMetrics {
         jerk: smooth.jerk,
         dir: smooth.dir,
         dist: smooth.dist,
-    }
-}
-
-/// One run's row.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct RunReport {
-    /// Row label (the file stem).
-    pub name: String,
-    /// The recording.
-    pub path: PathBuf,
-    /// Method, from the config: Gen-Swarms, CFM, CFM-to-target, … (`+ORCA` when in the loop).
-    pub method: String,
-    /// Metric profile the values follow (`paper` or `release`).
-    pub metrics_profile: String,
-    /// Episodes read.
-    pub episodes: usize,
-    /// Whether the recording ended early.
-    pub truncated: bool,
-    /// Collisions over the trajectory (%), per episode → stats.
-    pub traj: Stat,
-    /// Collisions at the final frame (%).
-    pub fin: Stat,
-    /// Collisions at the initial frame (%), logged, not tabled.
-    pub init: Stat,
-    /// ACC (m/frame²).
-    pub acc: Stat,
-    /// JERK (m/frame³).
-    pub jerk: Stat,
-    /// DIR (rad).
-    pub dir: Stat,
-    /// DIST (m).
-    pub dist: Stat,
-    /// Smallest distance between two drones anywhere in the run (m).
-    pub min_distance_m: f64,
-    /// COV of the final shapes against the reference set (with --reference).
-    pub cov: Option<f64>,
-    /// MMD (CD at shape_bbox ×100, m²) against the reference set.
-    pub mmd: Option<f64>,
-    /// 1-NNA (with --nna).
-    pub nna: Option<f64>,
-    /// Collision threshold κ (m).
-    pub kappa_m: f64,
-    /// The config's hash.
-    pub config_hash: String,
-    /// The config (TOML) the run was recorded with.
-    pub config_toml: String,
-    /// Figures written for this run.
-    pub figures: Vec<PathBuf>,
-}
-
-/// The method a config flies: Gen-Swarms, CFM, Diffusion (sampled shapes), CFM-to-target or
-/// Goal (flights to a target file), with `+ORCA` when ORCA is in the loop of a baseline.
-pub fn method_of(config: &ShowConfig) -> String {
-    let orca = config.navigator.avoidance == Avoidance::Orca;
-    let base = match (
-        &config.field.category,
-        config.field.objective,
-        config.field.approach,
-    ) {
-        (Some(_), Objective::Cfm, _) if orca => return "Gen-Swarms".into(),
-        (Some(_), Objective::Cfm, _) => "CFM",
-        (Some(_), Objective::Diffusion, _) => "Diffusion",
-        (None, _, Approach::Cfm) => "CFM-to-target",
-        (None, _, Approach::Goal) => "Goal",
-    };
-    if orca {
-        format!("{base}+ORCA")
-    } else {
-        base.into()
     }
 }
 
@@ -268,27 +154,6 @@ pub fn profile_frames(
             (Cow::Owned(frames), 2.0)
         }
     }
-}
-
-/// `points` centred on their bounding box and scaled so the longest side spans 2·`half`.
-fn bbox_scaled(points: &[[f32; 3]], half: f32) -> Vec<[f32; 3]> {
-    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-    for p in points {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let centre: [f32; 3] = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
-    let side = (0..3)
-        .map(|k| hi[k] - lo[k])
-        .fold(0.0f32, f32::max)
-        .max(1e-12)
-        * 0.5;
-    points
-        .iter()
-        .map(|p| [0, 1, 2].map(|k| (p[k] - centre[k]) / side * half))
-        .collect()
 }
 
 /// Options of a report.
@@ -362,11 +227,6 @@ pub fn run_names(paths: &[PathBuf]) -> Vec<String> {
     names
 }
 
-/// The quality-scale cloud (shape_bbox, ×100) of a model-frame cloud.
-pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
-    Cloud::new(&bbox_scaled(points, 100.0))
-}
-
 /// Reports on `paths`; writes report.md, report.json and figures into `options.out`.
 pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunReport>, ReportError> {
     std::fs::create_dir_all(&options.out).map_err(|e| output(&options.out, e))?;
@@ -379,9 +239,9 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         ),
         None => None,
     };
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = genswarms_common::threads::per_core();
     let names = run_names(paths);
-    let bar = crate::progress::stage_line(options.progress, "monitor report");
+    let bar = genswarms_common::progress::stage_line(options.progress, "monitor report");
     let mut rows = Vec::new();
     for (n, (path, name)) in paths.iter().zip(names).enumerate() {
         // One episode at a time: what the row needs of each is its metrics, its final shape
@@ -469,7 +329,7 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             .cloned()
             .unwrap_or_default();
         rows.push(RunReport {
-            method: method_of(&config),
+            method: Method::label_of(&config),
             metrics_profile: format!("{profile:?}").to_lowercase(),
             path: path.clone(),
             episodes: metrics.len(),

@@ -82,7 +82,7 @@ fn the_quality_scale_maps_the_longest_side_to_200() {
     assert_eq!(c.len(), 3);
     let same = quality_cloud(&[[10.0, 10.0, 10.0], [18.0, 12.0, 10.0], [14.0, 8.0, 11.0]]);
     let mut scratch = Vec::new();
-    let cd = crate::metrics::quality::chamfer(&c, &same, &mut scratch);
+    let cd = genswarms_common::metrics::quality::chamfer(&c, &same, &mut scratch);
     assert!(
         cd < 1e-6,
         "scaling and shifting leave the quality cloud unchanged: {cd}"

@@ -6,7 +6,6 @@
 use genswarms_common::config::{Avoidance as AvoidanceKind, ShowConfig};
 use genswarms_common::planes::{Planes, PlanesMut};
 
-use crate::orca::vec3::V3;
 use crate::orca::{Orca, OrcaParams};
 use crate::swarm::Swarm;
 
@@ -46,28 +45,24 @@ impl Avoidance for PassThrough {
     }
 }
 
-/// ORCA-3D in model units and flow time (method-spec §5.4): the swarm's metres are divided by
-/// the show scale on the way in and the new velocities multiplied by it on the way out, so the
-/// `[orca]` parameters and RVO2-3D's ε keep the meaning they have in the method.
+/// ORCA-3D in model units and flow time (docs/method.md §5.4): the swarm's metres are
+/// divided by the show scale on the way in and the new velocities multiplied by it on the way
+/// out, so the `[orca]` parameters and RVO2-3D's ε keep the meaning they have in the method.
+/// The planes go to ORCA as they are ([`Orca::new_velocities_planes`]), scaled in its gather.
 #[derive(Debug)]
 pub struct OrcaAvoidance {
     orca: Orca,
     scale_m: f32,
-    pos: Vec<V3>,
-    vel: Vec<V3>,
-    pref: Vec<V3>,
-    out: Vec<V3>,
+    flow_per_time: f32,
 }
 
 impl OrcaAvoidance {
-    /// The stage of `config` (time step 1/K, `[orca]` parameters, `navigator.threads`).
-    pub fn new(config: &ShowConfig) -> Self {
-        let threads = match config.navigator.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            t => t as usize,
-        };
-        let m = config.drones as usize;
-        let params = OrcaParams::from_config(&config.orca, config.dt());
+    /// The stage of `config` at ORCA time step `dt` (flow time; 1/K in lockstep), with the
+    /// `[orca]` parameters and `navigator.threads`; the swarm's velocities are metres per
+    /// unit of a time of which one unit is `flow_per_time` of flow time (1 in lockstep).
+    pub fn new(config: &ShowConfig, dt: f32, flow_per_time: f32) -> Self {
+        let threads = genswarms_common::threads::resolve(config.navigator.threads as usize);
+        let params = OrcaParams::from_config(&config.orca, dt);
         if params.neighbor_dist > config.orca.neighbor_dist {
             log::info!(
                 "ORCA searches neighbours within {:.3}, the one-step reach, beyond \
@@ -79,22 +74,9 @@ impl OrcaAvoidance {
         Self {
             orca: Orca::new(params, threads),
             scale_m: config.metrics.scale_m,
-            pos: Vec::with_capacity(m),
-            vel: Vec::with_capacity(m),
-            pref: Vec::with_capacity(m),
-            out: Vec::with_capacity(m),
+            flow_per_time,
         }
     }
-}
-
-fn to_model(p: Planes<'_>, inv: f32, out: &mut Vec<V3>) {
-    out.clear();
-    out.extend(
-        p.x.iter()
-            .zip(p.y)
-            .zip(p.z)
-            .map(|((x, y), z)| [x * inv, y * inv, z * inv]),
-    );
 }
 
 impl Avoidance for OrcaAvoidance {
@@ -106,17 +88,21 @@ impl Avoidance for OrcaAvoidance {
 
     fn step(&mut self, swarm: &Swarm, preferred: Planes<'_>, new_velocity: PlanesMut<'_>) {
         let inv = 1.0 / self.scale_m;
-        to_model(swarm.positions(), inv, &mut self.pos);
-        to_model(swarm.velocities(), inv, &mut self.vel);
-        to_model(preferred, inv, &mut self.pref);
-        self.out.resize(self.pos.len(), [0.0; 3]);
-        self.orca
-            .new_velocities(&self.pos, &self.vel, &self.pref, &mut self.out);
-        for (i, v) in self.out.iter().enumerate() {
-            new_velocity.x[i] = v[0] * self.scale_m;
-            new_velocity.y[i] = v[1] * self.scale_m;
-            new_velocity.z[i] = v[2] * self.scale_m;
-        }
+        // Lockstep: the velocities are already per unit of flow time, and the factors are
+        // exactly those of the method's conversion (bit for bit the same shows).
+        let (vel_in, vel_out) = if self.flow_per_time == 1.0 {
+            (inv, self.scale_m)
+        } else {
+            (inv / self.flow_per_time, self.scale_m * self.flow_per_time)
+        };
+        self.orca.new_velocities_planes(
+            swarm.positions(),
+            swarm.velocities(),
+            preferred,
+            (inv, vel_in),
+            new_velocity,
+            vel_out,
+        );
     }
 
     fn guard_hits(&self) -> u64 {
@@ -125,10 +111,11 @@ impl Avoidance for OrcaAvoidance {
     }
 }
 
-/// The stage named by `config.navigator.avoidance`.
-pub fn from_config(config: &ShowConfig) -> Box<dyn Avoidance> {
+/// The stage named by `config.navigator.avoidance`, at ORCA time step `dt` (flow time), the
+/// swarm's velocities measured per unit of a time worth `flow_per_time` of flow time.
+pub fn from_config(config: &ShowConfig, dt: f32, flow_per_time: f32) -> Box<dyn Avoidance> {
     match config.navigator.avoidance {
-        AvoidanceKind::Orca => Box::new(OrcaAvoidance::new(config)),
+        AvoidanceKind::Orca => Box::new(OrcaAvoidance::new(config, dt, flow_per_time)),
         AvoidanceKind::None => Box::new(PassThrough),
     }
 }

@@ -9,10 +9,10 @@
 //! - without avoidance, `orca.max_speed` along the unit vector to the goal (the spec's rule),
 //!   shortened on the last step so that a drone stops on its goal instead of jumping across it.
 //!
-//! It ends once ‖g − X‖_F ≤ `sample.transition_tolerance` over all M × 3 coordinates in model
+//! It ends once ‖g − X‖_F ≤ `transition.tolerance` over all M × 3 coordinates in model
 //! units. A jammed swarm ends it earlier, still kept apart, and starts the episode from where it
-//! is: after `sample.transition_patience` steps without 1 % of progress, or after
-//! `sample.transition_max_steps` steps.
+//! is: after `transition.patience` steps without 1 % of progress, or after
+//! `transition.max_steps` steps.
 
 use genswarms_common::approach::capped;
 use std::time::{Duration, Instant};
@@ -57,7 +57,7 @@ pub fn pair_goal(from: &[f32], goal: Vec<f32>, how: Assignment) -> Result<Vec<f3
         None => {
             log::warn!(
                 "the optimal pairing of {m} drones with X_T's points did not finish in {} s; \
-                 they fly to X_T by index (sample.transition_assignment = \"index\")",
+                 they fly to X_T by index (transition.assignment = \"index\")",
                 PAIRING_BUDGET.as_secs()
             );
             Ok(goal)
@@ -98,10 +98,10 @@ pub struct TransitionEnd {
     pub steps: u32,
     /// ‖g − X‖_F at the end, in model units.
     pub distance: f32,
-    /// Whether the distance reached `sample.transition_tolerance` (false: the step cap ended it,
+    /// Whether the distance reached `transition.tolerance` (false: the step cap ended it,
     /// or the patience).
     pub reached: bool,
-    /// Whether it ended jammed: `sample.transition_patience` steps without 1 % of progress.
+    /// Whether it ended jammed: `transition.patience` steps without 1 % of progress.
     pub stalled: bool,
 }
 
@@ -125,9 +125,9 @@ impl Transition {
             through_orca: config.navigator.avoidance == Avoidance::Orca,
             dt: config.dt(),
             scale_m: scale,
-            tolerance_m: config.sample.transition_tolerance * scale,
-            max_steps: config.sample.transition_max_steps,
-            patience: config.sample.transition_patience,
+            tolerance_m: config.transition.tolerance * scale,
+            max_steps: config.transition.max_steps,
+            patience: config.transition.patience,
             steps: 0,
             best_m: f32::INFINITY,
             best_step: 0,
@@ -225,7 +225,7 @@ mod tests {
         };
         c.navigator.avoidance = avoidance;
         c.navigator.threads = 1;
-        c.sample.transition = true;
+        c.transition.enabled = true;
         c
     }
 
@@ -286,7 +286,7 @@ mod tests {
         assert_eq!(fly(&c, &from, goal).0, states);
     }
 
-    /// `sample.transition_assignment = "optimal"` flies to the same X_T cloud (its points
+    /// `transition.assignment = "optimal"` flies to the same X_T cloud (its points
     /// reordered among the drones), with a least total squared distance, and arrives sooner.
     #[test]
     fn the_optimal_pairing_flies_to_the_same_cloud_in_fewer_steps() {
@@ -324,7 +324,7 @@ mod tests {
     #[test]
     fn an_open_loop_transition_flies_at_the_speed_limit_and_stops_on_the_goal() {
         let mut c = config(Avoidance::None);
-        c.sample.transition_tolerance = 1e-3;
+        c.transition.tolerance = 1e-3;
         let m = c.drones as usize;
         let scale = c.metrics.scale_m;
         let from = shell(m, scale);
@@ -361,28 +361,28 @@ mod tests {
     }
 
     /// Two drones sent to one goal can never both arrive: the flight stops once it has made no
-    /// progress for `sample.transition_patience` steps, long before the cap, and says so.
+    /// progress for `transition.patience` steps, long before the cap, and says so.
     #[test]
     fn a_jammed_transition_ends_after_its_patience() {
         let mut c = config(Avoidance::Orca);
         c.drones = 2;
-        c.sample.transition_tolerance = 1e-4;
-        c.sample.transition_patience = 50;
+        c.transition.tolerance = 1e-4;
+        c.transition.patience = 50;
         let scale = c.metrics.scale_m;
         // Planes x, y, z: drones at x = ∓1 model unit, both sent to the origin.
         let from = [-scale, scale, 0.0, 0.0, 0.0, 0.0];
         let goal = vec![0.0; 6];
         let (states, end) = fly(&c, &from, goal.clone());
         assert!(!end.reached && end.stalled, "{end:?}");
-        assert!(end.steps < c.sample.transition_max_steps, "{end:?}");
+        assert!(end.steps < c.transition.max_steps, "{end:?}");
         // They came as close to it as ORCA lets two drones come to each other.
         let last = states.last().unwrap();
         let gap = (last[1] - last[0]).abs();
         assert!(gap >= 2.0 * c.orca.radius * scale * 0.99, "{gap}");
         assert!(end.distance < 2.0 * c.orca.radius * 1.5, "{end:?}");
         // Without the patience it flies to the cap.
-        c.sample.transition_patience = 0;
-        c.sample.transition_max_steps = 400;
+        c.transition.patience = 0;
+        c.transition.max_steps = 400;
         let (_, end) = fly(&c, &from, goal);
         assert_eq!((end.steps, end.reached, end.stalled), (400, false, false));
     }
@@ -391,7 +391,7 @@ mod tests {
     #[test]
     fn the_step_cap_ends_a_transition_that_has_not_arrived() {
         let mut c = config(Avoidance::Orca);
-        c.sample.transition_max_steps = 3;
+        c.transition.max_steps = 3;
         let m = c.drones as usize;
         let from = shell(m, c.metrics.scale_m);
         let (states, end) = fly(&c, &from, initial_positions(&c, 1).unwrap());

@@ -16,15 +16,15 @@
 //! slows them alike and the ratios stay meaningful. 1 and 2 threads must agree bit for bit
 //! (the bench fails otherwise); grid and k-d tree may only order exact ties differently.
 //!
-//! Run: `cargo bench -p genswarms-navigator --bench orca_step` (add `-- --quick` to skip
+//! Run: `cargo bench -p genswarms-motion --bench orca_step` (add `-- --quick` to skip
 //! 100 000 drones, `-- --sizes 10000` for one size).
 
 use std::borrow::Cow;
 use std::time::Instant;
 
-use genswarms_navigator::orca::kdtree::KdTree;
-use genswarms_navigator::orca::vec3::{self, V3};
-use genswarms_navigator::orca::{NeighborIndex, Orca, OrcaParams};
+use genswarms_motion::orca::kdtree::KdTree;
+use genswarms_motion::orca::vec3::{self, V3};
+use genswarms_motion::orca::{NeighborIndex, Orca, OrcaParams};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -252,7 +252,7 @@ fn main() {
             failed = true;
         }
     }
-    println!("command: cargo bench -p genswarms-navigator --bench orca_step");
+    println!("command: cargo bench -p genswarms-motion --bench orca_step");
     if failed {
         std::process::exit(1);
     }

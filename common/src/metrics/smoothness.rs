@@ -9,10 +9,10 @@
 //! [`smoothness_of`] computes them from a whole trajectory by the definitions, as the offline
 //! reference the live values are checked against.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The four metrics (per frame units: m, m/frame², m/frame³, rad).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct SmoothnessMetrics {
     /// Mean acceleration norm (m/frame²).
     pub acc: f64,

@@ -1,4 +1,4 @@
-//! ORCA-3D: a faithful, parallel port of RVO2-3D (method-spec §6).
+//! ORCA-3D: a faithful, parallel port of RVO2-3D (docs/method.md §6).
 //!
 //! [`Orca`] owns the spatial index, its worker threads and every scratch buffer, sized once and
 //! reused from step to step. A step builds the index over the current positions, then computes
@@ -26,6 +26,7 @@ pub mod vec3;
 use std::sync::Mutex;
 
 use genswarms_common::config::OrcaConfig;
+use genswarms_common::planes::{Planes, PlanesMut};
 
 pub use agent::{AgentParams, Guards};
 use grid::Grid;
@@ -120,6 +121,8 @@ pub struct Orca {
     vel_t: Vec<V3>,
     pref_t: Vec<V3>,
     out_t: Vec<V3>,
+    /// Positions converted from planes ([`Orca::new_velocities_planes`]).
+    pos_in: Vec<V3>,
 }
 
 impl Orca {
@@ -157,6 +160,7 @@ impl Orca {
             vel_t: Vec::new(),
             pref_t: Vec::new(),
             out_t: Vec::new(),
+            pos_in: Vec::new(),
         }
     }
 
@@ -188,6 +192,58 @@ impl Orca {
             velocities.len() == n && pref.len() == n && out.len() == n,
             "ORCA inputs and output have one entry per agent"
         );
+        self.solve(positions, |i| velocities[i], |i| pref[i], |i, v| out[i] = v);
+    }
+
+    /// [`new_velocities`](Self::new_velocities) on the planes a frame travels in, in the
+    /// caller's units: positions are multiplied by `to_orca.0` and velocities by `to_orca.1`
+    /// on their way into the tree-order gather, and results by `from_orca` on their way out,
+    /// so the swarm's planes reach ORCA and come back without a copy of their own (the
+    /// navigator's metres to model units and back, docs/method.md §5.4). The results are bit
+    /// for bit those of converting first.
+    pub fn new_velocities_planes(
+        &mut self,
+        positions: Planes<'_>,
+        velocities: Planes<'_>,
+        pref: Planes<'_>,
+        to_orca: (f32, f32),
+        out: PlanesMut<'_>,
+        from_orca: f32,
+    ) {
+        let n = positions.len();
+        assert!(
+            velocities.len() == n && pref.len() == n && out.len() == n,
+            "ORCA inputs and output have one entry per agent"
+        );
+        let scaled = |p: Planes<'_>, i: usize, f: f32| [p.x[i] * f, p.y[i] * f, p.z[i] * f];
+        let (pos_in, vel_in) = to_orca;
+        let mut pos = std::mem::take(&mut self.pos_in);
+        pos.clear();
+        pos.extend((0..n).map(|i| scaled(positions, i, pos_in)));
+        let PlanesMut { x, y, z } = out;
+        self.solve(
+            &pos,
+            |i| scaled(velocities, i, vel_in),
+            |i| scaled(pref, i, vel_in),
+            |i, v| {
+                x[i] = v[0] * from_orca;
+                y[i] = v[1] * from_orca;
+                z[i] = v[2] * from_orca;
+            },
+        );
+        self.pos_in = pos;
+    }
+
+    /// The step behind both entry points: index, tree-order gather of `velocity(i)` and
+    /// `pref(i)`, the agents in chunks, and `write(i, v)` of every result.
+    fn solve(
+        &mut self,
+        positions: &[V3],
+        velocity: impl Fn(usize) -> V3,
+        preferred: impl Fn(usize) -> V3,
+        mut write: impl FnMut(usize, V3),
+    ) {
+        let n = positions.len();
         let params = self.params;
         let range_sq = params.neighbor_dist * params.neighbor_dist;
         let (tree, grid) = (&mut self.tree, &mut self.grid);
@@ -218,10 +274,10 @@ impl Orca {
             ),
         };
         self.vel_t.clear();
-        self.vel_t
-            .extend(ids.iter().map(|&i| velocities[i as usize]));
+        self.vel_t.extend(ids.iter().map(|&i| velocity(i as usize)));
         self.pref_t.clear();
-        self.pref_t.extend(ids.iter().map(|&i| pref[i as usize]));
+        self.pref_t
+            .extend(ids.iter().map(|&i| preferred(i as usize)));
         self.out_t.resize(n, [0.0; 3]);
         let agent = params.agent();
         let (vel_t, pref_t) = (&self.vel_t, &self.pref_t);
@@ -278,7 +334,7 @@ impl Orca {
             }
         }
         for (&id, v) in ids.iter().zip(self.out_t.iter()) {
-            out[id as usize] = *v;
+            write(id as usize, *v);
         }
         for s in &mut self.scratch {
             self.guards.add(&s.guards);

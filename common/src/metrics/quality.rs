@@ -1,4 +1,5 @@
-//! Shape quality: squared Chamfer distance, MMD, COV and 1-NNA (method-spec §8.2–8.3).
+//! Shape quality: squared Chamfer distance, MMD, COV and 1-NNA (method-spec §8.2–8.3), at the
+//! quality scale of method-spec §8.1 ([`quality_cloud`]).
 //!
 //! CD(A, B) = mean over a of min_b ‖a − b‖² + mean over b of min_a ‖a − b‖² (squared, sides
 //! summed). All pairwise CDs of a set evaluation are computed as blocked distance matrices with
@@ -6,7 +7,7 @@
 //! compiler vectorises (AVX2 + FMA when the CPU has them, detected at run time), and pairs are
 //! spread over scoped worker threads.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A cloud prepared for distance evaluation: coordinates as planes, plus squared norms.
 #[derive(Debug, Clone)]
@@ -35,6 +36,33 @@ impl Cloud {
     pub fn is_empty(&self) -> bool {
         self.x.is_empty()
     }
+}
+
+/// `points` centred on their bounding box and scaled so that the longest side spans 2·`half`
+/// (the `shape_bbox` normalisation, method-spec §3.3).
+pub fn bbox_scaled(points: &[[f32; 3]], half: f32) -> Vec<[f32; 3]> {
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let centre: [f32; 3] = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let side = (0..3)
+        .map(|k| hi[k] - lo[k])
+        .fold(0.0f32, f32::max)
+        .max(1e-12)
+        * 0.5;
+    points
+        .iter()
+        .map(|p| [0, 1, 2].map(|k| (p[k] - centre[k]) / side * half))
+        .collect()
+}
+
+/// The quality-scale cloud (shape_bbox, ×100, method-spec §8.1) of a model-frame cloud.
+pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
+    Cloud::new(&bbox_scaled(points, 100.0))
 }
 
 /// f32 lanes of an AVX2 register.
@@ -160,9 +188,9 @@ pub fn cd_matrix(rows: &[Cloud], cols: &[Cloud], symmetric: bool, threads: usize
         .chunks_mut(nc.max(1))
         .map(std::sync::Mutex::new)
         .collect();
-    crossbeam::scope(|scope| {
+    std::thread::scope(|scope| {
         for _ in 0..threads.max(1) {
-            scope.spawn(|_| {
+            scope.spawn(|| {
                 let mut scratch = Vec::new();
                 let mut row = vec![0.0f64; nc];
                 loop {
@@ -184,8 +212,7 @@ pub fn cd_matrix(rows: &[Cloud], cols: &[Cloud], symmetric: bool, threads: usize
                 }
             });
         }
-    })
-    .expect("CD workers do not panic");
+    });
     drop(rows_out);
     if symmetric {
         for i in 0..nr {
@@ -198,7 +225,7 @@ pub fn cd_matrix(rows: &[Cloud], cols: &[Cloud], symmetric: bool, threads: usize
 }
 
 /// Set-level quality of generated clouds G against references R (method-spec §8.3).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Quality {
     /// Coverage: distinct references that are some generated cloud's nearest, over |R|.
     pub cov: f64,
