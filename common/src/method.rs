@@ -135,11 +135,13 @@ mod tests {
     #[test]
     fn each_method_reads_back_from_the_config_it_sets() {
         for m in Method::ALL {
-            let mut c = ShowConfig::default();
-            c.field = if m.samples_a_category() {
-                FieldSource::Category(CategoryField::named("airplane"))
-            } else {
-                FieldSource::Target(TargetFile::new("goals.npy".into()))
+            let mut c = ShowConfig {
+                field: if m.samples_a_category() {
+                    FieldSource::Category(CategoryField::named("airplane"))
+                } else {
+                    FieldSource::Target(TargetFile::new("goals.npy".into()))
+                },
+                ..ShowConfig::default()
             };
             m.apply(&mut c);
             assert_eq!(Method::of(&c), Some(m), "{m:?}");

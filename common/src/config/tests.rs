@@ -21,12 +21,14 @@ fn config_round_trips_through_toml_with_the_same_hash() {
     let back = ShowConfig::from_toml(&text, Path::new("<test>")).unwrap();
     assert_eq!(back, c);
     assert_eq!(back.hash(), c.hash());
-    let mut c = ShowConfig::default();
-    c.field = FieldSource::Category(CategoryField {
-        model: Some("my_model".into()),
-        objective: Objective::Diffusion,
-        ..CategoryField::named("chair")
-    });
+    let c = ShowConfig {
+        field: FieldSource::Category(CategoryField {
+            model: Some("my_model".into()),
+            objective: Objective::Diffusion,
+            ..CategoryField::named("chair")
+        }),
+        ..ShowConfig::default()
+    };
     let back = ShowConfig::from_toml(&c.to_toml(), Path::new("<test>")).unwrap();
     assert_eq!(back, c);
 }
@@ -138,7 +140,8 @@ fn validate_names_the_bad_field_and_value() {
 /// by name: a huge thread count, an episode number near the wrap-around, a huge ORCA length.
 #[test]
 fn numeric_extremes_are_refused_by_name() {
-    let cases: [(&str, fn(&mut ShowConfig)); 5] = [
+    type Case = (&'static str, fn(&mut ShowConfig));
+    let cases: [Case; 5] = [
         ("navigator.threads = 100000", |c| {
             c.navigator.threads = 100_000
         }),

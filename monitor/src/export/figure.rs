@@ -6,15 +6,15 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{Limits, Phase, Profile};
+use super::{Limits, Phase, Timeline};
 use genswarms_common::figures::{FigureError, LineChart, ensure_font, legend};
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
-/// What a figure shows: the profile, its phases, the limits and κ.
+/// What a figure shows: the timeline, its phases, the limits and κ.
 pub struct Figure<'a> {
     /// The measured values over show time.
-    pub profile: &'a Profile,
+    pub timeline: &'a Timeline,
     /// Take-off, show and landing.
     pub phases: &'a [Phase],
     /// The limits drawn.
@@ -67,7 +67,7 @@ fn series(
 }
 
 fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
-    let (p, l, kappa_m, title) = (f.profile, f.limits, f.kappa_m, f.title);
+    let (p, l, kappa_m, title) = (f.timeline, f.limits, f.kappa_m, f.title);
     let root = BitMapBackend::new(path, (1500, 920)).into_drawing_area();
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(40);

@@ -1,5 +1,9 @@
 use std::io::{Cursor, Read, Write};
+use std::ops::Range;
 
+use genswarms_common::config::ShowConfig;
+
+use super::curve::{norm, sub};
 use super::*;
 
 /// Two drones, 10 m apart, a keypoint a second: drone 0 flies +x at `dx` m per frame, drone 1
@@ -439,13 +443,13 @@ fn episode_choices_parse_one_a_list_or_all_and_name_a_bad_entry() {
 }
 
 /// A part of `frames` (model units, the default config's scale) reached by `approach`.
-fn part(frames: Vec<Vec<[f32; 3]>>, approach: Approach) -> Part {
+fn part(frames: Vec<Vec<[f32; 3]>>, arrival: Arrival) -> Part {
     Part {
         path: PathBuf::from("show.mcap"),
         episode: 0,
         config: ShowConfig::default(),
         frames,
-        approach,
+        arrival,
     }
 }
 
@@ -461,15 +465,15 @@ fn a_recorded_flight_is_played_only_when_it_is_whole_finite_and_clear_of_kappa()
             vec![[0.0, 0.0, 0.0], [gap, 0.0, 0.0]],
         ]
     };
-    let played = |parts: &[Part]| match &parts[1].approach {
-        Approach::Recorded(_) => None,
-        Approach::Flown(why) => Some(why.clone().expect("a reason")),
+    let played = |parts: &[Part]| match &parts[1].arrival {
+        Arrival::Recorded(_) => None,
+        Arrival::Flown(why) => Some(why.clone().expect("a reason")),
     };
     let end = vec![vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]];
     let show = |flight| {
         let mut parts = vec![
-            part(end.clone(), Approach::Flown(None)),
-            part(end.clone(), Approach::Recorded(flight)),
+            part(end.clone(), Arrival::Flown(None)),
+            part(end.clone(), Arrival::Recorded(flight)),
         ];
         check_recorded_flights(&mut parts, scale_m, kappa_m);
         played(&parts)
@@ -493,10 +497,10 @@ fn a_recorded_flight_is_played_only_when_it_is_whole_finite_and_clear_of_kappa()
     assert!(short.contains("1 of 2 drones at its keypoint 1"), "{short}");
     // The next part's first frame is the flight's last keypoint: it is checked too.
     let mut parts = vec![
-        part(end.clone(), Approach::Flown(None)),
+        part(end.clone(), Arrival::Flown(None)),
         part(
             vec![vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.001]]],
-            Approach::Recorded(flight(1.0)),
+            Arrival::Recorded(flight(1.0)),
         ),
     ];
     check_recorded_flights(&mut parts, scale_m, kappa_m);

@@ -36,7 +36,7 @@ pub struct GroundOptions {
     /// Centre of the ground grid (m); `None`: under the formation's centroid.
     pub centre_xy: Option<[f64; 2]>,
     /// Height above the ground at which the drones line up on the grid (m), at least: see
-    /// [`GroundFlight::hover_m`].
+    /// [`PlannedFlight::hover_m`].
     pub hover_m: f32,
     /// ORCA agent radius (m): the flight keeps centres 2·radius apart.
     pub radius_m: f32,
@@ -52,9 +52,9 @@ pub struct GroundOptions {
     pub threads: usize,
 }
 
-/// A planned take-off or landing.
+/// A planned take-off, landing or flight between two formations.
 #[derive(Debug, Clone)]
-pub struct GroundFlight {
+pub struct PlannedFlight {
     /// Positions at every step: the start first and the goals, exactly, last (the ground grid
     /// and the formation for a take-off, the other way round for a landing).
     pub frames: Vec<Vec<V3>>,
@@ -163,7 +163,7 @@ fn preferred(p: V3, v: V3, goal: V3, o: &GroundOptions) -> V3 {
 }
 
 /// Flies from the ground grid straight up to the hover height, and from there to `goals`.
-pub fn take_off(goals: &[V3], o: &GroundOptions) -> GroundFlight {
+pub fn take_off(goals: &[V3], o: &GroundOptions) -> PlannedFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(goals));
     let ground = ground_grid(goals, o.spacing_m, o.ground_z, centre_xy);
     clear_of_ground(o, |hover_m| {
@@ -181,7 +181,7 @@ pub fn take_off(goals: &[V3], o: &GroundOptions) -> GroundFlight {
 
 /// Flies from `formation`, where the drones move at `velocities` (empty: at rest), to the grid
 /// at the hover height, and from there straight down to the ground.
-pub fn land(formation: &[V3], velocities: &[V3], o: &GroundOptions) -> GroundFlight {
+pub fn land(formation: &[V3], velocities: &[V3], o: &GroundOptions) -> PlannedFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(formation));
     let ground = ground_grid(formation, o.spacing_m, o.ground_z, centre_xy);
     clear_of_ground(o, |hover_m| {
@@ -202,7 +202,12 @@ pub fn land(formation: &[V3], velocities: &[V3], o: &GroundOptions) -> GroundFli
 
 /// Flies from one formation, `start`, where the drones move at `velocities` (empty: at rest),
 /// to another, `goals` (drone i to goal i): a show's transition between two shapes.
-pub fn between(start: &[V3], velocities: &[V3], goals: &[V3], o: &GroundOptions) -> GroundFlight {
+pub fn to_formation(
+    start: &[V3],
+    velocities: &[V3],
+    goals: &[V3],
+    o: &GroundOptions,
+) -> PlannedFlight {
     let centre_xy = o.centre_xy.unwrap_or_else(|| centroid_xy(goals));
     fly(start.to_vec(), velocities, goals, centre_xy, o, o.max_steps)
 }
@@ -220,8 +225,8 @@ const HOVER_TRIES: usize = 5;
 /// [`CLEARANCE_M`] to the ground the hover grid is raised by twice the shortfall.
 fn clear_of_ground(
     o: &GroundOptions,
-    mut flight: impl FnMut(f32) -> (GroundFlight, Option<f32>),
-) -> GroundFlight {
+    mut flight: impl FnMut(f32) -> (PlannedFlight, Option<f32>),
+) -> PlannedFlight {
     let mut hover_m = o.hover_m;
     for _ in 0..HOVER_TRIES {
         let (mut plan, lowest) = flight(hover_m);
@@ -251,11 +256,11 @@ fn lifted(points: &[V3], dz: f32) -> Vec<V3> {
     points.iter().map(|p| [p[0], p[1], p[2] + dz]).collect()
 }
 
-impl GroundFlight {
+impl PlannedFlight {
     /// This flight followed by `next`, which starts where this one ends.
-    fn then(mut self, next: GroundFlight) -> GroundFlight {
+    fn then(mut self, next: PlannedFlight) -> PlannedFlight {
         self.frames.extend(next.frames.into_iter().skip(1));
-        GroundFlight {
+        PlannedFlight {
             frames: self.frames,
             arrived: next.arrived,
             stragglers: next.stragglers,
@@ -274,7 +279,7 @@ fn fly(
     centre_xy: [f64; 2],
     o: &GroundOptions,
     max_steps: usize,
-) -> GroundFlight {
+) -> PlannedFlight {
     let params = OrcaParams {
         time_step: o.dt,
         // Far enough to see every drone that can reach this one within the horizon.
@@ -312,7 +317,7 @@ fn fly(
         // follows starts exactly where it was recorded.
         *frames.last_mut().expect("the start is a frame") = goals.to_vec();
     }
-    GroundFlight {
+    PlannedFlight {
         frames,
         arrived: left == 0,
         stragglers: left,
@@ -516,7 +521,7 @@ mod tests {
             radius_m: 1.2,
             ..options()
         };
-        let t = between(&from, &[], &to, &o);
+        let t = to_formation(&from, &[], &to, &o);
         assert!(t.arrived, "{} drones did not arrive", t.stragglers);
         assert_eq!(t.frames[0], from);
         assert_eq!(t.frames.last().unwrap(), &to);
