@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates every generated block of docs/results.md, its JSON in docs/results/<block>/ and
-# the figures in docs/figures/results/, by running the page's five `generator eval` commands
+# the figures in docs/figures/results/, by running the page's five `generator tables` commands
 # through the real pipeline. Run it after the bundled model or the navigator changes.
 #
 #   bash scripts/regenerate-results.sh                   # ~3 h on 2 cores at paper widths

@@ -1,5 +1,5 @@
 //! The methods of the paper's comparison (method-spec §7), defined once: `generator show
-//! --method`, `generator eval`'s tables and `monitor report`'s rows all name them here, and
+//! --method`, `generator tables`'s tables and `monitor report`'s rows all name them here, and
 //! [`Method::of`] reads a config back into its method.
 
 use serde::{Deserialize, Serialize};

@@ -1,6 +1,6 @@
 //! The one progress style of the project's long commands: a line on stderr that starts with
 //! the elapsed time and the command's label, either as a bar over a known count
-//! (`generator eval`, `train`, `dataset`) or as a spinner naming the stage
+//! (`generator tables`, `train`, `dataset`) or as a spinner naming the stage
 //! (`monitor report`, `monitor export`). Both are hidden when `show` is false (`--json`) and
 //! where stderr is not a terminal, and cleared when they finish.
 

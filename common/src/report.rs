@@ -1,5 +1,5 @@
 //! The schema of `monitor report`'s `report.json`: one [`RunReport`] per recording. The
-//! monitor writes it; `generator eval` reads it back to build the paper's tables, so the two
+//! monitor writes it; `generator tables` reads it back to build the paper's tables, so the two
 //! processes share the file's meaning without sharing code.
 
 use std::path::PathBuf;

@@ -51,7 +51,7 @@ impl Latents {
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
-pub struct EvalOptions {
+pub struct EvaluateOptions {
     /// Where the latents come from.
     pub latents: Latents,
     /// Categories (each must be served by the model).
@@ -180,7 +180,7 @@ impl Posteriors {
 pub fn evaluate(
     model: &GenSwarms,
     config: &ModelConfig,
-    options: &EvalOptions,
+    options: &EvaluateOptions,
     out: &Path,
 ) -> crate::Result<Vec<CategoryResult>> {
     if let (Latents::Prior, Some(k)) = (options.latents, options.encoder_points) {
@@ -344,7 +344,7 @@ fn reconstructions(
 }
 
 /// The results as a Markdown table.
-pub fn table(results: &[CategoryResult], options: &EvalOptions) -> String {
+pub fn table(results: &[CategoryResult], options: &EvaluateOptions) -> String {
     let mut s = format!(
         "Shape quality on the procedural test split ({} points, {} Euler steps, seed {}{}; \
          CD at shape_bbox ×100). Goals: COV ≥ 0.9 × oracle, MMD ≤ 1.25 × oracle.\n\n",

@@ -7,7 +7,7 @@
 //! - [`shapes`]: the built-in formations (drone-to-target pairing is `genswarms_common::assign`);
 //! - [`node`]: the iceoryx2 loop (state in, field out, lockstep);
 //! - [`show`]: the launcher that runs monitor, navigator and generator as child processes;
-//! - [`tables`]: `generator eval`, the paper's tables through that launcher.
+//! - [`tables`]: `generator tables`, the paper's tables through that launcher.
 //!
 //! ```no_run
 //! use genswarms_common::{config::ShowConfig, ipc::IpcSettings};

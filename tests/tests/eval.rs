@@ -1,4 +1,4 @@
-//! `generator eval` end to end: every method of Table 1 through the real processes, one joined
+//! `generator tables` end to end: every method of Table 1 through the real processes, one joined
 //! MCAP per method (read back by the independent Python reader), the report and the tables,
 //! and an interrupted evaluation that resumes from its finished parts.
 
@@ -8,7 +8,7 @@ use genswarms_tests::{Proc, TestRun, python_check, run, wait_until};
 
 fn eval_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut v = vec![
-        "eval",
+        "tables",
         "--drones",
         "256",
         "--part-size",

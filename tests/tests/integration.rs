@@ -5,7 +5,7 @@
 //! - `faults`: bad input, config mismatches, signals and killed processes;
 //! - `data`: the dataset and import commands, read back with numpy;
 //! - `model`: the bundled Gen-Swarms and diffusion models driving shows;
-//! - `eval`: `generator eval`, the paper's tables through the pipeline, and its resumption;
+//! - `eval`: `generator tables`, the paper's tables through the pipeline, and its resumption;
 //! - `transition`: transition mode's flights between episodes, recorded bit for bit.
 
 mod data;

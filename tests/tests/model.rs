@@ -241,7 +241,7 @@ fn train_resume_export_evaluate_and_fly_a_model_end_to_end() {
     );
 
     let model = t.path("model");
-    let mut cmd = t.command("generator", &["export", "--half", "--run"], false);
+    let mut cmd = t.command("generator", &["export-model", "--half", "--run"], false);
     cmd.arg(&run_dir).arg("--out").arg(&model);
     run(&t, "export", cmd, Duration::from_secs(60)).assert_code(0);
 
@@ -396,7 +396,7 @@ fn a_warm_start_grows_a_compact_model_into_the_paper_preset() {
 
     // A paper-width model does not shrink back into the compact preset.
     let grown = t.path("grown-model");
-    let mut cmd = t.command("generator", &["export", "--run"], false);
+    let mut cmd = t.command("generator", &["export-model", "--run"], false);
     cmd.arg(t.path("paper")).arg("--out").arg(&grown);
     run(&t, "export", cmd, Duration::from_secs(60)).assert_code(0);
     let done = train(&grown, Some("compact"), "shrunk");

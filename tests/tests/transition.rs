@@ -401,7 +401,11 @@ fn a_transition_at_its_step_cap_starts_the_episode_where_it_stopped_and_says_so(
 fn transition_mode_is_refused_by_the_tables_and_a_bad_tolerance_by_every_show() {
     let t = TestRun::new("transition-bad");
     let on = t.write("on.toml", "[transition]\nenabled = true\n");
-    let mut cmd = t.command("generator", &["eval", "--samples", "2", "--config"], false);
+    let mut cmd = t.command(
+        "generator",
+        &["tables", "--samples", "2", "--config"],
+        false,
+    );
     cmd.arg(&on).arg("--out").arg(t.path("eval"));
     let done = run(&t, "eval", cmd, Duration::from_secs(60));
     done.assert_code(2);

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use genswarms_common::episode::show_to_model;
 
-use super::{EvalOptions, EvalSummary, Method, RunPlan, io, run_config};
+use super::{Method, RunPlan, TablesOptions, TablesSummary, io, run_config};
 use crate::data::{Category, gallery};
 use crate::show::{monitor_tool, run_show};
 
@@ -15,7 +15,7 @@ use crate::show::{monitor_tool, run_show};
 const FINALS_SHOWN: usize = 8;
 
 /// `finals-<run>.png`: the first final shapes of every run (model frame).
-pub fn finals_gallery(out: &Path, summary: &EvalSummary) -> crate::Result<Vec<PathBuf>> {
+pub fn finals_gallery(out: &Path, summary: &TablesSummary) -> crate::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for run in &summary.runs {
         let path = out.join("runs").join(&run.plan.name).join("finals.npy");
@@ -50,13 +50,13 @@ pub fn finals_gallery(out: &Path, summary: &EvalSummary) -> crate::Result<Vec<Pa
 
 /// `evolution.png`: one Gen-Swarms episode per category, flown through the pipeline, at
 /// flow times 1, ¾, ½, ¼ and 0 (rows: categories; columns: time).
-pub fn evolution(options: &EvalOptions, categories: &[Category]) -> crate::Result<PathBuf> {
+pub fn evolution(options: &TablesOptions, categories: &[Category]) -> crate::Result<PathBuf> {
     let dir = options.out.join("evolution");
     let mut rows: Vec<(Category, Vec<Vec<[f32; 3]>>)> = Vec::new();
     let steps = 100u32;
     let ticks = [0, steps / 4, steps / 2, 3 * steps / 4, steps];
     for &category in categories {
-        let one = EvalOptions {
+        let one = TablesOptions {
             category,
             samples: 1,
             ..options.clone()

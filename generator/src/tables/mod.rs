@@ -1,4 +1,4 @@
-//! `generator eval`: the paper's comparison (Table 1) and its sampling-steps study (Table 2),
+//! `generator tables`: the paper's comparison (Table 1) and its sampling-steps study (Table 2),
 //! reproduced through the real three-process pipeline (method-spec §7, §8).
 //!
 //! Every method is a show config; every sample is one episode of it, seeded from the base seed
@@ -64,7 +64,7 @@ pub const TABLE2_STEPS: [u32; 5] = [5, 10, 25, 50, 100];
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
-pub struct EvalOptions {
+pub struct TablesOptions {
     /// Category (the paper: airplane).
     pub category: Category,
     /// Samples = episodes per method = reference shapes (the paper: 607).
@@ -136,9 +136,9 @@ pub struct RunRecord {
     pub config_hash: String,
 }
 
-/// What `generator eval` produced.
+/// What `generator tables` produced.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EvalSummary {
+pub struct TablesSummary {
     /// Category.
     pub category: String,
     /// Samples per method.
@@ -188,7 +188,7 @@ fn bad(field: &'static str, value: impl ToString, expected: &'static str) -> cra
 }
 
 /// The runs of `options`, in table order (dependencies first: CFM before CFM+ORCA).
-pub fn plan(options: &EvalOptions) -> crate::Result<Vec<RunPlan>> {
+pub fn plan(options: &TablesOptions) -> crate::Result<Vec<RunPlan>> {
     match options.table {
         Table::Methods => {
             let mut methods = options.methods.clone();
@@ -235,7 +235,7 @@ pub fn steps_run_name(steps: u32) -> String {
 }
 
 /// The show config of a run (all of its episodes).
-pub fn run_config(options: &EvalOptions, plan: &RunPlan, goals: &Path) -> ShowConfig {
+pub fn run_config(options: &TablesOptions, plan: &RunPlan, goals: &Path) -> ShowConfig {
     let mut c = ShowConfig {
         drones: options.drones,
         steps: plan.steps,
@@ -268,7 +268,7 @@ pub fn run_config(options: &EvalOptions, plan: &RunPlan, goals: &Path) -> ShowCo
 }
 
 /// Runs the evaluation: every run (resuming finished parts), the report, the tables.
-pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunReport>)> {
+pub fn run(options: &TablesOptions) -> crate::Result<(TablesSummary, Vec<RunReport>)> {
     let started = Instant::now();
     if options.samples == 0 || options.part_size == 0 {
         return Err(bad(
@@ -327,7 +327,7 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
             format!("monitor report --json printed no rows: {e}"),
         )
     })?;
-    let summary = EvalSummary {
+    let summary = TablesSummary {
         category: options.category.name().into(),
         samples: options.samples,
         drones: options.drones,
@@ -360,7 +360,7 @@ pub fn evaluate(options: &EvalOptions) -> crate::Result<(EvalSummary, Vec<RunRep
 /// The weights behind each planned method: CFM and Gen-Swarms fly the Gen-Swarms model,
 /// Diffusion its own; CFM+ORCA flies to CFM's shapes and has none of its own.
 fn provenance(
-    options: &EvalOptions,
+    options: &TablesOptions,
     plans: &[RunPlan],
 ) -> crate::Result<Vec<(String, WeightsProvenance)>> {
     let mut models: Vec<(String, WeightsProvenance)> = Vec::new();
@@ -380,7 +380,7 @@ fn provenance(
 
 /// The first `samples` test-split shapes of the category (model units), as the report's
 /// reference set; written once.
-fn write_reference(options: &EvalOptions) -> crate::Result<PathBuf> {
+fn write_reference(options: &TablesOptions) -> crate::Result<PathBuf> {
     let path = options.out.join(format!(
         "reference-{}-{}.npy",
         options.category.name(),
@@ -431,7 +431,7 @@ fn median(v: impl Iterator<Item = f64>) -> f64 {
 /// Flies every unfinished part of a run, joins the recordings and writes the run's finals.
 /// `interrupted` (Ctrl-C) stops it before the next part.
 fn fly_run(
-    options: &EvalOptions,
+    options: &TablesOptions,
     plan: &RunPlan,
     config: &ShowConfig,
     interrupted: &AtomicBool,
@@ -610,8 +610,8 @@ mod tests {
         Approach, Assignment, Avoidance, BuiltinShape, FieldSource, ShapeField,
     };
 
-    fn options() -> EvalOptions {
-        EvalOptions {
+    fn options() -> TablesOptions {
+        TablesOptions {
             category: Category::Airplane,
             samples: 3,
             methods: Method::ALL.to_vec(),

@@ -55,7 +55,7 @@ enum Cmd {
     /// stage the export is in (not with --json).
     Export(export::ExportArgs),
     /// Join the recordings of one run made in parts into one recording, message for message
-    /// (what `generator eval` does with its resumable parts).
+    /// (what `generator tables` does with its resumable parts).
     Join(recordings::JoinArgs),
     /// Write recorded frames as a point file (float32 .npy [F, N, 3], show metres): every
     /// frame of an episode, chosen ticks, or each episode's final shape (--episode all --ticks

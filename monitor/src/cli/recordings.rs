@@ -1,5 +1,5 @@
 //! `monitor join` and `monitor frames`: the recording format is the monitor's, so tools that
-//! need a recording's frames (the paper-table harness of `generator eval`) ask for them here,
+//! need a recording's frames (the paper-table harness of `generator tables`) ask for them here,
 //! as point files, instead of reading MCAP themselves.
 
 use std::collections::BTreeMap;
