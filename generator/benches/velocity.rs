@@ -72,8 +72,7 @@ fn bench_points(m: usize) -> Vec<f32> {
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    genswarms_common::stats::median(&mut v)
 }
 
 fn reps(m: usize) -> usize {
@@ -136,7 +135,7 @@ fn bench(label: &str, config: &ModelConfig, model: &GenSwarms, sizes: &[usize]) 
     let zeros = vec![0.0f32; config.latent_dim];
     let z = Tensor::<2>::zeros([1, config.latent_dim], &device);
     let mut kernel = FieldKernel::new(&model.velocity).expect("a CFM model");
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = genswarms_common::threads::per_core();
     let mut out = Vec::new();
     for &m in sizes {
         let pts = bench_points(m);

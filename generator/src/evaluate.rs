@@ -192,7 +192,7 @@ pub fn evaluate(
         .into());
     }
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = genswarms_common::threads::per_core();
     let mut results = Vec::new();
     for &category in &options.categories {
         if config.category_index(category).is_none() {
@@ -208,7 +208,7 @@ pub fn evaluate(
         } else {
             options.samples
         };
-        let bar = crate::progress_bar(options.progress, n as u64, category.name(), "samples");
+        let bar = genswarms_common::progress::bar(options.progress, n as u64, category.name(), "samples");
         let mut rng = ChaCha8Rng::seed_from_u64(
             options.seed ^ (config.category_index(category).unwrap_or(0) as u64) << 32,
         );

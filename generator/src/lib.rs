@@ -77,26 +77,5 @@ impl genswarms_common::cli::Classify for Error {
     }
 }
 
-/// A progress bar "elapsed label [bar] pos/len unit ETA msg" (hidden when `show` is false),
-/// the one style of the generator's long commands.
-pub(crate) fn progress_bar(
-    show: bool,
-    len: u64,
-    label: &str,
-    unit: &str,
-) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let template = format!(
-        "{{elapsed_precise}} {label} [{{bar:30}}] {{pos}}/{{len}} {unit}  ETA {{eta}}  {{msg}}"
-    );
-    indicatif::ProgressBar::new(len).with_style(
-        indicatif::ProgressStyle::with_template(&template)
-            .expect("a valid template")
-            .progress_chars("=> "),
-    )
-}
-
 /// Result alias of the generator library.
 pub type Result<T> = std::result::Result<T, Error>;

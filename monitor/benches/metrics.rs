@@ -21,10 +21,7 @@ fn gaussian(rng: &mut impl rand::Rng, n: usize, sigma: f32) -> Vec<[f32; 3]> {
         .collect()
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+use genswarms_common::stats::median;
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
@@ -73,7 +70,7 @@ fn main() {
 
     let refs_n = 607;
     let gen_n = if quick { 100 } else { 607 };
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = genswarms_common::threads::per_core();
     let refs: Vec<Cloud> = (0..refs_n)
         .map(|_| Cloud::new(&gaussian(&mut rng, 2048, 1.0)))
         .collect();

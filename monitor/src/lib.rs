@@ -45,10 +45,10 @@ pub enum Error {
     /// A handshake error.
     #[error(transparent)]
     Session(#[from] genswarms_common::session::SessionError),
-    /// A report.
+    /// `monitor report` failed (a recording, the reference set, a figure, an output file).
     #[error(transparent)]
     Report(#[from] report::ReportError),
-    /// An export.
+    /// `monitor export` failed (a recording, an option, a flight, an output file).
     #[error(transparent)]
     Export(#[from] export::ExportError),
 }

@@ -19,7 +19,7 @@ pub enum Avoidance {
 /// that a typo (100000) fails here instead of starting a hundred thousand threads.
 pub const MAX_THREADS: u32 = 1024;
 
-/// Navigator settings.
+/// What the navigator runs between the field and the integrator, and on how many threads.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NavigatorConfig {

@@ -15,7 +15,7 @@ pub enum Grid {
     Release,
 }
 
-/// Sampling settings.
+/// How the sampler steps through flow time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SampleConfig {

@@ -45,7 +45,8 @@ impl Head {
     }
 }
 
-/// The encoder.
+/// The PointNet encoder q(z | X₀) (docs/method.md §2.4): pointwise convolutions, a max-pool
+/// over the points, and two heads, the latent's mean and log-variance.
 #[derive(Module, Debug)]
 pub struct PointNetEncoder {
     /// Pointwise convolutions 3 → widths….

@@ -89,7 +89,7 @@ impl FieldKernel {
                 Vec::with_capacity(TILE_POINTS * widest),
                 Vec::with_capacity(TILE_POINTS * widest),
             ],
-            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            threads: genswarms_common::threads::per_core(),
         })
     }
 

@@ -389,7 +389,7 @@ fn write_reference(options: &TablesOptions) -> crate::Result<PathBuf> {
     if path.is_file() {
         return Ok(path);
     }
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = genswarms_common::threads::per_core();
     let shapes = data::shapes(
         &Selection {
             category: options.category,
@@ -464,7 +464,7 @@ fn fly_run(
         return Ok(record);
     }
     let parts = options.samples.div_ceil(options.part_size);
-    let bar = crate::progress_bar(
+    let bar = genswarms_common::progress::bar(
         options.progress,
         options.samples as u64,
         &plan.name,

@@ -66,7 +66,7 @@ impl Pool {
 
     /// Generates `config.train_shapes` training shapes of each category.
     pub fn build(config: &TrainConfig, progress: &(dyn Fn(usize) + Sync)) -> Self {
-        let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = genswarms_common::threads::per_core();
         let mut shapes = Vec::new();
         for (k, &category) in config.data_categories().iter().enumerate() {
             let sel = Selection {
@@ -156,7 +156,7 @@ fn normal(r: &mut ChaCha8Rng) -> f32 {
 /// shapes are shared among the cores, which the network leaves idle between steps.
 fn couple_optimally(x0: &[f32], noise: &mut [f32], p: usize) {
     let shapes = x0.len() / (p * 3);
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = genswarms_common::threads::per_core();
     let per_thread = shapes.div_ceil(threads).max(1) * p * 3;
     std::thread::scope(|scope| {
         for (x0, noise) in x0.chunks(per_thread).zip(noise.chunks_mut(per_thread)) {

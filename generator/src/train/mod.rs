@@ -377,7 +377,7 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
     truncate_log(&run.log(), LOG_HEADER, state.step)?;
     truncate_log(&run.val(), &validate::header(&config), state.step + 1)?;
 
-    let pool_bar = crate::progress_bar(
+    let pool_bar = genswarms_common::progress::bar(
         options.progress,
         (config.train_shapes * config.data_categories().len()) as u64,
         "data",
@@ -396,7 +396,7 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> Result<TrainSummary
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
     }
-    let bar = crate::progress_bar(options.progress, config.steps, "train", "steps");
+    let bar = genswarms_common::progress::bar(options.progress, config.steps, "train", "steps");
     bar.set_position(state.step);
     let mut log = std::fs::OpenOptions::new()
         .append(true)

@@ -22,7 +22,8 @@ pub struct Validator {
     seed: u64,
 }
 
-/// One validation.
+/// One validation of a training run: its step, the validation loss and the shape quality per
+/// category (a row of `val.csv`).
 #[derive(Debug, Clone)]
 pub struct ValRow {
     /// After this many steps.

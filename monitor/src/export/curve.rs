@@ -223,7 +223,7 @@ pub(crate) fn par_map<S, T: Send>(
     init: impl Fn() -> S + Sync,
     f: impl Fn(&mut S, usize) -> T + Sync,
 ) -> Vec<T> {
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let threads = genswarms_common::threads::per_core();
     let run = |range: Range<usize>| {
         let mut state = init();
         range.map(|i| f(&mut state, i)).collect::<Vec<_>>()

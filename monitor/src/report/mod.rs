@@ -38,7 +38,7 @@ pub enum ReportError {
     /// The reference set could not be read.
     #[error(transparent)]
     Reference(#[from] genswarms_common::Error),
-    /// A figure.
+    /// A figure could not be drawn.
     #[error(transparent)]
     Figure(#[from] genswarms_common::figures::FigureError),
     /// An output file.

@@ -63,10 +63,7 @@ fn prefs(pos: &[V3], goals: &[V3], out: &mut [V3]) {
     }
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
+use genswarms_common::stats::median;
 
 /// One recorded state: positions, velocities, preferred velocities.
 type State = (Vec<V3>, Vec<V3>, Vec<V3>);
