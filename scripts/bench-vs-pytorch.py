@@ -2,7 +2,7 @@
 """The velocity field of the bundled model in PyTorch against genswarms' own (`generator/benches/
 velocity.rs`), on this machine, at the bench's sizes and inputs.
 
-The PyTorch network is written from method-spec §2 (not from the reference code), with the
+The PyTorch network is written from docs/method.md §2 (not from the reference code), with the
 bundled weights read from models/default/model.safetensors, in two forms:
 - "direct": each ConcatSquashLinear as written, (W h + b) ⊙ sigmoid(W_g c + b_g) + W_h c, the
   way a PyTorch implementation (the Python reference's) computes it;

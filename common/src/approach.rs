@@ -1,6 +1,6 @@
 //! The goal-directed preferred velocity: the gap to the goal, shortened to the speed limit when
 //! longer (unit gain, RVO2-3D's `examples/Sphere.cc` rule with a cap). The CFM+ORCA baseline's
-//! field (method-spec §7.3), `navigator fly` and transition mode (§5.5) all prefer it.
+//! field (docs/method.md §7.3), `navigator fly` and transition mode (§5.5) all prefer it.
 
 /// `gap` (goal − position), scaled down to length `max_len` when it is longer.
 #[inline]

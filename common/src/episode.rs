@@ -44,7 +44,7 @@ pub fn rng(episode_seed: u64, stream: Stream) -> ChaCha8Rng {
 }
 
 /// Maps a model-frame vector (model units, Y up) to the show frame (metres, Z up):
-/// (x, y, z)_show = s · (x, −z, y)_model (show-formats.md §1).
+/// (x, y, z)_show = s · (x, −z, y)_model (docs/formats.md §1).
 #[inline]
 pub fn model_to_show(p: [f32; 3], scale_m: f32) -> [f32; 3] {
     [p[0] * scale_m, -p[2] * scale_m, p[1] * scale_m]
@@ -58,7 +58,7 @@ pub fn show_to_model(p: [f32; 3], scale_m: f32) -> [f32; 3] {
 
 /// The initial positions of episode `episode`, as show-frame planes (3·M values, metres).
 ///
-/// Without a start file: X_T ~ N(0, I) in model units (method-spec §5.1), converted to the
+/// Without a start file: X_T ~ N(0, I) in model units (docs/method.md §5.1), converted to the
 /// show frame. With one: its points (metres), which must number exactly M.
 pub fn initial_positions(config: &ShowConfig, episode: u64) -> Result<Vec<f32>> {
     let m = config.drones as usize;

@@ -1,4 +1,4 @@
-//! The methods of the paper's comparison (method-spec §7), defined once: `generator show
+//! The methods of the paper's comparison (docs/method.md §7), defined once: `generator show
 //! --method`, `generator tables`'s tables and `monitor report`'s rows all name them here, and
 //! [`Method::of`] reads a config back into its method.
 

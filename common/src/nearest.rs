@@ -17,7 +17,7 @@ pub struct NearestNeighbours {
 
 impl NearestNeighbours {
     /// Writes into `out[i]` the distance from drone i to its nearest other drone (by subscript,
-    /// so coincident drones give 0; method-spec §8.4), or `f32::INFINITY` for a lone drone.
+    /// so coincident drones give 0; docs/method.md §8.4), or `f32::INFINITY` for a lone drone.
     pub fn distances(&mut self, p: Planes<'_>, out: &mut [f32]) {
         let n = p.len();
         debug_assert_eq!(out.len(), n);

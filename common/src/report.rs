@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::stats::Stat;
 
-/// One run's row: the paper's metrics over its episodes (method-spec §8).
+/// One run's row: the paper's metrics over its episodes (docs/method.md §8).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunReport {
     /// Row label (the file stem, with folders in front where two runs share a stem).

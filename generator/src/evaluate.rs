@@ -1,5 +1,5 @@
 //! `generator evaluate`: the model's shape quality on the procedural test split, against an
-//! oracle (method-spec §8.1–8.3).
+//! oracle (docs/method.md §8.1–8.3).
 //!
 //! For each category, n samples are drawn (w ~ N(0, I), z = F_α(w | c), X_T ~ N(0, I) with
 //! M points, open-loop Euler over K steps on the paper grid) and compared with the first n
@@ -208,7 +208,8 @@ pub fn evaluate(
         } else {
             options.samples
         };
-        let bar = genswarms_common::progress::bar(options.progress, n as u64, category.name(), "samples");
+        let bar =
+            genswarms_common::progress::bar(options.progress, n as u64, category.name(), "samples");
         let mut rng = ChaCha8Rng::seed_from_u64(
             options.seed ^ (config.category_index(category).unwrap_or(0) as u64) << 32,
         );

@@ -1,5 +1,5 @@
 //! The Gen-Swarms field: the trained velocity network v_θ(X_t, t, z) evaluated at the drones'
-//! actual positions every tick (closed loop, method-spec §5.4).
+//! actual positions every tick (closed loop, docs/method.md §5.4).
 //!
 //! Each episode draws w ~ N(0, I) from the episode seed, maps it through the category's flow
 //! prior to z = F_α(w | c), and keeps z for the whole episode. Positions arrive in the show
@@ -7,7 +7,7 @@
 //! units (metres per unit of flow time). The navigator owns X_T, so M may be any number of
 //! drones, not only the 2048 points of the training clouds.
 //!
-//! The Diffusion baseline (method-spec §7.1) runs through the same node: with a diffusion model
+//! The Diffusion baseline (docs/method.md §7.1) runs through the same node: with a diffusion model
 //! tick k is DDPM step t = T − k, and the field is that step's displacement divided by Δt, so
 //! the navigator's Euler step (without avoidance) reproduces DPM's stochastic update; its noise
 //! ξ is drawn from the episode seed.

@@ -93,7 +93,7 @@ pub struct ShowSummary {
     pub field_deadline_ms: u64,
     /// Each episode's safety figures, in recording order.
     pub per_episode: Vec<EpisodeOutcome>,
-    /// Transition mode's flights (method-spec §5.5), one per episode after the first.
+    /// Transition mode's flights (docs/method.md §5.5), one per episode after the first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub transitions: Vec<TransitionOutcome>,
     /// Transition mode's held copies of the episodes' final frames: published by the

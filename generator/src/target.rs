@@ -1,4 +1,4 @@
-//! The conditional flow-matching field toward a known formation (method-spec §1).
+//! The conditional flow-matching field toward a known formation (docs/method.md §1).
 //!
 //! Drone i is paired with target point x0ⁱ (by an optimal assignment of the initial cloud) and
 //! flown with the CFM conditional field, evaluated closed loop at its current position x:
@@ -13,7 +13,7 @@
 //! paper grid (t ≥ Δt) the floor never applies.
 //!
 //! With `field.approach = "goal"` the field is instead the goal-directed preferred velocity of
-//! the CFM+ORCA baseline (method-spec §7.3): v = g − x in model units per unit of flow time,
+//! the CFM+ORCA baseline (docs/method.md §7.3): v = g − x in model units per unit of flow time,
 //! scaled down to `orca.max_speed` when longer. A target file of shape [E, N, 3] gives every
 //! episode its own target (episode e flies to cloud e): the CFM+ORCA baseline flies each CFM
 //! episode's final shape.
@@ -259,7 +259,7 @@ mod tests {
 
     #[test]
     fn on_the_path_the_field_is_the_cfm_target_velocity() {
-        // X_t = (σ + (1−σ)t)ε + (1−t)x0 ⇒ v = x0 − (1−σ)ε (method-spec §1), in model units.
+        // X_t = (σ + (1−σ)t)ε + (1−t)x0 ⇒ v = x0 − (1−σ)ε (docs/method.md §1), in model units.
         let c = config(1, 10);
         let mut f = TargetField::from_config(&c).unwrap();
         let s = c.metrics.scale_m;

@@ -85,9 +85,9 @@ pub struct EpisodeSummary {
     pub min_distance_m: Option<f32>,
     /// Drones quarantined over the episode.
     pub quarantined: u64,
-    /// ACC, JERK, DIR, DIST of the recorded frames (method-spec §8.5; per frame, metres).
+    /// ACC, JERK, DIR, DIST of the recorded frames (docs/method.md §8.5; per frame, metres).
     pub smoothness: SmoothnessMetrics,
-    /// Transition mode's flight into the episode (method-spec §5.5), if one was recorded. Its
+    /// Transition mode's flight into the episode (docs/method.md §5.5), if one was recorded. Its
     /// frames count in none of the figures above.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub transition: Option<TransitionSummary>,

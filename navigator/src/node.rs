@@ -52,7 +52,7 @@ pub struct NavReport {
     /// Hold frames published (transition mode's copies of each episode's final frame), which
     /// `ticks` does not count.
     pub hold_frames: u64,
-    /// Transition mode's flights (method-spec §5.5), one per episode after the first.
+    /// Transition mode's flights (docs/method.md §5.5), one per episode after the first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub transitions: Vec<TransitionReport>,
 }

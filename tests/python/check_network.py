@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Independent check of the bundled Gen-Swarms network: the latent flow and the velocity field
-written again in NumPy (float64) from method-spec §2 alone, with the model folder's weights read
+written again in NumPy (float64) from docs/method.md §2 alone, with the model folder's weights read
 straight from its safetensors file, against what the generator computed.
 
 Usage: check_network.py CASE_DIR MODEL_DIR
@@ -97,7 +97,7 @@ def main():
 
     z = flow_inverse(tensors, config["flow_layers"], w, one_hot)
     z_err = float(np.max(np.abs(z - z_rust)) / max(1.0, np.max(np.abs(z))))
-    # show-formats.md §1: (x, y, z)_show = s · (x, −z, y)_model.
+    # docs/formats.md §1: (x, y, z)_show = s · (x, −z, y)_model.
     x = np.stack([show[:, 0], show[:, 2], -show[:, 1]], axis=1) / s
     field_errs = []
     for t, got in zip(case["times"], fields):

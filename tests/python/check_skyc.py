@@ -2,7 +2,7 @@
 """Independent check of a `monitor export` against the recording it came from.
 
 Reads the recording's drone positions with the PyPI `mcap` reader, the `.skyc` and the Blender
-CSV archive with the standard library's zipfile/json/base64 (show-formats.md §3, §4), and
+CSV archive with the standard library's zipfile/json/base64 (docs/formats.md §3, §4), and
 measures the show on its own: keypoint positions against the recording (scaled and lifted as
 export.json says, each part of a show of several shapes against its own recording in the drone
 order export.json lists; with a take-off, the keypoints before the recorded show start on the

@@ -483,7 +483,7 @@ fn every_episode_final_frame_is_checked_not_only_the_last_one() {
 }
 
 /// The generator's latent and field for a chair, against the network written again in NumPy
-/// from method-spec §2 with the bundled weights read straight from their file
+/// from docs/method.md §2 with the bundled weights read straight from their file
 /// (`tests/python/check_network.py`): z = F⁻¹(w | c) through the 14 couplings, and v at three
 /// flow times on more drones than one tile, in the show frame.
 #[test]

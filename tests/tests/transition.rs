@@ -1,4 +1,4 @@
-//! Transition mode (method-spec §5.5) through the three processes: each episode after the
+//! Transition mode (docs/method.md §5.5) through the three processes: each episode after the
 //! first starts where the one before it ended, and the recorded flight to its X_T is the
 //! navigator's own, bit for bit.
 
@@ -102,7 +102,7 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
             at += 1;
         }
         if episode > 0 {
-            // ‖g − X_T‖_F ≤ 5 in model units (method-spec §5.5).
+            // ‖g − X_T‖_F ≤ 5 in model units (docs/method.md §5.5).
             let goal = initial_positions(&config, episode).unwrap();
             let d: f64 = to_planes(&expected[0])
                 .iter()
@@ -112,7 +112,7 @@ fn each_episode_flies_from_the_last_one_end_and_the_flight_is_recorded_bit_for_b
                 .sqrt();
             assert!(d / scale as f64 <= 5.0, "{}", d / scale as f64);
         }
-        // Then the final frame, held (method-spec §5.5's copies of it), at rest after it.
+        // Then the final frame, held (docs/method.md §5.5's copies of it), at rest after it.
         let last = expected.last().unwrap();
         for copy in 1..=config.transition.hold as u64 {
             let f = &frames[at];

@@ -52,7 +52,7 @@ pub enum Assignment {
     Index,
 }
 
-/// What the generative model was trained to predict (method-spec §4.1, §7.1).
+/// What the generative model was trained to predict (docs/method.md §4.1, §7.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Objective {
@@ -82,7 +82,7 @@ pub enum Approach {
     #[default]
     Cfm,
     /// Goal-directed: prefer (goal − x), unit gain, capped at `orca.max_speed` (the CFM+ORCA
-    /// baseline of method-spec §7.3; it closes about 63% of the gap in one unit of time).
+    /// baseline of docs/method.md §7.3; it closes about 63% of the gap in one unit of time).
     Goal,
 }
 

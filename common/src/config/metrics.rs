@@ -1,4 +1,4 @@
-//! `[metrics]`: the show scale and the safety distance κ (method-spec §8.1, §8.4).
+//! `[metrics]`: the show scale and the safety distance κ (docs/method.md §8.1, §8.4).
 
 use serde::{Deserialize, Serialize};
 

@@ -13,7 +13,7 @@
 //! | `[metrics]`    | [`metrics`]    | the show scale and κ                                      |
 //! | `[ipc]`        | [`ipc`]        | deadlines, timeouts, queue depths                         |
 //!
-//! [`ShowConfig::default`] is the `paper` profile of method-spec §5.6; [`ShowConfig::release`]
+//! [`ShowConfig::default`] is the `paper` profile of docs/method.md §5.6; [`ShowConfig::release`]
 //! is the `release` profile. [`ShowConfig::validate`] names the first bad key and value.
 //! [`ShowConfig::hash`] is what the processes compare before an episode starts, so two
 //! processes with different settings never fly one show together. [`overrides`] sets any key
@@ -50,7 +50,7 @@ pub use orca::{NeighborIndexKind, OrcaConfig};
 pub use sample::{Grid, SampleConfig};
 pub use transition::TransitionConfig;
 
-/// Which reconstruction of the method the defaults follow (method-spec §0, §5.6).
+/// Which reconstruction of the method the defaults follow (docs/method.md §0, §5.6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Profile {
@@ -83,7 +83,7 @@ pub fn check_optimal_assignment_size(field: &'static str, drones: usize) -> Resu
 #[serde(deny_unknown_fields, default)]
 pub struct StartConfig {
     /// A start point file in the show frame (metres). When unset, X_T ~ N(0, I) in model units,
-    /// drawn from the episode seed (method-spec §5.1).
+    /// drawn from the episode seed (docs/method.md §5.1).
     pub path: Option<PathBuf>,
 }
 
@@ -173,7 +173,7 @@ pub(crate) fn positive(field: &'static str, v: f32) -> Result<()> {
 }
 
 impl ShowConfig {
-    /// The `release` profile of method-spec §5.6.
+    /// The `release` profile of docs/method.md §5.6.
     pub fn release() -> Self {
         Self {
             profile: Profile::Release,
@@ -246,7 +246,7 @@ impl ShowConfig {
         1.0 / self.steps as f32
     }
 
-    /// Flow time t_k at which tick k evaluates the field (method-spec §5.2).
+    /// Flow time t_k at which tick k evaluates the field (docs/method.md §5.2).
     pub fn t_flow(&self, k: u32) -> f32 {
         let kf = k as f32;
         let steps = self.steps as f32;

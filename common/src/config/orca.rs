@@ -1,4 +1,4 @@
-//! `[orca]`: ORCA-3D's agent parameters, in model units and flow time (method-spec §5.6).
+//! `[orca]`: ORCA-3D's agent parameters, in model units and flow time (docs/method.md §5.6).
 
 use serde::{Deserialize, Serialize};
 

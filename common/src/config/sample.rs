@@ -1,11 +1,11 @@
-//! `[sample]`: the sampler's flow-time grid and noise floor (method-spec §1, §5.2).
+//! `[sample]`: the sampler's flow-time grid and noise floor (docs/method.md §1, §5.2).
 
 use serde::{Deserialize, Serialize};
 
 use super::bad;
 use crate::error::Result;
 
-/// The flow-time grid of the sampler (method-spec §5.2).
+/// The flow-time grid of the sampler (docs/method.md §5.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Grid {

@@ -1,4 +1,4 @@
-//! `[transition]`: transition mode (method-spec §5.5; off in both profiles). Every episode
+//! `[transition]`: transition mode (docs/method.md §5.5; off in both profiles). Every episode
 //! after a run's first starts where the one before it ended: the drones fly from there to the
 //! episode's own X_T (goal-directed, through the avoidance stage) before the field takes over,
 //! instead of jumping to it, and every episode's final frame is held after it.
@@ -11,12 +11,12 @@ use serde::{Deserialize, Serialize};
 use super::{Assignment, bad, positive};
 use crate::error::Result;
 
-/// The transition tolerance of method-spec §5.5.
+/// The transition tolerance of docs/method.md §5.5.
 pub const TRANSITION_TOLERANCE: f32 = 5.0;
 /// The default cap on a transition's steps: 20 units of flow time at K = 100, seven times
 /// what an unobstructed 2048-drone transition takes.
 pub const TRANSITION_MAX_STEPS: u32 = 2000;
-/// Copies of the final frame after each episode in transition mode (method-spec §5.5).
+/// Copies of the final frame after each episode in transition mode (docs/method.md §5.5).
 pub const TRANSITION_HOLD: u32 = 20;
 /// The default patience of a transition: two units of flow time at K = 100, in which an
 /// unobstructed flight (unit gain) closes 86 % of its gap.
@@ -29,7 +29,7 @@ pub struct TransitionConfig {
     /// Whether the mode is on.
     pub enabled: bool,
     /// The flight ends once ‖g − X‖_F ≤ this, over all M × 3 coordinates in model units
-    /// (method-spec §5.5: 5).
+    /// (docs/method.md §5.5: 5).
     pub tolerance: f32,
     /// Most steps a flight may take (a jammed swarm stops there, apart, and the episode starts
     /// from where it is).
@@ -39,11 +39,11 @@ pub struct TransitionConfig {
     /// long before the cap, and every step it flies there is a frame of milling drones.
     pub patience: u32,
     /// Copies of each episode's final frame the navigator publishes after its last tick
-    /// (method-spec §5.5: 20), so that a continuous show holds every shape before it flies
+    /// (docs/method.md §5.5: 20), so that a continuous show holds every shape before it flies
     /// on. They are flagged as a hold and count in no episode metric.
     pub hold: u32,
     /// Which drone flies to which point of the next X_T: `index` (drone i to point i, the rule
-    /// gⁱ − xⁱ of method-spec §5.5) or `optimal` (the least total squared distance). X_T is
+    /// gⁱ − xⁱ of docs/method.md §5.5) or `optimal` (the least total squared distance). X_T is
     /// the same cloud either way (its points are independent draws), so the episode is the
     /// same in distribution, and the optimal pairing's flight is far shorter. A pairing that
     /// takes over 10 s falls back to index, with a warning.

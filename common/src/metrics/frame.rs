@@ -1,10 +1,10 @@
-//! What one frame says about safety and pace: the collision share at κ (method-spec §8.4) and
+//! What one frame says about safety and pace: the collision share at κ (docs/method.md §8.4) and
 //! the drones' speeds. Both the live monitor and `monitor report` call these, so a recording's
 //! live metrics and its report agree by construction (a test in `monitor` checks it).
 //!
 //! **Speed is displacement.** A drone's speed at frame k is ‖x_k − x_{k−1}‖ (metres per frame):
 //! what the recorded positions say, whatever produced them (an integrator, a real drone's
-//! telemetry), and the first difference of method-spec §8.5. A frame's velocity planes are the
+//! telemetry), and the first difference of docs/method.md §8.5. A frame's velocity planes are the
 //! navigator's commanded velocity, which ORCA and the integrator agree with only up to
 //! rounding.
 
@@ -23,7 +23,7 @@ pub struct Collisions {
 }
 
 /// The collisions of `positions` at `kappa_m` (metres); `nn_out` receives every drone's
-/// nearest-neighbour distance (self excluded by subscript, method-spec §8.4).
+/// nearest-neighbour distance (self excluded by subscript, docs/method.md §8.4).
 pub fn collisions(
     nn: &mut NearestNeighbours,
     positions: Planes<'_>,

@@ -1,5 +1,5 @@
 //! The paper's metrics, defined once for the live monitor and the offline report
-//! (method-spec §8): per-frame collisions and speeds ([`frame`]), trajectory smoothness and
+//! (docs/method.md §8): per-frame collisions and speeds ([`frame`]), trajectory smoothness and
 //! energy ([`smoothness`]), and set-level shape quality ([`quality`]).
 
 pub mod frame;

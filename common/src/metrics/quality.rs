@@ -1,5 +1,5 @@
-//! Shape quality: squared Chamfer distance, MMD, COV and 1-NNA (method-spec §8.2–8.3), at the
-//! quality scale of method-spec §8.1 ([`quality_cloud`]).
+//! Shape quality: squared Chamfer distance, MMD, COV and 1-NNA (docs/method.md §8.2–8.3), at the
+//! quality scale of docs/method.md §8.1 ([`quality_cloud`]).
 //!
 //! CD(A, B) = mean over a of min_b ‖a − b‖² + mean over b of min_a ‖a − b‖² (squared, sides
 //! summed). All pairwise CDs of a set evaluation are computed as blocked distance matrices with
@@ -39,7 +39,7 @@ impl Cloud {
 }
 
 /// `points` centred on their bounding box and scaled so that the longest side spans 2·`half`
-/// (the `shape_bbox` normalisation, method-spec §3.3).
+/// (the `shape_bbox` normalisation, docs/method.md §3.3).
 pub fn bbox_scaled(points: &[[f32; 3]], half: f32) -> Vec<[f32; 3]> {
     let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for p in points {
@@ -60,7 +60,7 @@ pub fn bbox_scaled(points: &[[f32; 3]], half: f32) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// The quality-scale cloud (shape_bbox, ×100, method-spec §8.1) of a model-frame cloud.
+/// The quality-scale cloud (shape_bbox, ×100, docs/method.md §8.1) of a model-frame cloud.
 pub fn quality_cloud(points: &[[f32; 3]]) -> Cloud {
     Cloud::new(&bbox_scaled(points, 100.0))
 }
@@ -224,7 +224,7 @@ pub fn cd_matrix(rows: &[Cloud], cols: &[Cloud], symmetric: bool, threads: usize
     out
 }
 
-/// Set-level quality of generated clouds G against references R (method-spec §8.3).
+/// Set-level quality of generated clouds G against references R (docs/method.md §8.3).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Quality {
     /// Coverage: distinct references that are some generated cloud's nearest, over |R|.

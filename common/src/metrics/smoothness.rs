@@ -1,4 +1,4 @@
-//! Smoothness and energy of trajectories: ACC, JERK, DIR, DIST (method-spec §8.5).
+//! Smoothness and energy of trajectories: ACC, JERK, DIR, DIST (docs/method.md §8.5).
 //!
 //! Frames X⁽⁰⁾…X⁽ᶠ⁻¹⁾ in metres, time unit one frame: v_k = X⁽ᵏ⁺¹⁾ − X⁽ᵏ⁾, a_k = v_{k+1} − v_k,
 //! j_k = a_{k+1} − a_k. ACC = mean over (k, i) of ‖a‖, JERK = mean ‖j‖, DIR = mean over drones
@@ -35,7 +35,7 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 fn angle(u: [f64; 3], v: [f64; 3]) -> f64 {
     let (nu, nv) = (norm(u), norm(v));
     if nu < 1e-12 || nv < 1e-12 {
-        return 0.0; // method-spec §8.5 (the reference gives NaN, pitfall P14)
+        return 0.0; // docs/method.md §8.5 (the reference gives NaN, pitfall P14)
     }
     let c = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) / (nu * nv);
     c.clamp(-1.0, 1.0).acos()

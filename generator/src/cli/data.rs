@@ -22,7 +22,7 @@ pub struct DatasetArgs {
     /// Dataset seed
     #[arg(long, default_value_t = DATA_SEED)]
     pub seed: u64,
-    /// Normalisation (method-spec §3.3)
+    /// Normalisation (docs/method.md §3.3)
     #[arg(long, value_enum, default_value = "shape_unit")]
     pub scale: ScaleMode,
     /// Output file (.npy float32 [K, 2048, 3])
@@ -63,7 +63,7 @@ pub struct ImportArgs {
     /// Split (for --pointflow and --hdf5)
     #[arg(long, value_enum, default_value = "test")]
     pub split: Split,
-    /// Normalisation (method-spec §3.3)
+    /// Normalisation (docs/method.md §3.3)
     #[arg(long, value_enum, default_value = "shape_unit")]
     pub scale: ScaleMode,
     /// Seed of the mesh sampling (and of --random-subset)

@@ -34,7 +34,7 @@ enum Cmd {
     /// Import real shapes as float32 .npy [K, 2048, 3]: meshes (OBJ, PLY, STL), PointFlow's
     /// per-shape .npy folders, or DPM's shapenet.hdf5 (with the `hdf5` build feature).
     Import(data::ImportArgs),
-    /// Train the Gen-Swarms model (method-spec §4) in a resumable run directory.
+    /// Train the Gen-Swarms model (docs/method.md §4) in a resumable run directory.
     ///
     /// The run directory holds train.toml, manifest.json, checkpoint/ (weights, Adam state,
     /// step), log.csv (every step), val.csv (every --validate-every steps: val loss, MMD and

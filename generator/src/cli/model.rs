@@ -21,14 +21,14 @@ pub struct TrainArgs {
     /// cars)
     #[arg(long, value_enum, value_delimiter = ',')]
     pub categories: Vec<Category>,
-    /// Architecture preset: paper (method-spec §2, the bundled model's) or compact (half-width
+    /// Architecture preset: paper (docs/method.md §2, the bundled model's) or compact (half-width
     /// per-point networks, 2.7× faster steps) [default: paper; with --init, the --init model's].
     /// With --init, a compact model grows into the paper's wider per-point networks, computing
     /// the same function at the start (e.g. --init models/steps-31k --preset paper)
     #[arg(long, value_parser = ["paper", "compact"], conflicts_with = "resume")]
     pub preset: Option<String>,
     /// What to learn: cfm (the Gen-Swarms model) or diffusion (DPM's DDPM, the Diffusion
-    /// baseline of method-spec §7.1)
+    /// baseline of docs/method.md §7.1)
     #[arg(long, value_enum, default_value = "cfm")]
     pub objective: model::Objective,
     /// Total steps of the run (the LR schedule is rescaled to it) [default: 6000, or the
@@ -94,7 +94,7 @@ pub struct TrainArgs {
     /// not move the encoder's batch statistics
     #[arg(long, value_name = "CATEGORY=N", value_delimiter = ',', value_parser = parse_category_weight)]
     pub category_weights: Vec<(Category, u32)>,
-    /// Which noise point starts each shape point's CFM path: independent (method-spec §4.1)
+    /// Which noise point starts each shape point's CFM path: independent (docs/method.md §4.1)
     /// or optimal (each shape's noise reordered by the exact assignment of least total squared
     /// distance, mini-batch optimal transport, so that the paths of a shape barely cross)
     #[arg(
@@ -107,8 +107,9 @@ pub struct TrainArgs {
     /// Stop after this many steps of this invocation (resume later)
     #[arg(long, value_name = "N")]
     pub stop_after: Option<u64>,
-    /// After training, export the model folder (model.toml + model.safetensors) here
-    #[arg(long, value_name = "DIR")]
+    /// After training, export the model folder (model.toml + model.safetensors) here, as
+    /// `generator export-model` does
+    #[arg(long = "export-model", alias = "export", value_name = "DIR")]
     pub export: Option<PathBuf>,
     /// Export the weights in half precision
     #[arg(long)]

@@ -21,7 +21,7 @@ pub struct TablesArgs {
     /// Sampling steps K of Table 1 (100 with diffusion)
     #[arg(long, default_value_t = 100)]
     pub steps: u32,
-    /// Where CFM+ORCA starts: the CFM episode's own X_T, or a fresh cloud (method-spec §7.3)
+    /// Where CFM+ORCA starts: the CFM episode's own X_T, or a fresh cloud (docs/method.md §7.3)
     #[arg(long, value_enum, default_value = "same-noise")]
     pub orca_start: genswarms_generator::tables::OrcaStart,
     /// Which table: methods (Table 1) or steps (Table 2)
@@ -91,7 +91,7 @@ pub fn run_tables(a: TablesArgs) -> anyhow::Result<u8> {
                 return Err(genswarms_common::Error::Config {
                     field: "transition.enabled",
                     value: "true".into(),
-                    expected: "must be off for `generator tables`: method-spec §5.5 keeps transition mode out of the paper's tables",
+                    expected: "must be off for `generator tables`: docs/method.md §5.5 keeps transition mode out of the paper's tables",
                 }
                 .into());
             }

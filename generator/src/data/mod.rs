@@ -17,7 +17,7 @@ use rand::rngs::ChaCha8Rng;
 pub use normalize::{ScaleMode, normalize};
 pub use procedural::{Category, Spec};
 
-/// Points per shape (method-spec §1).
+/// Points per shape (docs/method.md §1).
 pub const POINTS: usize = 2048;
 
 /// The fixed splits of every category.

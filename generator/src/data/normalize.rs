@@ -1,4 +1,4 @@
-//! Per-shape normalisation (method-spec §3.3).
+//! Per-shape normalisation (docs/method.md §3.3).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! Loaders for users who hold ShapeNet: PointFlow's per-shape `.npy` folders (method-spec §3.2)
+//! Loaders for users who hold ShapeNet: PointFlow's per-shape `.npy` folders (docs/method.md §3.2)
 //! and, with the `hdf5` cargo feature, DPM's `shapenet.hdf5` (§3.1). Both give clouds of 2048
 //! points normalised with the modes of §3.3, like the procedural data.
 

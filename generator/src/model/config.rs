@@ -1,4 +1,4 @@
-//! Widths and depths of the model, as config values. [`ModelConfig::paper`] is method-spec §2
+//! Widths and depths of the model, as config values. [`ModelConfig::paper`] is docs/method.md §2
 //! exactly; [`ModelConfig::compact`] narrows the two per-point networks (velocity and encoder)
 //! so that training and 100-step sampling fit this project's 2-core CPU budget.
 
@@ -36,10 +36,10 @@ pub struct ModelConfig {
     pub categories: Vec<Category>,
 }
 
-/// Width of the time embedding (method-spec §2.2).
+/// Width of the time embedding (docs/method.md §2.2).
 pub const TIME_DIM: usize = 8;
 
-/// Width of DPM's time context [β, sin β, cos β] (method-spec §7.1).
+/// Width of DPM's time context [β, sin β, cos β] (docs/method.md §7.1).
 pub const BETA_DIM: usize = 3;
 
 impl ModelConfig {

@@ -1,4 +1,4 @@
-//! The diffusion baseline: DPM's DDPM (method-spec §7.1) on the same encoder, latent flow and
+//! The diffusion baseline: DPM's DDPM (docs/method.md §7.1) on the same encoder, latent flow and
 //! per-point network as Gen-Swarms, with DPM's time context and activation.
 //!
 //! β_1..β_T = linspace(1e-4, 0.02, T) with β_0 = 0, α_t = 1 − β_t, ᾱ_t = exp Σ_{s≤t} ln α_s,

@@ -1,4 +1,4 @@
-//! q_φ(z | X₀): the PointNet encoder of method-spec §2.4. Pointwise (kernel-1) convolutions are
+//! q_φ(z | X₀): the PointNet encoder of docs/method.md §2.4. Pointwise (kernel-1) convolutions are
 //! linear layers over all B·N points, each with BatchNorm over those points; a max-pool gives
 //! one feature per shape, and two heads give the mean and the log-variance.
 

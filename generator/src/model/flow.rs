@@ -1,4 +1,4 @@
-//! F_α: the 14-layer affine-coupling latent flow of method-spec §2.5, with an optional
+//! F_α: the 14-layer affine-coupling latent flow of docs/method.md §2.5, with an optional
 //! one-hot category as an extra conditioner input (the category-conditioned prior).
 //!
 //! Direction names follow the densities: [`LatentFlow::forward`] maps z → w and returns

@@ -1,4 +1,4 @@
-//! The building blocks of the velocity network: ConcatSquashLinear (method-spec §2.1) and the
+//! The building blocks of the velocity network: ConcatSquashLinear (docs/method.md §2.1) and the
 //! sin/cos time embedding (§2.2), and the diffusion baseline's β context (§7.1).
 
 use burn::module::Module;
@@ -69,7 +69,7 @@ pub fn time_embedding(t: Tensor<2>) -> Tensor<2> {
     Tensor::cat(vec![arg.clone().sin(), arg.cos()], 1)
 }
 
-/// DPM's time context [β, sin β, cos β] for `beta` (B×1): B×3 (method-spec §7.1).
+/// DPM's time context [β, sin β, cos β] for `beta` (B×1): B×3 (docs/method.md §7.1).
 pub fn beta_context(beta: Tensor<2>) -> Tensor<2> {
     Tensor::cat(vec![beta.clone(), beta.clone().sin(), beta.cos()], 1)
 }

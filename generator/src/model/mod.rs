@@ -1,4 +1,4 @@
-//! The Gen-Swarms network (method-spec §2), in burn: the gated context network v_θ that gives
+//! The Gen-Swarms network (docs/method.md §2), in burn: the gated context network v_θ that gives
 //! every drone its velocity, the PointNet encoder q_φ(z | X₀) used in training, and the
 //! affine-coupling latent flow F_α that turns base noise w into a shape latent z.
 //!
@@ -9,7 +9,7 @@
 //! - [`kernel`]: the sampling field on the matrix kernel directly (what a show evaluates);
 //! - [`grow`]: a trained model embedded in wider per-point networks, computing the same
 //!   function;
-//! - [`diffusion`]: the DDPM objective and sampler of the Diffusion baseline (method-spec §7.1);
+//! - [`diffusion`]: the DDPM objective and sampler of the Diffusion baseline (docs/method.md §7.1);
 //! - [`weights`]: saving and loading (burnpack checkpoints, SafeTensors exports) with errors
 //!   that name the file.
 //!
@@ -36,10 +36,10 @@ pub use velocity::VelocityNet;
 
 use crate::data::Category;
 
-/// CFM minimum noise σ_min (method-spec §1).
+/// CFM minimum noise σ_min (docs/method.md §1).
 pub const SIGMA_MIN: f32 = 1e-4;
 
-/// Weight λ of the prior terms in the training loss (method-spec §4.1); the default of
+/// Weight λ of the prior terms in the training loss (docs/method.md §4.1); the default of
 /// `TrainConfig::prior_weight`.
 pub const PRIOR_WEIGHT: f32 = 1e-3;
 
@@ -139,7 +139,7 @@ pub struct Batch {
 }
 
 impl GenSwarms {
-    /// A model initialised from `seed` (weights U(±1/√fan_in), method-spec §2.6): the same
+    /// A model initialised from `seed` (weights U(±1/√fan_in), docs/method.md §2.6): the same
     /// seed gives the same weights. burn's generator is per process, so seeding and drawing
     /// happen under one lock.
     pub fn seeded(config: &ModelConfig, device: &Device, seed: u64) -> Self {
@@ -162,7 +162,7 @@ impl GenSwarms {
         }
     }
 
-    /// The training loss of method-spec §4.1 on `batch`, the prior terms weighted by
+    /// The training loss of docs/method.md §4.1 on `batch`, the prior terms weighted by
     /// `prior_weight` (λ): returns the loss tensor (for `backward`) and its terms.
     pub fn loss(&self, batch: &Batch, prior_weight: f32) -> (Tensor<1>, LossTerms) {
         let (mean, log_var) = self.encoder.forward(batch.encoder_points.clone());
@@ -219,7 +219,7 @@ impl GenSwarms {
     }
 
     /// Open-loop sampling from `x` (B×M×3, model units) toward the data end; returns the final
-    /// clouds. CFM: Euler on the paper grid t_k = 1 − k/K (method-spec §5.3; `rng` unused).
+    /// clouds. CFM: Euler on the paper grid t_k = 1 − k/K (docs/method.md §5.3; `rng` unused).
     /// Diffusion: DPM's stochastic sampler over its T steps (`steps` unused), ξ from `rng`.
     pub fn sample(
         &self,
@@ -249,7 +249,7 @@ impl GenSwarms {
     }
 }
 
-/// X_t = (σ_min + (1 − σ_min) t) ε + (1 − t) X₀ (method-spec §1), `t` B×1.
+/// X_t = (σ_min + (1 − σ_min) t) ε + (1 − t) X₀ (docs/method.md §1), `t` B×1.
 pub fn path_point(x0: Tensor<3>, noise: Tensor<3>, t: Tensor<2>) -> Tensor<3> {
     let t3 = t.unsqueeze_dim::<3>(2);
     let sigma = t3.clone().mul_scalar(1.0 - SIGMA_MIN).add_scalar(SIGMA_MIN);

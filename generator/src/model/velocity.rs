@@ -1,6 +1,6 @@
-//! v_θ(x, t, z): the gated context network of method-spec §2.3 (six CSL layers, ReLU between,
+//! v_θ(x, t, z): the gated context network of docs/method.md §2.3 (six CSL layers, ReLU between,
 //! residual output), which gives every drone its velocity. The diffusion baseline's ε_θ
-//! (method-spec §7.1) is the same stack with DPM's time context and leaky ReLU.
+//! (docs/method.md §7.1) is the same stack with DPM's time context and leaky ReLU.
 
 use burn::module::Module;
 use burn::tensor::activation::{leaky_relu, relu};

@@ -1,5 +1,5 @@
 //! `generator tables`: the paper's comparison (Table 1) and its sampling-steps study (Table 2),
-//! reproduced through the real three-process pipeline (method-spec §7, §8).
+//! reproduced through the real three-process pipeline (docs/method.md §7, §8).
 //!
 //! Every method is a show config; every sample is one episode of it, seeded from the base seed
 //! and the episode number, so a method's episode e starts from the same X_T as every other
@@ -45,7 +45,7 @@ pub enum Table {
     Steps,
 }
 
-/// Where CFM+ORCA's drones start (method-spec §7.3).
+/// Where CFM+ORCA's drones start (docs/method.md §7.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum OrcaStart {

@@ -36,7 +36,7 @@ pub struct TrainConfig {
     pub decay_start: f64,
     /// Global gradient L2-norm clip (reference 10).
     pub clip_norm: f32,
-    /// Weight λ of the prior terms −H − log q(z) in the loss (method-spec §4.1: 0.001). Runs
+    /// Weight λ of the prior terms −H − log q(z) in the loss (docs/method.md §4.1: 0.001). Runs
     /// written before the field existed used the spec's value.
     #[serde(default = "spec_prior_weight")]
     pub prior_weight: f32,
@@ -89,7 +89,7 @@ pub struct TrainConfig {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Coupling {
-    /// Independent draws (method-spec §4.1): the paths of one shape cross, and the regression
+    /// Independent draws (docs/method.md §4.1): the paths of one shape cross, and the regression
     /// target at a point is the mean over every path through it.
     #[default]
     Independent,

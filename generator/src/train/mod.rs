@@ -1,4 +1,4 @@
-//! `generator train`: the training loop of method-spec §4 with resumable checkpoints.
+//! `generator train`: the training loop of docs/method.md §4 with resumable checkpoints.
 //!
 //! A run lives in one directory:
 //! - `train.toml`: the [`TrainConfig`] (model architecture included);

@@ -1,4 +1,4 @@
-//! Skybrush Studio for Blender's animation import (show-formats.md §4): a ZIP with one ASCII CSV
+//! Skybrush Studio for Blender's animation import (docs/formats.md §4): a ZIP with one ASCII CSV
 //! per drone, named after the drone, rows `Time_msec,x,y,z,r,g,b` (milliseconds, metres, colour
 //! 0–255), one row per keypoint, so Blender can import the show and re-export it.
 

@@ -1,4 +1,4 @@
-//! Crazyswarm2 / uav_trajectories polynomial trajectories (show-formats.md §5): per drone, a CSV
+//! Crazyswarm2 / uav_trajectories polynomial trajectories (docs/formats.md §5): per drone, a CSV
 //! with one row per frame interval, `Duration,x^0,…,x^7,y^0,…,y^7,z^0,…,z^7,yaw^0,…,yaw^7`,
 //! coefficients in ascending powers of the piece's local time t ∈ [0, Duration]. Each piece is
 //! the quintic that matches position, velocity and acceleration at both of its keypoints (the

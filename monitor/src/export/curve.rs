@@ -1,5 +1,5 @@
 //! The trajectory a show tool plays: one keypoint per recorded frame and cubic Bézier segments
-//! between them from Hermite data (show-formats.md §3.3), their largest speeds and
+//! between them from Hermite data (docs/formats.md §3.3), their largest speeds and
 //! accelerations, and the shortest segment durations that keep the limits.
 
 use std::ops::Range;
@@ -99,7 +99,7 @@ impl Track {
     }
 
     /// The cubic Bézier control points (m) of drone `i`'s segment from keypoint `k` to `k + 1`
-    /// of duration h: c₁ = P_k + h·V_k/3 and c₂ = P_{k+1} − h·V_{k+1}/3 (show-formats.md §3.3),
+    /// of duration h: c₁ = P_k + h·V_k/3 and c₂ = P_{k+1} − h·V_{k+1}/3 (docs/formats.md §3.3),
     /// rounded to the millimetre as the files store them, so that the limits are checked on
     /// the very curves a show tool plays.
     pub fn controls(&self, v: &[Vec<[f64; 3]>], k: usize, i: usize) -> ([f64; 3], [f64; 3]) {

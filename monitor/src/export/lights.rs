@@ -1,6 +1,6 @@
 //! What colour each drone shows over show time (`monitor export --lights`): one design for the
 //! whole swarm, turned into per-drone colour keys with linear fades between them, written as
-//! Skybrush light programs (show-formats.md §3.4) and as the Blender CSV's colour columns, so
+//! Skybrush light programs (docs/formats.md §3.4) and as the Blender CSV's colour columns, so
 //! that both files light the show alike.
 
 use std::str::FromStr;
@@ -228,7 +228,7 @@ mod tests {
             ]
         );
         assert_eq!(parse_light(&code), Ok(4));
-        // A light that never changes is one SET_COLOR: show-formats.md's 10 s example.
+        // A light that never changes is one SET_COLOR (docs/formats.md §3.4).
         let solid = Light {
             keys: vec![(0, [1, 2, 3]), (10_000, [1, 2, 3])],
         };

@@ -1,4 +1,4 @@
-//! Skybrush compiled shows (`.skyc`, show-formats.md §3), written from the format's description
+//! Skybrush compiled shows (`.skyc`, docs/formats.md §3), written from the format's description
 //! (the Skybrush sources are GPL and are not used): a ZIP with `show.json` at the root that
 //! references one `trajectory.json` and one `lights.json` per drone, and the checker of §3.5 that
 //! reads an archive back.
@@ -241,7 +241,7 @@ fn finite_point(v: &Value, what: &str) -> Result<[f64; 3], String> {
     }
 }
 
-/// Checks an archive with the rules of show-formats.md §3.5 (1–4: structure, references,
+/// Checks an archive with the rules of docs/formats.md §3.5 (1–4: structure, references,
 /// versions, keypoint times, control lists, light programs, finite coordinates) and returns
 /// its keypoints for the round trip (rule 5).
 pub fn check<R: Read + Seek>(reader: R) -> Result<Contents, String> {

@@ -33,17 +33,17 @@ pub struct TickMetrics {
     pub quarantined: u32,
     /// Frames lost by the monitor so far in this episode (state and field).
     pub dropped_frames: u64,
-    /// Running ACC of the episode so far (m/frame², method-spec §8.5).
+    /// Running ACC of the episode so far (m/frame², docs/method.md §8.5).
     pub acc: f64,
     /// Running JERK of the episode so far (m/frame³).
     pub jerk: f64,
     /// Stage latencies of the cycle that produced this frame (µs), when known.
     pub latency_us: Option<Latency>,
     /// Whether the frame is step `tick` (from 1) of transition mode's flight into the episode
-    /// (method-spec §5.5), before its X_T; such frames count in no episode metric.
+    /// (docs/method.md §5.5), before its X_T; such frames count in no episode metric.
     pub transition: bool,
     /// Whether the frame is copy `tick − K` (from 1) of the episode's final frame, held after
-    /// it in transition mode (method-spec §5.5); such frames count in no episode metric.
+    /// it in transition mode (docs/method.md §5.5); such frames count in no episode metric.
     pub hold: bool,
 }
 

@@ -1,7 +1,7 @@
 //! `monitor report`: the paper's metrics for recorded shows, as tables and figures.
 //!
 //! Reads recordings (never the live processes), computes per episode TRAJ, FIN and INIT
-//! (method-spec §8.4), ACC, JERK, DIR, DIST (§8.5) and, with a reference set, COV and MMD of
+//! (docs/method.md §8.4), ACC, JERK, DIR, DIST (§8.5) and, with a reference set, COV and MMD of
 //! the final shapes (§8.3, at the quality scale of §8.1), and writes `report.md` (the paper's
 //! table layout, one row per run) and `report.json` (every value by name, with mean, median,
 //! std, min and max over episodes, and the config that produced it), plus figures.
@@ -127,7 +127,7 @@ pub fn episode_metrics(ep: &EpisodeFrames, kappa_m: f32) -> EpisodeMetrics {
     }
 }
 
-/// The frames the metrics of `profile` are computed on, and κ in metres (method-spec §5.6,
+/// The frames the metrics of `profile` are computed on, and κ in metres (docs/method.md §5.6,
 /// §8.1): `paper` takes the recorded frames at the fixed show scale with κ from the config;
 /// `release` (what the reference code does) drops X_T and re-normalises every frame on its own
 /// with `shape_bbox`, ×100 (longest side 200 m), with κ = 2 m.
@@ -401,7 +401,7 @@ pub fn markdown(rows: &[RunReport]) -> String {
     s.push_str(
         "\nUnits: collisions in % of drones with a neighbour closer than κ (TRAJ over all frames, \
          X_T included; FIN at the final frame); ACC m/frame², JERK m/frame³, DIR rad, DIST m \
-         (method-spec §8.5: one frame is the time unit); MMD is a squared Chamfer distance at \
+         (docs/method.md §8.5: one frame is the time unit); MMD is a squared Chamfer distance at \
          the quality scale (shape_bbox ×100). Means over episodes; report.json has median, std, \
          min and max.\n",
     );

@@ -16,7 +16,7 @@ pub struct EpisodeFrames {
     pub ticks: Vec<u64>,
     /// Positions per frame (show frame, metres).
     pub frames: Vec<Vec<[f32; 3]>>,
-    /// Transition mode's flight into the episode, step by step, before tick 0 (method-spec
+    /// Transition mode's flight into the episode, step by step, before tick 0 (docs/method.md
     /// §5.5); empty without one.
     pub transition: Vec<Vec<[f32; 3]>>,
 }

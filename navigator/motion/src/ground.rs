@@ -1,5 +1,5 @@
 //! Flights between the ground and a formation, for shows that must start and end on the ground
-//! (show-formats.md §1: a generated show starts from a random cloud in the air and ends on a
+//! (docs/formats.md §1: a generated show starts from a random cloud in the air and ends on a
 //! formation): a take-off from a ground grid up to a formation, and a landing from a formation
 //! down to a ground grid; and, for a show of several shapes, the flight from one formation to
 //! the next.

@@ -12,7 +12,7 @@ pub struct Swarm {
 }
 
 impl Swarm {
-    /// A swarm at `positions` (3·M planes) with zero velocity (method-spec §5.4).
+    /// A swarm at `positions` (3·M planes) with zero velocity (docs/method.md §5.4).
     pub fn new(positions: &[f32]) -> Self {
         debug_assert_eq!(positions.len() % 3, 0);
         let m = positions.len() / 3;
@@ -47,7 +47,7 @@ impl Swarm {
     }
 
     /// Sets the velocities to `velocity` and moves every drone by `dt · velocity` (explicit
-    /// Euler, method-spec §5.3–5.4).
+    /// Euler, docs/method.md §5.3–5.4).
     pub fn integrate(&mut self, dt: f32, velocity: Planes<'_>) {
         debug_assert_eq!(velocity.len(), self.m);
         let m = self.m;

@@ -1,11 +1,11 @@
-//! Transition mode (method-spec §5.5): the flight from where one episode ended to the next
+//! Transition mode (docs/method.md §5.5): the flight from where one episode ended to the next
 //! episode's X_T, so a run of several episodes is one continuous show instead of drones that
 //! jump from a finished shape to a fresh random cloud.
 //!
 //! The flight is the navigator's own tick ([`Stepper`]: intake → avoidance → Euler, Δt = 1/K)
 //! with a goal-directed preferred velocity in place of the generator's field:
 //! - through ORCA, `g − x` (unit gain), capped at `orca.max_speed` (the rule of the CFM+ORCA
-//!   baseline, method-spec §7.3);
+//!   baseline, docs/method.md §7.3);
 //! - without avoidance, `orca.max_speed` along the unit vector to the goal (the spec's rule),
 //!   shortened on the last step so that a drone stops on its goal instead of jumping across it.
 //!

@@ -73,7 +73,7 @@ impl Category {
         }
     }
 
-    /// The ShapeNet synset id (method-spec §3.1).
+    /// The ShapeNet synset id (docs/method.md §3.1).
     pub fn synset(self) -> &'static str {
         match self {
             Category::Airplane => "02691156",

@@ -59,7 +59,7 @@ pub(super) struct Rows {
 /// (`None` when the rows lack what it needs).
 pub(super) type Claim = fn(&Rows) -> Option<(bool, String)>;
 
-/// The paper's claims (issue 7, method-spec §9), each a statement and its test.
+/// The paper's claims (issue 7, docs/method.md §9), each a statement and its test.
 pub(super) const CLAIMS: [(&str, Claim); 8] = [
     ("Gen-Swarms has FIN = 0", |r| {
         Some((r.gs.fin == 0.0, format!("FIN {}", num(r.gs.fin))))

@@ -1,4 +1,4 @@
-//! Table 1 and Table 2 in the paper's layout, our numbers next to the paper's (method-spec
+//! Table 1 and Table 2 in the paper's layout, our numbers next to the paper's (docs/method.md
 //! §9), the paper's qualitative claims checked on our numbers and on its own, and where the
 //! time went.
 //!
@@ -77,7 +77,7 @@ pub fn render(summary: &TablesSummary, rows: &[RunReport]) -> String {
         Table::Methods => {
             s.push_str(&format!(
                 "Table 1 — {} drones, {} {} samples, seed {}; ours from the pipeline, the \
-                 paper's below each (its Diffusion and CFM smoothness cells read as method-spec \
+                 paper's below each (its Diffusion and CFM smoothness cells read as docs/method.md \
                  §9.2 explains).\n\n{}",
                 summary.drones,
                 summary.samples,
@@ -103,11 +103,11 @@ pub fn render(summary: &TablesSummary, rows: &[RunReport]) -> String {
                 s.push_str(match summary.orca_start {
                     super::OrcaStart::SameNoise => {
                         "\nCFM+ORCA starts each sample from the CFM run's own X_T (`same_noise`, \
-                         method-spec §7.3).\n"
+                         docs/method.md §7.3).\n"
                     }
                     super::OrcaStart::FreshNoise => {
                         "\nCFM+ORCA starts each sample from a fresh X_T (`fresh_noise`, \
-                         method-spec §7.3).\n"
+                         docs/method.md §7.3).\n"
                     }
                 });
             }
@@ -156,7 +156,7 @@ pub fn render(summary: &TablesSummary, rows: &[RunReport]) -> String {
     s.push_str(
         "\nUnits: collisions in % of drones whose nearest neighbour is closer than κ = 2 m (TRAJ \
          over all K + 1 frames, X_T included; FIN at the last frame); ACC m/frame², JERK \
-         m/frame³, DIR rad, DIST m (one frame is the time unit, method-spec §8.5); MMD is the \
+         m/frame³, DIR rad, DIST m (one frame is the time unit, docs/method.md §8.5); MMD is the \
          squared Chamfer distance at the quality scale (shape_bbox ×100, §8.1). Means over \
          samples; report.json has median, std, min and max.\n",
     );

@@ -24,7 +24,7 @@ pub struct PaperRow {
     pub dist: f64,
 }
 
-/// Table 1 of the paper (method-spec §9.1), with the Diffusion and CFM smoothness cells read
+/// Table 1 of the paper (docs/method.md §9.1), with the Diffusion and CFM smoothness cells read
 /// as (DIR, ACC, JERK) (the column shift of §9.2): printed ACC/JERK/DIR 0.97/7.05/12.19 and
 /// 0.54/0.01/0.003 become ACC 7.05, JERK 12.19, DIR 0.97 and ACC 0.01, JERK 0.003, DIR 0.54.
 pub const PAPER_TABLE1: [PaperRow; 4] = [
@@ -74,7 +74,7 @@ pub const PAPER_TABLE1: [PaperRow; 4] = [
     },
 ];
 
-/// Table 2 of the paper (method-spec §9.3); its collision columns are drone counts out of
+/// Table 2 of the paper (docs/method.md §9.3); its collision columns are drone counts out of
 /// 2048, converted here to % (count / 2048 · 100).
 pub const PAPER_TABLE2: [(u32, PaperRow); 5] = [
     (

@@ -1,5 +1,5 @@
 //! One agent's new velocity (`Agent::computeNewVelocity` of RVO2-3D): an ORCA half-space per
-//! neighbour (method-spec §6.3), then the linear programs.
+//! neighbour (docs/method.md §6.3), then the linear programs.
 //!
 //! The only intended deviations from RVO2-3D are the guards for degenerate input, each counted:
 //! - a zero-length w (two agents at the same position with the same velocity, or a cone-side

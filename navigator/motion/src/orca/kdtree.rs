@@ -4,7 +4,7 @@
 //! splits at the midpoint of its box along its widest axis (ties favour the later axis), the
 //! agent array being partitioned in place with two pointers. The query visits the nearer child
 //! first (the right one on a tie) and keeps the `max_neighbors` nearest agents within the
-//! neighbour distance, nearest first, ties in insertion order (method-spec §6.2).
+//! neighbour distance, nearest first, ties in insertion order (docs/method.md §6.2).
 //!
 //! Differences from the C++ that do not change results: agents are referenced by index, and
 //! their positions are copied into tree order so a query reads memory sequentially.

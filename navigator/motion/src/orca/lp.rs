@@ -1,6 +1,6 @@
 //! The linear programs of RVO2-3D (`src/Agent.cc`: linearProgram1–4): find the velocity closest
 //! to the preferred one that satisfies every ORCA half-space and the speed limit, or, when none
-//! does, the one that least violates the worst of them (method-spec §6.4).
+//! does, the one that least violates the worst of them (docs/method.md §6.4).
 //!
 //! Ported from RVO2-3D (Copyright 2008 University of North Carolina at Chapel Hill,
 //! Apache-2.0; see NOTICE).

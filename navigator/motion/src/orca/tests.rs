@@ -1,4 +1,4 @@
-//! ORCA-3D behaviour tests (method-spec §12 and issue 3's list).
+//! ORCA-3D behaviour tests (docs/method.md §12 and issue 3's list).
 
 use super::*;
 use genswarms_common::config::OrcaConfig;
