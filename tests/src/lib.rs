@@ -301,6 +301,8 @@ pub struct RecordedFrame {
     pub hold: bool,
     /// Positions, one `[x, y, z]` per drone.
     pub positions: Vec<[f32; 3]>,
+    /// The live monitor's mean and largest speed of the frame (m per tick).
+    pub speeds: (f64, f64),
 }
 
 /// Reads every `/swarm/points` message of a recording (with the `mcap` crate), in order.
@@ -331,6 +333,10 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
                 doc["tick"].as_u64().expect("tick"),
                 doc["transition"].as_bool().expect("transition"),
                 doc["hold"].as_bool().expect("hold"),
+                (
+                    doc["mean_speed_m_per_tick"].as_f64().expect("mean speed"),
+                    doc["max_speed_m_per_tick"].as_f64().expect("max speed"),
+                ),
             )),
             _ => {}
         }
@@ -344,12 +350,13 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
         .into_iter()
         .zip(ticks)
         .map(
-            |(positions, (episode, tick, transition, hold))| RecordedFrame {
+            |(positions, (episode, tick, transition, hold, speeds))| RecordedFrame {
                 episode,
                 tick,
                 transition,
                 hold,
                 positions,
+                speeds,
             },
         )
         .collect()

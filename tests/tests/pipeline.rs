@@ -79,6 +79,66 @@ fn recorded_positions_are_bit_identical_to_an_in_process_computation() {
     }
 }
 
+/// The same show gives the same recording: the SHA-256 of every recorded position (x, y, z as
+/// little-endian f32, frame by frame, drone by drone) equals the digest of this show recorded at
+/// commit 71b29a9, before the restructure of issue 47 (a sphere flight: CFM to a target with
+/// ORCA, whose arithmetic is the same on every x86-64 CPU). A change that moves any drone by one
+/// bit fails it; a deliberate one must say so and record the new digest.
+#[test]
+fn the_recorded_positions_are_those_recorded_before_the_restructure() {
+    use sha2::Digest;
+    let s = show();
+    let mut digest = sha2::Sha256::new();
+    for f in recorded_frames(&s.run.path("out/show.mcap")) {
+        for p in &f.positions {
+            for c in p {
+                digest.update(c.to_le_bytes());
+            }
+        }
+    }
+    let hex: String = digest
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(
+        hex,
+        "353ef0bd5a357143d8f1a7d389d36d5941b3e8fae6619c6fcdd5cae166f3a817"
+    );
+}
+
+/// Speed is one definition for the live monitor and the report: the displacement between
+/// consecutive recorded frames, here recomputed from the recorded positions alone.
+#[test]
+fn live_speeds_are_the_displacement_between_recorded_frames() {
+    let s = show();
+    let frames = recorded_frames(&s.run.path("out/show.mcap"));
+    assert_eq!(frames[0].speeds, (0.0, 0.0), "X_T has no frame before it");
+    for w in frames.windows(2) {
+        let d: Vec<f64> = w[0]
+            .positions
+            .iter()
+            .zip(&w[1].positions)
+            .map(|(a, b)| {
+                (0..3)
+                    .map(|k| f64::from(b[k] - a[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let max = d.iter().copied().fold(0.0, f64::max);
+        let (live_mean, live_max) = w[1].speeds;
+        // serde_json reads a number back to within an ulp, not always to the bit.
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-9);
+        assert!(
+            near(live_mean, mean) && near(live_max, max),
+            "tick {}: live ({live_mean}, {live_max}) against ({mean}, {max})",
+            w[1].tick
+        );
+    }
+}
+
 #[test]
 fn python_mcap_reader_validates_crcs_and_every_message_against_its_schema() {
     let s = show();
