@@ -98,6 +98,23 @@ pub struct ConfigArgs {
     /// Do not wait for a monitor before starting
     #[arg(long)]
     pub no_monitor: bool,
+    /// Realtime show: the navigator runs ORCA and integration at a fixed rate on the wall
+    /// clock whatever the model does, flow time advances with show time, and a stale field
+    /// brakes the drones to a hover (realtime.enabled; architecture.md, "Realtime")
+    #[arg(long)]
+    pub realtime: bool,
+    /// With --realtime, the control rate (Hz; realtime.control_hz, 50)
+    #[arg(long, value_name = "HZ", requires = "realtime")]
+    pub rate: Option<f32>,
+    /// With --realtime, the seconds an episode's formation lasts, random cloud to shape
+    /// (realtime.formation_s, 100)
+    #[arg(
+        long,
+        value_name = "S",
+        requires = "realtime",
+        allow_negative_numbers = true
+    )]
+    pub duration: Option<f32>,
 }
 
 fn needs(flag: &'static str, what: &'static str) -> Error {
@@ -153,6 +170,15 @@ impl ConfigArgs {
         }
         if self.no_monitor {
             c.ipc.require_monitor = false;
+        }
+        if self.realtime {
+            c.realtime.enabled = true;
+        }
+        if let Some(v) = self.rate {
+            c.realtime.control_hz = v;
+        }
+        if let Some(v) = self.duration {
+            c.realtime.formation_s = v;
         }
         c.validate()?;
         Ok(c)

@@ -29,6 +29,12 @@ pub fn stop_requested(woke: WaitSetRunResult) -> bool {
     }
 }
 
+/// Whether SIGINT or SIGTERM has arrived (iceoryx2's handler, which every node installs): for
+/// a loop that sleeps on a clock instead of a WaitSet.
+pub fn termination_requested() -> bool {
+    SignalHandler::termination_requested()
+}
+
 /// Runs `waitset`'s event loop ([`WaitSet::wait_and_process`]) until `on_event` returns
 /// [`CallbackProgression::Stop`] or SIGINT or SIGTERM arrives; a wake-up by any other signal
 /// ([`stop_requested`]) goes back to waiting.

@@ -17,6 +17,14 @@ pub mod flags {
     /// last tick in transition mode (docs/method.md §5.5's copies of the final frame): the same
     /// positions, at rest. It follows the last tick and asks for no field.
     pub const FINAL_HOLD: u32 = 1 << 5;
+    /// The frame ends its episode's formation (flow time 0): the frame FIN is measured on
+    /// (docs/method.md §8.4). In lockstep it is tick K; in realtime the tick count depends on
+    /// the hovers along the way.
+    pub const FINAL: u32 = 1 << 6;
+    /// Realtime: the step that produced the frame had no fresh field (none yet, or older than
+    /// `realtime.max_field_age_ms`), so its preferred velocity braked toward a hover and flow
+    /// time did not advance.
+    pub const HOVER: u32 = 1 << 7;
 }
 
 /// [`FrameHeader::source_seq`] of a state whose step applied no field (X_T, a transition
@@ -24,11 +32,15 @@ pub mod flags {
 pub const NO_SOURCE: u64 = u64::MAX;
 
 /// The stages of one tick whose timestamps travel in [`FrameHeader::stamps`], in
-/// `CLOCK_MONOTONIC` nanoseconds ([`crate::clock::monotonic_ns`]).
+/// `CLOCK_MONOTONIC` nanoseconds ([`crate::clock::monotonic_ns`]), the same clock in every
+/// process of a host.
 ///
-/// A state frame carries the stamps of the step that produced it plus its own publication
-/// time; the stamps of the field it applied (0–3) are copied from that field. A field frame
-/// carries the publication time of the state it was computed from and the generator's own.
+/// A field frame carries the publication of the state it was computed from (`StatePublished`)
+/// and the generator's stages. A state frame carries its own publication (`StatePublished`),
+/// the field it applied (`SourcePublished`, the publication of *that field's* state, and the
+/// generator's stages, copied from the field) and the navigator's stages of the step that
+/// produced it. So one state frame holds a whole sense-to-act cycle: state published →
+/// generator → field → navigator's step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(usize)]
 pub enum Stage {
@@ -52,6 +64,8 @@ pub enum Stage {
     TickDeadline = 8,
     /// Realtime: when the control loop woke for the tick.
     TickWoke = 9,
+    /// A state frame: when the state the applied field was computed from was published.
+    SourcePublished = 10,
 }
 
 /// Number of stamp slots in a frame header.
@@ -85,11 +99,16 @@ pub struct FrameHeader {
     pub flags: u32,
     /// Drones whose field value was non-finite in the step (they were given zero).
     pub quarantined: u32,
+    /// The tick of the state named by `source_seq` (its field's age in ticks is `tick −
+    /// source_tick` for a state frame).
+    pub source_tick: u32,
+    /// Explicit padding.
+    pub _pad: u32,
     /// Stage timestamps, indexed by [`Stage`]; 0 where unknown.
     pub stamps: [u64; STAGE_SLOTS],
 }
 
-const _: () = assert!(core::mem::size_of::<FrameHeader>() == 152);
+const _: () = assert!(core::mem::size_of::<FrameHeader>() == 160);
 
 impl Default for FrameHeader {
     fn default() -> Self {
@@ -104,6 +123,8 @@ impl Default for FrameHeader {
             n: 0,
             flags: 0,
             quarantined: 0,
+            source_tick: 0,
+            _pad: 0,
             stamps: [0; STAGE_SLOTS],
         }
     }

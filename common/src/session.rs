@@ -126,6 +126,8 @@ pub enum ControlEvent {
     End {
         /// Episode id.
         episode: u64,
+        /// The state frames its trajectory had, X_T to its final frame (K + 1 in lockstep).
+        ticks: u32,
     },
     /// The run is over.
     Shutdown,
@@ -241,16 +243,20 @@ impl PeerSession {
     /// [`READY_INTERVAL`] until it returns, so that a navigator waiting for this peer's next
     /// frame does not take long work for a hung process.
     pub fn while_working<T: Send>(&self, work: impl FnOnce() -> T + Send) -> T {
-        let waiting = std::thread::current();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
         std::thread::scope(|s| {
             let handle = s.spawn(move || {
                 let v = work();
-                waiting.unpark();
+                let _ = done_tx.send(());
                 v
             });
-            while !handle.is_finished() {
+            // Woken the moment the work is done (the sender's send or its drop on a panic),
+            // and at every interval until then to say so.
+            self.working();
+            while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                done_rx.recv_timeout(READY_INTERVAL)
+            {
                 self.working();
-                std::thread::park_timeout(READY_INTERVAL);
             }
             match handle.join() {
                 Ok(v) => v,
@@ -302,7 +308,10 @@ impl PeerSession {
                         config_text: text,
                     });
                 }
-                Some(ControlKind::End) => events.push(ControlEvent::End { episode: h.episode }),
+                Some(ControlKind::End) => events.push(ControlEvent::End {
+                    episode: h.episode,
+                    ticks: h.steps,
+                }),
                 Some(ControlKind::Shutdown) => events.push(ControlEvent::Shutdown),
                 None => log::warn!("ignoring control message of unknown kind {}", h.kind),
             }
@@ -430,6 +439,35 @@ impl NavigatorSession {
         }
     }
 
+    /// Announces episode `episode` without waiting for the peers: a realtime show does not
+    /// stop for them (a peer that refuses says so on the peers listener, which the control
+    /// loop drains every tick; one that joins late learns the episode from its frames).
+    pub fn announce_episode(
+        &self,
+        config: &ShowConfig,
+        episode: u64,
+        seed: u64,
+    ) -> std::result::Result<(), SessionError> {
+        let text = config.to_toml();
+        let header = ControlHeader {
+            kind: ControlKind::Start as u32,
+            steps: config.steps,
+            episode,
+            config_hash: config.hash(),
+            seed,
+            n: config.drones,
+            _pad: 0,
+        };
+        self.control.publish(header, text.as_bytes())?;
+        Ok(())
+    }
+
+    /// Announces the end of episode `episode` without waiting for the monitor's drain (a
+    /// realtime show between two episodes of a continuous show).
+    pub fn announce_end(&self, episode: u64, ticks: u32) -> Result<()> {
+        self.send_kind(ControlKind::End, episode, ticks)
+    }
+
     /// Announces episode `episode` and waits until every required peer accepts it.
     pub fn start_episode(
         &self,
@@ -473,15 +511,17 @@ impl NavigatorSession {
         }
     }
 
-    /// Announces the end of episode `episode` and, when a monitor is required, waits (up to
-    /// `timeout`) until it has taken every frame out of shared memory, so that no publisher can
-    /// go away under frames still queued for it. Returns whether the monitor confirmed.
+    /// Announces the end of episode `episode`, whose trajectory had `ticks` state frames, and,
+    /// when a monitor is required, waits (up to `timeout`) until it has taken every frame out
+    /// of shared memory, so that no publisher can go away under frames still queued for it.
+    /// Returns whether the monitor confirmed.
     pub fn end_episode(
         &self,
         episode: u64,
+        ticks: u32,
         timeout: Duration,
     ) -> std::result::Result<bool, SessionError> {
-        self.send_kind(ControlKind::End, episode)?;
+        self.send_kind(ControlKind::End, episode, ticks)?;
         if !self.required.contains(&Role::Monitor) {
             return Ok(true);
         }
@@ -506,13 +546,14 @@ impl NavigatorSession {
 
     /// Announces the end of the run.
     pub fn shutdown(&self) -> Result<()> {
-        self.send_kind(ControlKind::Shutdown, 0)
+        self.send_kind(ControlKind::Shutdown, 0, 0)
     }
 
-    fn send_kind(&self, kind: ControlKind, episode: u64) -> Result<()> {
+    fn send_kind(&self, kind: ControlKind, episode: u64, steps: u32) -> Result<()> {
         let header = ControlHeader {
             kind: kind as u32,
             episode,
+            steps,
             ..ControlHeader::default()
         };
         self.control.publish(header, &[])

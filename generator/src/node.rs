@@ -1,12 +1,21 @@
-//! The generator node: for every state frame k it publishes field frame k, computed by its
-//! [`VelocityField`] at exactly those positions. It sleeps on a WaitSet between frames.
+//! The generator node: it publishes the field of the states it receives, computed by its
+//! [`VelocityField`] at exactly those positions, and tagged with the state's sequence number,
+//! tick and flow time. It sleeps on a WaitSet between frames.
+//!
+//! In lockstep it answers every state, in order. In realtime it always works on the newest
+//! state: the states that arrived while it computed are dropped and counted, so the field it
+//! publishes is as fresh as it can be, and a slow field costs the swarm staleness, never a
+//! backlog. A generator that starts while an episode is under way (a restart) joins it from
+//! the first state it receives: the state's config hash must equal its own, and the episode's
+//! seed follows from the config and the episode number.
 
 use genswarms_common::config::ShowConfig;
+use genswarms_common::episode::episode_seed;
 use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
 use genswarms_common::msg::{FrameHeader, Role, Stage, flags};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
-use genswarms_common::topic::{FrameTopic, Topics};
+use genswarms_common::topic::{FramePublisher, FrameSample, FrameTopic, Topics};
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
 
@@ -20,8 +29,12 @@ pub struct NodeReport {
     pub episodes: u64,
     /// Field frames published.
     pub fields: u64,
-    /// State frames ignored (wrong episode, hash or a malformed payload).
+    /// State frames ignored (another config, no episode, a malformed payload).
     pub ignored: u64,
+    /// Realtime: states skipped for a newer one that arrived before their field was begun.
+    pub superseded: u64,
+    /// Episodes joined from their frames (a restarted generator), not from their start.
+    pub joined: u64,
     /// Total time spent in the field source (ns).
     pub field_ns: u64,
     /// States found by polling, not by their iceoryx2 wake-up: lost ones, see
@@ -31,27 +44,159 @@ pub struct NodeReport {
 
 struct Episode {
     id: u64,
-    hash: u64,
     seed: u64,
     config: ShowConfig,
     began: bool,
+}
+
+/// The node's state between wake-ups.
+struct Generator<'a> {
+    config: &'a ShowConfig,
+    hash: u64,
+    session: &'a PeerSession,
+    source: Box<dyn VelocityField + Send>,
+    fields: FramePublisher,
+    out: Vec<f32>,
+    episode: Option<Episode>,
+    report: NodeReport,
+}
+
+impl Generator<'_> {
+    /// The episode of state `h`: the one under way, or (a restart, or a realtime state that
+    /// overtook its episode's start) the one its header names when its config is ours.
+    fn episode_of(&mut self, h: &FrameHeader) -> Option<&mut Episode> {
+        let known = self
+            .episode
+            .as_ref()
+            .is_some_and(|e| e.id == h.episode && h.config_hash == self.hash);
+        if !known {
+            if h.config_hash != self.hash {
+                log::warn!(
+                    "ignoring state of episode {} (hash {:016x}, ours {:016x})",
+                    h.episode,
+                    h.config_hash,
+                    self.hash
+                );
+                self.report.ignored += 1;
+                return None;
+            }
+            log::info!(
+                "joining episode {} from its frames (tick {})",
+                h.episode,
+                h.tick
+            );
+            self.episode = Some(Episode {
+                id: h.episode,
+                seed: episode_seed(self.config.seed, h.episode),
+                config: self.config.clone(),
+                began: false,
+            });
+            self.report.episodes += 1;
+            self.report.joined += 1;
+        }
+        self.episode.as_mut()
+    }
+
+    /// Computes and publishes the field of `sample`.
+    fn answer(&mut self, sample: &FrameSample) -> Result<()> {
+        let received = clock::monotonic_ns();
+        let h = *sample.user_header();
+        if h.has(flags::TRANSITION) || h.has(flags::FINAL_HOLD) || h.has(flags::FINAL) {
+            return Ok(()); // a flight, a hold and the final state need no field
+        }
+        if self.episode_of(&h).is_none() {
+            return Ok(());
+        }
+        let n = h.n as usize;
+        let data = sample.payload();
+        let positions = Planes::new(&data[..3 * n], n).expect("payload length checked on receive");
+        let (session, source) = (self.session, &mut self.source);
+        let ep = self.episode.as_mut().expect("episode_of found one");
+        if !ep.began {
+            // The setup can take seconds (a large swarm's target assignment): the navigator
+            // hears that the generator is working, not silent.
+            session
+                .while_working(|| source.begin_episode(&ep.config, ep.id, ep.seed, positions))?;
+            ep.began = true;
+        }
+        self.out.resize(3 * n, 0.0);
+        let t0 = clock::monotonic_ns();
+        source.field(
+            h.t_flow,
+            positions,
+            PlanesMut::new(&mut self.out, n).expect("3·n buffer"),
+        );
+        let t1 = clock::monotonic_ns();
+        self.report.field_ns += t1 - t0;
+        let mut header = FrameHeader {
+            source_seq: h.seq,
+            source_tick: h.tick,
+            flags: 0,
+            stamps: [0; genswarms_common::msg::STAGE_SLOTS],
+            ..h
+        };
+        header.stamps[Stage::StatePublished as usize] = h.stamp_of(Stage::StatePublished);
+        header.stamps[Stage::StateReceived as usize] = received;
+        header.stamps[Stage::FieldComputed as usize] = t1;
+        header.stamp(Stage::FieldPublished);
+        self.fields.publish(header, &self.out)?;
+        self.report.fields += 1;
+        Ok(())
+    }
+
+    /// Applies the control events the session read.
+    fn control(&mut self, events: Vec<ControlEvent>) -> Option<Stop> {
+        for ev in events {
+            match ev {
+                ControlEvent::Start {
+                    episode: id,
+                    seed,
+                    config,
+                    ..
+                } => {
+                    if self.episode.as_ref().is_some_and(|e| e.id == id) {
+                        continue; // joined from its frames before its start arrived
+                    }
+                    log::debug!("episode {id} starts");
+                    self.episode = Some(Episode {
+                        id,
+                        seed,
+                        config: *config,
+                        began: false,
+                    });
+                    self.report.episodes += 1;
+                }
+                ControlEvent::End { episode, .. } => {
+                    if self.episode.as_ref().is_some_and(|e| e.id == episode) {
+                        self.episode = None;
+                    }
+                }
+                ControlEvent::Shutdown => return Some(Stop::Shutdown),
+            }
+        }
+        None
+    }
 }
 
 /// Runs the generator node until the navigator shuts the run down or a signal arrives.
 pub fn run(
     ipc: &IpcSettings,
     config: &ShowConfig,
-    mut source: Box<dyn VelocityField + Send>,
+    source: Box<dyn VelocityField + Send>,
 ) -> Result<(NodeReport, Stop)> {
     let node = ipc.create_node(Role::Generator.name())?;
+    // A generator killed before this one (a restart) leaves its ports behind; they would count
+    // against the field service's publishers.
+    let _ = node.try_cleanup_dead_nodes();
     let topics = Topics::new(ipc);
     let session = PeerSession::open(&node, ipc, Role::Generator, config.clone())?;
     let states = topics
         .open_frames(&node, FrameTopic::State, &config.ipc)?
         .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
-    let mut fields = topics
+    let fields = topics
         .open_frames(&node, FrameTopic::Field, &config.ipc)?
         .publisher(config.drones as usize)?;
+    let newest_only = config.realtime.enabled;
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -65,72 +210,23 @@ pub fn run(
     session.announce_ready()?;
     log::info!("generator up ({}), run {}", source.name(), ipc.run_id());
 
-    let mut report = NodeReport::default();
-    let mut episode: Option<Episode> = None;
-    let mut out = vec![0.0f32; 3 * config.drones as usize];
+    let mut g = Generator {
+        config,
+        hash: config.hash(),
+        session: &session,
+        source,
+        fields,
+        out: vec![0.0f32; 3 * config.drones as usize],
+        episode: None,
+        report: NodeReport::default(),
+    };
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
-
-    let mut on_state = |sample: &genswarms_common::topic::FrameSample,
-                        episode: &mut Option<Episode>,
-                        report: &mut NodeReport|
-     -> Result<()> {
-        let received = clock::monotonic_ns();
-        let h = *sample.user_header();
-        let Some(ep) = episode.as_mut() else {
-            report.ignored += 1;
-            return Ok(());
-        };
-        if h.episode != ep.id || h.config_hash != ep.hash {
-            log::warn!(
-                "ignoring state of episode {} (hash {:016x}) during episode {}",
-                h.episode,
-                h.config_hash,
-                ep.id
-            );
-            report.ignored += 1;
-            return Ok(());
-        }
-        if h.tick >= h.steps || h.has(flags::TRANSITION) {
-            return Ok(()); // the final state and transition flights need no field
-        }
-        let n = h.n as usize;
-        let data = sample.payload();
-        let positions = Planes::new(&data[..3 * n], n).expect("payload length checked on receive");
-        if !ep.began {
-            // The setup can take seconds (a large swarm's target assignment): the navigator
-            // hears that the generator is working, not silent.
-            session
-                .while_working(|| source.begin_episode(&ep.config, ep.id, ep.seed, positions))?;
-            ep.began = true;
-        }
-        out.resize(3 * n, 0.0);
-        let t0 = clock::monotonic_ns();
-        source.field(
-            h.t_flow,
-            positions,
-            PlanesMut::new(&mut out, n).expect("3·n buffer"),
-        );
-        let t1 = clock::monotonic_ns();
-        report.field_ns += t1 - t0;
-        let mut header = FrameHeader {
-            source_seq: h.seq,
-            flags: 0,
-            stamps: [0; genswarms_common::msg::STAGE_SLOTS],
-            ..h
-        };
-        header.stamps[Stage::StatePublished as usize] = h.stamp_of(Stage::StatePublished);
-        header.stamps[Stage::StateReceived as usize] = received;
-        header.stamps[Stage::FieldComputed as usize] = t1;
-        header.stamp(Stage::FieldPublished);
-        fields.publish(header, &out)?;
-        report.fields += 1;
-        Ok(())
-    };
+    let mut last_seq: Option<u64> = None;
 
     let result = process_until_stopped(&waitset, |id| {
         if id.has_event_from(&ready_guard)
-            && let Err(e) = session.on_ready_interval(episode.is_some())
+            && let Err(e) = session.on_ready_interval(g.episode.is_some())
         {
             failure = Some(e.into());
             return CallbackProgression::Stop;
@@ -138,30 +234,9 @@ pub fn run(
         if due(&id, &control_guard) {
             match session.poll() {
                 Ok(events) => {
-                    for ev in events {
-                        match ev {
-                            ControlEvent::Start {
-                                episode: id,
-                                seed,
-                                config,
-                                ..
-                            } => {
-                                log::debug!("episode {id} starts");
-                                episode = Some(Episode {
-                                    id,
-                                    hash: config.hash(),
-                                    seed,
-                                    config: *config,
-                                    began: false,
-                                });
-                                report.episodes += 1;
-                            }
-                            ControlEvent::End { .. } => episode = None,
-                            ControlEvent::Shutdown => {
-                                stop = Stop::Shutdown;
-                                return CallbackProgression::Stop;
-                            }
-                        }
+                    if let Some(s) = g.control(events) {
+                        stop = s;
+                        return CallbackProgression::Stop;
                     }
                 }
                 Err(e) => {
@@ -173,33 +248,52 @@ pub fn run(
         if due(&id, &state_guard) {
             let polled = !id.has_event_from(&state_guard);
             states.clear_wakeups();
+            let mut newest: Option<FrameSample> = None;
             loop {
-                match states.receive() {
-                    Ok(Some(sample)) => {
-                        if polled {
-                            report.lost_wakeups += 1;
-                            log::info!(
-                                "state of tick {} found by polling, not by its iceoryx2 \
-                                 wake-up (lost, or late by more than 50 ms)",
-                                sample.user_header().tick
-                            );
-                        }
-                        session.heard_navigator();
-                        if let Err(e) = on_state(&sample, &mut episode, &mut report) {
-                            failure = Some(e);
-                            return CallbackProgression::Stop;
-                        }
-                    }
+                let sample = match states.receive() {
+                    Ok(Some(sample)) => sample,
                     Ok(None) => break,
                     Err(CommonError::Frame { topic, message }) => {
                         log::warn!("dropping malformed {topic} frame: {message}");
-                        report.ignored += 1;
+                        g.report.ignored += 1;
+                        continue;
                     }
                     Err(e) => {
                         failure = Some(e.into());
                         return CallbackProgression::Stop;
                     }
+                };
+                let seq = sample.user_header().seq;
+                if let Some(last) = last_seq
+                    && seq > last + 1
+                    && newest_only
+                {
+                    g.report.superseded += seq - last - 1; // overwritten in shared memory
                 }
+                last_seq = Some(seq);
+                if polled {
+                    g.report.lost_wakeups += 1;
+                    log::info!(
+                        "state of tick {} found by polling, not by its iceoryx2 wake-up (lost, \
+                         or late by more than 50 ms)",
+                        sample.user_header().tick
+                    );
+                }
+                session.heard_navigator();
+                if newest_only {
+                    if newest.replace(sample).is_some() {
+                        g.report.superseded += 1;
+                    }
+                } else if let Err(e) = g.answer(&sample) {
+                    failure = Some(e);
+                    return CallbackProgression::Stop;
+                }
+            }
+            if let Some(sample) = newest
+                && let Err(e) = g.answer(&sample)
+            {
+                failure = Some(e);
+                return CallbackProgression::Stop;
             }
         }
         CallbackProgression::Continue
@@ -212,5 +306,5 @@ pub fn run(
     if stop == Stop::Signal {
         log::info!("generator stopping on a signal");
     }
-    Ok((report, stop))
+    Ok((g.report, stop))
 }

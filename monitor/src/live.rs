@@ -46,6 +46,9 @@ pub enum Item {
     End {
         /// Episode id.
         episode: u64,
+        /// The state frames of its trajectory, X_T to its final frame, as the navigator
+        /// published them.
+        ticks: u32,
         /// Frames lost in shared memory or in the channel during the episode.
         dropped: u64,
     },
@@ -69,8 +72,13 @@ impl Item {
 pub struct EpisodeSummary {
     /// Episode id.
     pub episode: u64,
-    /// State frames the episode had (K + 1).
+    /// State frames the episode's trajectory had, X_T to its final frame (K + 1 in lockstep),
+    /// as the navigator said when it ended it.
     pub ticks_expected: u64,
+    /// Whether the monitor joined the episode from its frames (started after it began), so
+    /// its first frames are missing.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub joined: bool,
     /// State frames recorded.
     pub ticks_recorded: u64,
     /// Frames lost before reaching the recorder.
@@ -139,7 +147,6 @@ struct Recent {
 
 struct Active {
     summary: EpisodeSummary,
-    steps: u32,
     kappa_m: f32,
     collision_sum: f64,
     /// The latest states, for the fields computed from them (a field names its state by
@@ -169,6 +176,40 @@ pub struct Worker {
     wrote_metadata: bool,
     /// State buffers released while pairing, handed back for reuse.
     spare: Vec<Vec<f32>>,
+    /// The monitor's own config: an episode whose frames carry its hash can be joined from
+    /// them (a monitor started after the show, or a realtime frame ahead of its start).
+    own: OwnConfig,
+}
+
+/// What the worker needs of the monitor's config to open an episode from a frame header.
+#[derive(Debug, Clone)]
+pub struct OwnConfig {
+    /// Its TOML text.
+    pub text: String,
+    /// Its hash.
+    pub hash: u64,
+    /// Its base seed.
+    pub seed: u64,
+    /// Drones.
+    pub drones: u32,
+    /// Steps K.
+    pub steps: u32,
+    /// κ in metres.
+    pub kappa_m: f32,
+}
+
+impl OwnConfig {
+    /// The parts of `config` the worker uses.
+    pub fn of(config: &genswarms_common::config::ShowConfig) -> Self {
+        Self {
+            text: config.to_toml(),
+            hash: config.hash(),
+            seed: config.seed,
+            drones: config.drones,
+            steps: config.steps,
+            kappa_m: config.metrics.kappa_m(),
+        }
+    }
 }
 
 fn us(later: u64, earlier: u64) -> f64 {
@@ -176,6 +217,23 @@ fn us(later: u64, earlier: u64) -> f64 {
         return 0.0;
     }
     later.saturating_sub(earlier) as f64 / 1000.0
+}
+
+/// An episode to open.
+struct Begin {
+    episode: u64,
+    seed: u64,
+    config_hash: u64,
+    config_text: String,
+    drones: u32,
+    steps: u32,
+    kappa_m: f32,
+}
+
+/// The ticks an episode that ends without its end message had: the frames recorded, as far
+/// as anyone can tell.
+fn open_ticks(a: &Active) -> u32 {
+    a.summary.ticks_recorded as u32
 }
 
 /// Adds a transition or hold frame's metrics to the episode's interlude summaries.
@@ -199,18 +257,18 @@ fn latency(h: &FrameHeader) -> Option<Latency> {
         return None; // X_T: no cycle produced it
     }
     Some(Latency {
-        state_ipc: us(s(Stage::StateReceived), s(Stage::StatePublished)),
+        state_ipc: us(s(Stage::StateReceived), s(Stage::SourcePublished)),
         field: us(s(Stage::FieldComputed), s(Stage::StateReceived)),
         field_ipc: us(s(Stage::FieldReceived), s(Stage::FieldPublished)),
         avoidance: us(s(Stage::AvoidanceDone), s(Stage::IntakeDone)),
         integrate: us(s(Stage::Integrated), s(Stage::AvoidanceDone)),
-        cycle: us(s(Stage::Integrated), s(Stage::StatePublished)),
+        cycle: us(s(Stage::Integrated), s(Stage::SourcePublished)),
     })
 }
 
 impl Worker {
-    /// A worker writing to `recorder`.
-    pub fn new(recorder: Recorder, mcap: PathBuf) -> Self {
+    /// A worker writing to `recorder`, for a show of `own` config.
+    pub fn new(recorder: Recorder, mcap: PathBuf, own: OwnConfig) -> Self {
         Self {
             recorder,
             nn: NearestNeighbours::default(),
@@ -223,6 +281,7 @@ impl Worker {
             },
             wrote_metadata: false,
             spare: Vec::new(),
+            own,
         }
     }
 
@@ -243,54 +302,131 @@ impl Worker {
                 steps,
                 kappa_m,
             } => {
-                if !self.wrote_metadata {
-                    let mut meta = BTreeMap::new();
-                    meta.insert("config_toml".into(), config_text.clone());
-                    meta.insert("config_hash".into(), format!("{config_hash:016x}"));
-                    meta.insert("genswarms_version".into(), env!("CARGO_PKG_VERSION").into());
-                    meta.insert("git_revision".into(), env!("GENSWARMS_GIT_REV").into());
-                    meta.insert("mcap_crate".into(), "0.26".into());
-                    self.recorder.metadata("genswarms", meta)?;
-                    self.wrote_metadata = true;
+                if self
+                    .active
+                    .as_ref()
+                    .is_some_and(|a| a.summary.episode == episode)
+                {
+                    return Ok(None); // joined from its frames before its start arrived
                 }
-                let event = serde_json::json!({
-                    "episode": episode,
-                    "event": "start",
-                    "config_hash": format!("{config_hash:016x}"),
-                    "seed": seed,
-                    "drones": drones,
-                    "steps": steps,
-                });
-                self.recorder.episode(self.frames_written, &event)?;
-                self.active = Some(Active {
-                    summary: EpisodeSummary {
+                if let Some(a) = self.active.as_ref() {
+                    let open = a.summary.episode;
+                    self.end(open, open_ticks(a), 0)?;
+                }
+                self.begin(
+                    Begin {
                         episode,
-                        ticks_expected: steps as u64 + 1,
-                        ..EpisodeSummary::default()
+                        seed,
+                        config_hash,
+                        config_text,
+                        drones,
+                        steps,
+                        kappa_m,
                     },
-                    steps,
-                    kappa_m,
-                    collision_sum: 0.0,
-                    recent: VecDeque::with_capacity(RECENT_STATES + 1),
-                    pending_fields: VecDeque::new(),
-                    previous: None,
-                    frame_base: self.frames_written,
-                    transition_frames: 0,
-                    config_hash,
-                    smooth: Smoothness::default(),
-                });
+                    false,
+                )?;
                 Ok(None)
             }
             Item::State(h, data) => self.state(h, data),
             Item::Field(h, data) => self.field(h, data),
-            Item::End { episode, dropped } => {
-                self.end(episode, dropped)?;
+            Item::End {
+                episode,
+                ticks,
+                dropped,
+            } => {
+                if self
+                    .active
+                    .as_ref()
+                    .is_some_and(|a| a.summary.episode == episode)
+                {
+                    self.end(episode, ticks, dropped)?;
+                }
                 Ok(None)
             }
         }
     }
 
+    /// Opens an episode: the recording's metadata (once), its start event, its state.
+    fn begin(&mut self, b: Begin, joined: bool) -> Result<(), RecordError> {
+        if !self.wrote_metadata {
+            let mut meta = BTreeMap::new();
+            meta.insert("config_toml".into(), b.config_text.clone());
+            meta.insert("config_hash".into(), format!("{:016x}", b.config_hash));
+            meta.insert("genswarms_version".into(), env!("CARGO_PKG_VERSION").into());
+            meta.insert("git_revision".into(), env!("GENSWARMS_GIT_REV").into());
+            meta.insert("mcap_crate".into(), "0.26".into());
+            self.recorder.metadata("genswarms", meta)?;
+            self.wrote_metadata = true;
+        }
+        let event = serde_json::json!({
+            "episode": b.episode,
+            "event": "start",
+            "config_hash": format!("{:016x}", b.config_hash),
+            "seed": b.seed,
+            "drones": b.drones,
+            "steps": b.steps,
+            "joined": joined,
+        });
+        self.recorder.episode(self.frames_written, &event)?;
+        self.active = Some(Active {
+            summary: EpisodeSummary {
+                episode: b.episode,
+                ticks_expected: b.steps as u64 + 1,
+                joined,
+                ..EpisodeSummary::default()
+            },
+            kappa_m: b.kappa_m,
+            collision_sum: 0.0,
+            recent: VecDeque::with_capacity(RECENT_STATES + 1),
+            pending_fields: VecDeque::new(),
+            previous: None,
+            frame_base: self.frames_written,
+            transition_frames: 0,
+            config_hash: b.config_hash,
+            smooth: Smoothness::default(),
+        });
+        Ok(())
+    }
+
+    /// The episode a frame of episode `episode` with config hash `hash` belongs to: the open
+    /// one, or one opened from the frame (the open one, if another, ends with what it has).
+    /// `None`: not a frame of this show.
+    fn episode_for(&mut self, episode: u64, hash: u64) -> Result<bool, RecordError> {
+        if self
+            .active
+            .as_ref()
+            .is_some_and(|a| a.summary.episode == episode && a.config_hash == hash)
+        {
+            return Ok(true);
+        }
+        if hash != self.own.hash {
+            return Ok(false);
+        }
+        if let Some(a) = self.active.as_ref() {
+            let open = a.summary.episode;
+            self.end(open, open_ticks(a), 0)?;
+        }
+        log::info!("recording episode {episode} from its frames (joined after its start)");
+        let own = self.own.clone();
+        self.begin(
+            Begin {
+                episode,
+                seed: genswarms_common::episode::episode_seed(own.seed, episode),
+                config_hash: own.hash,
+                config_text: own.text,
+                drones: own.drones,
+                steps: own.steps,
+                kappa_m: own.kappa_m,
+            },
+            true,
+        )?;
+        Ok(true)
+    }
+
     fn state(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
+        if !self.episode_for(h.episode, h.config_hash)? {
+            return Ok(Some(data));
+        }
         let Some(ep) = self.active.as_mut() else {
             return Ok(Some(data));
         };
@@ -361,7 +497,7 @@ impl Worker {
         if h.tick == 0 {
             ep.summary.init_pct = Some(m.collision_pct);
         }
-        if h.tick == ep.steps {
+        if h.has(flags::FINAL) {
             ep.summary.fin_pct = Some(m.collision_pct);
         }
         if let Some(d) = m.min_distance_m {
@@ -397,7 +533,11 @@ impl Worker {
     }
 
     fn field(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
-        let Some(ep) = self.active.as_mut() else {
+        let Some(ep) = self
+            .active
+            .as_mut()
+            .filter(|a| a.summary.episode == h.episode && a.config_hash == h.config_hash)
+        else {
             return Ok(Some(data));
         };
         if ep.recent.iter().any(|r| r.seq == h.source_seq) {
@@ -436,10 +576,11 @@ impl Worker {
         }
     }
 
-    fn end(&mut self, episode: u64, dropped: u64) -> Result<(), RecordError> {
+    fn end(&mut self, episode: u64, ticks: u32, dropped: u64) -> Result<(), RecordError> {
         let Some(mut ep) = self.active.take() else {
             return Ok(());
         };
+        ep.summary.ticks_expected = u64::from(ticks);
         if ep.summary.episode != episode {
             log::warn!(
                 "end of episode {episode} while recording {}",

@@ -18,7 +18,7 @@ use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop}
 use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics};
 use iceoryx2::prelude::*;
 
-use crate::live::{Item, RunSummary, Worker};
+use crate::live::{Item, OwnConfig, RunSummary, Worker};
 use crate::record::Recorder;
 use crate::{Error, Result};
 
@@ -123,6 +123,8 @@ impl Intake {
 /// is finalised either way.
 pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Result<RunSummary> {
     let node = ipc.create_node(Role::Monitor.name())?;
+    // A monitor killed before this one leaves its ports behind.
+    let _ = node.try_cleanup_dead_nodes();
     let topics = Topics::new(ipc);
     let session = PeerSession::open(&node, ipc, Role::Monitor, config.clone())?;
     let buffer = config.ipc.subscriber_buffer as usize;
@@ -139,7 +141,14 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
             source,
         })?;
     }
-    let recorder = Recorder::create(&opts.mcap, opts.frame_period_ns)?;
+    // A realtime show's frames are one control period apart on its timeline, so Foxglove plays
+    // it at the pace it flew.
+    let frame_period_ns = if config.realtime.enabled {
+        config.realtime.period_ns()
+    } else {
+        opts.frame_period_ns
+    };
+    let recorder = Recorder::create(&opts.mcap, frame_period_ns)?;
     let frame_bytes = 4 * 6 * config.drones as usize;
     // Spare buffers kept for reuse: as many as a full channel of state frames, at most 4096.
     let spares = (CHANNEL_BYTES / frame_bytes.max(1)).clamp(16, 4096);
@@ -147,7 +156,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
     let queued = Arc::new(Queued::default());
     let (free_tx, free_rx) = channel::bounded::<Vec<f32>>(spares);
     let worker_queued = Arc::clone(&queued);
-    let worker = Worker::new(recorder, opts.mcap.clone());
+    let worker = Worker::new(recorder, opts.mcap.clone(), OwnConfig::of(config));
     let handle = std::thread::Builder::new()
         .name("monitor-worker".into())
         .spawn(
@@ -292,7 +301,7 @@ fn receive_loop(
                             kappa_m: config.metrics.kappa_m(),
                         });
                     }
-                    ControlEvent::End { episode } => {
+                    ControlEvent::End { episode, ticks } => {
                         // Everything of the episode was queued before its end was announced.
                         let drained = intake
                             .drain(states, FrameTopic::State)
@@ -304,7 +313,11 @@ fn receive_loop(
                         in_episode = false;
                         let dropped = intake.dropped - dropped_at_start;
                         // The end must reach the worker, whatever the frames' budget.
-                        let _ = intake.tx.send(Item::End { episode, dropped });
+                        let _ = intake.tx.send(Item::End {
+                            episode,
+                            ticks,
+                            dropped,
+                        });
                         // Every frame is copied out: the publishers may go.
                         session.drained();
                     }

@@ -12,6 +12,7 @@
 //! | `[orca]`       | [`orca`]       | ORCA-3D's parameters                                      |
 //! | `[metrics]`    | [`metrics`]    | the show scale and κ                                      |
 //! | `[ipc]`        | [`ipc`]        | deadlines, timeouts, queue depths                         |
+//! | `[realtime]`   | [`realtime`]   | a show on the wall clock: control rate, show time, hover  |
 //!
 //! [`ShowConfig::default`] is the `paper` profile of docs/method.md §5.6; [`ShowConfig::release`]
 //! is the `release` profile. [`ShowConfig::validate`] names the first bad key and value.
@@ -29,6 +30,7 @@ pub mod metrics;
 pub mod navigator;
 pub mod orca;
 pub mod overrides;
+pub mod realtime;
 pub mod sample;
 pub mod transition;
 
@@ -47,6 +49,7 @@ pub use ipc::IpcConfig;
 pub use metrics::MetricsConfig;
 pub use navigator::{Avoidance, NavigatorConfig};
 pub use orca::{NeighborIndexKind, OrcaConfig};
+pub use realtime::RealtimeConfig;
 pub use sample::{Grid, SampleConfig};
 pub use transition::TransitionConfig;
 
@@ -129,6 +132,9 @@ pub struct ShowConfig {
     pub metrics: MetricsConfig,
     /// Inter-process settings.
     pub ipc: IpcConfig,
+    /// Realtime show mode.
+    #[serde(skip_serializing_if = "RealtimeConfig::is_default")]
+    pub realtime: RealtimeConfig,
 }
 
 impl Default for ShowConfig {
@@ -148,6 +154,7 @@ impl Default for ShowConfig {
             orca: OrcaConfig::default(),
             metrics: MetricsConfig::default(),
             ipc: IpcConfig::default(),
+            realtime: RealtimeConfig::default(),
         }
     }
 }
@@ -290,6 +297,25 @@ impl ShowConfig {
         self.orca.validate()?;
         self.metrics.validate()?;
         self.ipc.validate()?;
+        self.realtime.validate()?;
+        if self.realtime.enabled {
+            if self.episodes > 1 && !self.transition.enabled {
+                return Err(bad(
+                    "episodes",
+                    self.episodes,
+                    "a realtime show of several episodes needs transition.enabled (--transition): \
+                     real drones cannot jump from one shape to the next random cloud",
+                ));
+            }
+            if self.field.objective() == Objective::Diffusion {
+                return Err(bad(
+                    "field.objective",
+                    "diffusion",
+                    "realtime flies a velocity field; the diffusion baseline's DDPM steps are \
+                     discrete (fly it in lockstep)",
+                ));
+            }
+        }
         Ok(())
     }
 }

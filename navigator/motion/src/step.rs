@@ -65,8 +65,14 @@ pub struct StepReport {
 pub struct Stepper {
     avoidance: Box<dyn Avoidance>,
     preferred: Vec<f32>,
+    /// The preferred velocities of the last step, which [`Stepper::limit_change`] holds the
+    /// next ones to.
+    last_preferred: Vec<f32>,
     velocity: Vec<f32>,
     timing: Timing,
+    /// The most a drone's commanded velocity may change in one step (realtime: the
+    /// acceleration limit × the period), ORCA's corrections included; `None` in lockstep.
+    velocity_change: Option<f32>,
 }
 
 impl std::fmt::Debug for Stepper {
@@ -90,9 +96,21 @@ impl Stepper {
         Self {
             avoidance: avoidance::from_config(config, timing.orca_dt, timing.flow_per_time),
             preferred: vec![0.0; 3 * m],
+            last_preferred: vec![0.0; 3 * m],
             velocity: vec![0.0; 3 * m],
             timing,
+            velocity_change: None,
         }
+    }
+
+    /// Holds every drone's commanded velocity (the avoidance stage's output) to within
+    /// `max_change` of its velocity at the last step: what a real drone can follow. ORCA's
+    /// reciprocal guarantee assumes a velocity is taken at once; with its time horizon well
+    /// above the time a limited correction takes (realtime: τ = 0.05 of flow time, 5 s at
+    /// the default pace, against 0.5 s to change by 2 m/s at 4 m/s²) it keeps the drones apart,
+    /// as the realtime measurements of `architecture.md` show.
+    pub fn limit_velocity_change(&mut self, max_change: Option<f32>) {
+        self.velocity_change = max_change;
     }
 
     /// How the stepper measures time.
@@ -115,6 +133,8 @@ impl Stepper {
         let m = swarm.len();
         self.preferred.clear();
         self.preferred.resize(3 * m, 0.0);
+        self.last_preferred.clear();
+        self.last_preferred.resize(3 * m, 0.0);
         self.velocity.resize(3 * m, 0.0);
         self.avoidance.begin_episode(swarm);
     }
@@ -144,6 +164,36 @@ impl Stepper {
         )
     }
 
+    /// Sets every preferred velocity to zero: a hover (realtime, when the field is stale).
+    pub fn intake_hover(&mut self, drones: usize) {
+        self.preferred.clear();
+        self.preferred.resize(3 * drones, 0.0);
+    }
+
+    /// Holds each drone's preferred velocity to within `max_change` (the units of the swarm's
+    /// velocities) of the one it had at the last step, moving it that far toward the one asked:
+    /// so a drone's preferred velocity starts, brakes and resumes at a bounded acceleration
+    /// (realtime's `max_accel` × the period). ORCA may still change the velocity faster to
+    /// keep the drones apart. Returns how many drones were held back.
+    pub fn limit_change(&mut self, max_change: f32) -> u32 {
+        let m = self.preferred.len() / 3;
+        self.last_preferred.resize(3 * m, 0.0);
+        let mut held = 0;
+        for i in 0..m {
+            let d = [0, 1, 2].map(|a| self.preferred[a * m + i] - self.last_preferred[a * m + i]);
+            let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if norm > max_change {
+                let f = max_change / norm;
+                for (a, c) in d.iter().enumerate() {
+                    self.preferred[a * m + i] = self.last_preferred[a * m + i] + c * f;
+                }
+                held += 1;
+            }
+        }
+        self.last_preferred.copy_from_slice(&self.preferred);
+        held
+    }
+
     /// The preferred velocities the next [`advance`](Self::advance) uses (finite after an
     /// [`intake`](Self::intake)), for a caller that shapes them (realtime's acceleration limit
     /// and hover).
@@ -155,6 +205,13 @@ impl Stepper {
     /// The avoidance stage on the preferred velocities, then Euler; returns when each ended
     /// (monotonic ns).
     pub fn advance(&mut self, swarm: &mut Swarm) -> (u64, u64) {
+        self.advance_by(swarm, self.timing.dt)
+    }
+
+    /// [`advance`](Self::advance) with an Euler step of `dt` (the timing's unit) instead of the
+    /// timing's own: a realtime tick that follows a skipped deadline moves the drones by the
+    /// time that really passed.
+    pub fn advance_by(&mut self, swarm: &mut Swarm, dt: f32) -> (u64, u64) {
         let m = swarm.len();
         self.velocity.resize(3 * m, 0.0);
         self.avoidance.step(
@@ -162,11 +219,78 @@ impl Stepper {
             Planes::new(&self.preferred, m).expect("3·M preferred buffer"),
             PlanesMut::new(&mut self.velocity, m).expect("3·M velocity buffer"),
         );
+        if let Some(limit) = self.velocity_change {
+            hold_change(
+                PlanesMut::new(&mut self.velocity, m).expect("3·M velocity buffer"),
+                swarm.velocities(),
+                limit,
+            );
+        }
         let avoided_at = clock::monotonic_ns();
         swarm.integrate(
-            self.timing.dt,
+            dt,
             Planes::new(&self.velocity, m).expect("3·M velocity buffer"),
         );
         (avoided_at, clock::monotonic_ns())
+    }
+}
+
+/// Moves each drone of `wanted` to within `limit` of `from` along its change; returns how many
+/// were held back.
+fn hold_change(wanted: PlanesMut<'_>, from: Planes<'_>, limit: f32) -> u32 {
+    let mut held = 0;
+    for i in 0..from.len() {
+        let d = [
+            wanted.x[i] - from.x[i],
+            wanted.y[i] - from.y[i],
+            wanted.z[i] - from.z[i],
+        ];
+        let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if norm > limit {
+            let f = limit / norm;
+            wanted.x[i] = from.x[i] + d[0] * f;
+            wanted.y[i] = from.y[i] + d[1] * f;
+            wanted.z[i] = from.z[i] + d[2] * f;
+            held += 1;
+        }
+    }
+    held
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hover from 3 m/s at 1 m/s per step brakes over three steps, along the velocity, and a
+    /// target within reach is taken as it is.
+    #[test]
+    fn the_preferred_velocity_changes_by_at_most_the_limit_per_step() {
+        let config = ShowConfig {
+            drones: 1,
+            navigator: genswarms_common::config::NavigatorConfig {
+                avoidance: genswarms_common::config::Avoidance::None,
+                threads: 1,
+            },
+            ..ShowConfig::default()
+        };
+        let mut s = Stepper::with_timing(&config, Timing::realtime(0.02, 100.0));
+        s.begin_episode(&Swarm::new(&[0.0; 3]));
+        s.intake(Planes::new(&[3.0, 0.0, 0.0], 1).unwrap());
+        assert_eq!(s.limit_change(1.0), 1);
+        assert_eq!(s.preferred_mut().x[0], 1.0);
+        let mut seen = Vec::new();
+        for _ in 0..4 {
+            s.intake(Planes::new(&[3.0, 0.0, 0.0], 1).unwrap());
+            s.limit_change(1.0);
+            seen.push(s.preferred_mut().x[0]);
+        }
+        assert_eq!(seen, [2.0, 3.0, 3.0, 3.0]);
+        let mut braking = Vec::new();
+        for _ in 0..4 {
+            s.intake_hover(1);
+            s.limit_change(1.0);
+            braking.push(s.preferred_mut().x[0]);
+        }
+        assert_eq!(braking, [2.0, 1.0, 0.0, 0.0]);
     }
 }

@@ -21,7 +21,7 @@ use genswarms_common::assign::{AssignError, optimal_assignment_within};
 use genswarms_common::config::{Assignment, Avoidance, ShowConfig};
 use genswarms_common::planes::{Planes, to_planes};
 
-use crate::step::Stepper;
+use crate::step::{Stepper, Timing};
 use crate::swarm::Swarm;
 
 /// The longest the optimal pairing of a transition may take before the drones fly by index.
@@ -71,8 +71,12 @@ pub fn pair_goal(from: &[f32], goal: Vec<f32>, how: Assignment) -> Result<Vec<f3
 pub struct Transition {
     goal: Vec<f32>,
     preferred: Vec<f32>,
-    /// Largest preferred speed (m per unit flow time).
+    /// Largest preferred speed (m per unit of the swarm's velocity time: flow time in lockstep,
+    /// a second in realtime).
     max_speed: f32,
+    /// Flow time per unit of the swarm's velocity time (1 in lockstep, 1/formation_s in
+    /// realtime): unit gain is per unit of flow time.
+    flow_per_time: f32,
     /// Whether the avoidance stage is ORCA (unit gain) or none (constant speed).
     through_orca: bool,
     dt: f32,
@@ -115,19 +119,37 @@ fn frobenius(a: &[f32], b: &[f32]) -> f32 {
 }
 
 impl Transition {
-    /// A transition of `config` to `goal` (3·M show-frame planes, metres).
+    /// A lockstep transition of `config` to `goal` (3·M show-frame planes, metres).
     pub fn new(config: &ShowConfig, goal: Vec<f32>) -> Self {
+        Self::with_timing(config, goal, Timing::lockstep(config), 1.0)
+    }
+
+    /// A transition of `config` to `goal` stepped by `timing`, each of its steps worth
+    /// `steps_per_step` of the config's (lockstep) steps: its step cap and patience count
+    /// lockstep steps, so they keep their meaning in flow time at a finer step (realtime).
+    pub fn with_timing(
+        config: &ShowConfig,
+        goal: Vec<f32>,
+        timing: Timing,
+        steps_per_step: f64,
+    ) -> Self {
         let scale = config.metrics.scale_m;
+        let scaled = |n: u32| {
+            (f64::from(n) * steps_per_step)
+                .round()
+                .min(f64::from(u32::MAX)) as u32
+        };
         Self {
             preferred: vec![0.0; goal.len()],
             goal,
-            max_speed: config.orca.max_speed * scale,
+            max_speed: config.orca.max_speed * scale * timing.flow_per_time,
+            flow_per_time: timing.flow_per_time,
             through_orca: config.navigator.avoidance == Avoidance::Orca,
-            dt: config.dt(),
+            dt: timing.dt,
             scale_m: scale,
             tolerance_m: config.transition.tolerance * scale,
-            max_steps: config.transition.max_steps,
-            patience: config.transition.patience,
+            max_steps: scaled(config.transition.max_steps).max(1),
+            patience: scaled(config.transition.patience),
             steps: 0,
             best_m: f32::INFINITY,
             best_step: 0,
@@ -158,6 +180,19 @@ impl Transition {
     /// Flies one step. Call only while not [`Self::done`].
     pub fn step(&mut self, stepper: &mut Stepper, swarm: &mut Swarm) {
         let m = swarm.len();
+        self.want(swarm);
+        stepper.step(
+            swarm,
+            Planes::new(&self.preferred, m).expect("3·M preferred planes"),
+        );
+        self.steps += 1;
+    }
+
+    /// The preferred velocity of every drone for the next step (3·M planes), for a caller
+    /// that shapes it before stepping (realtime); [`counted`](Self::counted) then counts the
+    /// step.
+    pub fn want(&mut self, swarm: &Swarm) -> &[f32] {
+        let m = swarm.len();
         let pos = &swarm.frame()[..3 * m];
         for i in 0..m {
             let gap = [
@@ -167,7 +202,7 @@ impl Transition {
             ];
             // Without avoidance: the whole gap in one step, unless that is over the limit.
             let wanted = if self.through_orca {
-                gap
+                gap.map(|c| c * self.flow_per_time)
             } else {
                 gap.map(|c| c / self.dt)
             };
@@ -175,10 +210,11 @@ impl Transition {
                 self.preferred[axis * m + i] = v;
             }
         }
-        stepper.step(
-            swarm,
-            Planes::new(&self.preferred, m).expect("3·M preferred planes"),
-        );
+        &self.preferred
+    }
+
+    /// Counts a step the caller flew with [`want`](Self::want)'s velocities.
+    pub fn counted(&mut self) {
         self.steps += 1;
     }
 

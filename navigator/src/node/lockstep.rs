@@ -1,115 +1,43 @@
-//! The navigator node: it drives the run. It waits for its peers, then for every episode
-//! announces the config, publishes state k, waits (on a WaitSet, with a deadline) for field k,
-//! steps, and publishes state k + 1, until state K; then it ends the episode, and finally the
-//! run. In transition mode it flies the swarm to each later episode's X_T first and holds each
-//! episode's final frame after it.
+//! The lockstep loop: for every episode it announces the config, publishes state k, waits (on a
+//! WaitSet, with a deadline) for the field computed from it, steps, and publishes state k + 1,
+//! until state K; then it ends the episode. In transition mode it flies the swarm to each later
+//! episode's X_T first and holds each episode's final frame after it.
 
 use std::time::{Duration, Instant};
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::episode::{episode_seed, initial_positions};
-use genswarms_common::ipc::{IpcSettings, POLL_QUIET_LISTENER, stop_requested};
+use genswarms_common::ipc::{POLL_QUIET_LISTENER, stop_requested};
 use genswarms_common::liveness::LOOK_AFTER;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, Stage, flags};
 use genswarms_common::planes::Planes;
 use genswarms_common::session::{NavigatorSession, SessionError};
-use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, drain_peer_events};
+use genswarms_common::topic::{FrameSubscriber, drain_peer_events};
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
 
+use super::{Link, NavReport, TransitionReport, median_us};
 use crate::{Error, Result};
 use genswarms_motion::step::Stepper;
 use genswarms_motion::swarm::Swarm;
 use genswarms_motion::transition::{self, Transition, TransitionEnd};
 
-/// What the navigator did, for the launcher's summary.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct NavReport {
-    /// Episodes completed.
-    pub episodes: u64,
-    /// State frames published (K + 1 per episode).
-    pub ticks: u64,
-    /// Field deadlines missed (the navigator held position meanwhile).
-    pub held: u64,
-    /// Drones quarantined over the run (non-finite field values).
-    pub quarantined: u64,
-    /// Avoidance stage used.
-    pub avoidance: String,
-    /// Degenerate-input guards the avoidance stage applied (ORCA: zero normals, clamped
-    /// discriminants, non-finite preferred velocities).
-    pub avoidance_guards: u64,
-    /// Wall time of the episodes, start to end (s).
-    pub wall_s: f64,
-    /// Median time from publishing a state to receiving its field (µs): generator + IPC.
-    pub median_field_wait_us: f64,
-    /// Median time of avoidance + integration per tick (µs).
-    pub median_step_us: f64,
-    /// The longest wait for an episode's first field (ms): the generator's per-episode setup
-    /// (a target assignment, a latent draw) plus one field and the IPC.
-    pub max_setup_ms: f64,
-    /// Whether the run was stopped by a signal before it completed.
-    pub interrupted: bool,
-    /// Hold frames published (transition mode's copies of each episode's final frame), which
-    /// `ticks` does not count.
-    pub hold_frames: u64,
-    /// Transition mode's flights (docs/method.md §5.5), one per episode after the first.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub transitions: Vec<TransitionReport>,
-}
-
-/// One transition flight, for the launcher's summary. It published `steps − 1` frames (its
-/// last state is the episode's tick 0), which [`NavReport::ticks`] does not count.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct TransitionReport {
-    /// The episode it led into.
-    pub episode: u64,
-    /// How it ended.
-    #[serde(flatten)]
-    pub end: TransitionEnd,
-    /// Wall time of the flight, publication included (ms).
-    pub wall_ms: f64,
-}
-
-enum Wait {
+pub(super) enum Wait {
     Field,
     Interrupted,
 }
 
-/// The median of nanosecond durations, in µs.
-fn median_us(v: &[u64]) -> f64 {
-    let mut us: Vec<f64> = v.iter().map(|&ns| ns as f64 / 1e3).collect();
-    genswarms_common::stats::median(&mut us)
-}
-
-/// Runs all episodes of `config`.
-pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
-    let node = ipc.create_node(Role::Navigator.name())?;
-    let topics = Topics::new(ipc);
-    let mut required = vec![Role::Generator];
-    if config.ipc.require_monitor {
-        required.push(Role::Monitor);
-    }
-    let session = NavigatorSession::open(&node, ipc, required)?;
-    let mut states = topics
-        .open_frames(&node, FrameTopic::State, &config.ipc)?
-        .publisher(config.drones as usize)?;
-    let fields = topics
-        .open_frames(&node, FrameTopic::Field, &config.ipc)?
-        .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
-
+/// Flies every episode of `link.config` in lockstep.
+pub(super) fn run(link: &mut Link<'_>) -> Result<NavReport> {
+    let config = link.config;
+    let node = &link.node;
+    let session = &link.session;
+    let fields = &link.fields;
+    let states = &mut link.states;
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
     let mut report = NavReport::default();
     let mut stepper = Stepper::new(config);
     report.avoidance = stepper.avoidance_name().to_string();
-    match session.wait_for_peers(startup) {
-        Err(SessionError::Interrupted) => {
-            report.interrupted = true;
-            let _ = session.shutdown();
-            return Ok(report);
-        }
-        other => other?,
-    }
-
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| CommonError::ipc("create waitset", e))?;
@@ -141,10 +69,10 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             Some(from) if config.transition.enabled => {
                 let flown = Instant::now();
                 let Some((swarm, end)) = fly_transition(
-                    &node,
+                    node,
                     config,
                     &mut stepper,
-                    &mut states,
+                    states,
                     (episode, hash),
                     &from,
                     transition::pair_goal(&from, start, config.transition.assignment).map_err(
@@ -195,13 +123,16 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         for k in 0..=config.steps {
             header.tick = k;
             header.t_flow = config.t_flow(k);
+            if k == config.steps {
+                header.flags |= flags::FINAL;
+            }
             header.stamp(Stage::StatePublished);
             let published_seq = states.publish(header, swarm.frame())?;
             report.ticks += 1;
             if k == config.steps {
                 last_state = Some(swarm.frame()[..3 * swarm.len()].to_vec());
                 if config.transition.enabled {
-                    let held = publish_hold(&node, config, &mut states, header, &swarm)?;
+                    let held = publish_hold(node, config, states, header, &swarm)?;
                     report.hold_frames += held as u64;
                     if held < config.transition.hold {
                         report.interrupted = true;
@@ -225,8 +156,8 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             };
             match wait_for_field(
                 &waitset,
-                &fields,
-                &session,
+                fields,
+                session,
                 config,
                 (episode, k, published_seq, hash),
                 deadline,
@@ -235,7 +166,10 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
                     let received = clock::monotonic_ns();
                     let step = stepper.step(&mut swarm, field);
                     next.stamps = field_header.stamps;
+                    next.stamps[Stage::SourcePublished as usize] =
+                        field_header.stamp_of(Stage::StatePublished);
                     next.source_seq = field_header.source_seq;
+                    next.source_tick = field_header.tick;
                     next.stamps[Stage::FieldReceived as usize] = received;
                     next.stamps[Stage::IntakeDone as usize] = step.intake_at;
                     next.stamps[Stage::AvoidanceDone as usize] = step.avoided_at;
@@ -264,7 +198,12 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
             report.quarantined += next.quarantined as u64;
             header = next;
         }
-        match session.end_episode(episode, Duration::from_millis(config.ipc.peer_timeout_ms)) {
+        let ticks = config.steps + 1;
+        match session.end_episode(
+            episode,
+            ticks,
+            Duration::from_millis(config.ipc.peer_timeout_ms),
+        ) {
             Err(SessionError::Interrupted) => {
                 report.interrupted = true;
                 break 'episodes;
@@ -384,7 +323,7 @@ fn publish_hold(
 /// `ipc.peer_timeout_ms` has passed in total since the wait began or since the generator last
 /// said it was working ([`PeerEvent::Working`], during its setup at tick 0).
 #[allow(clippy::too_many_arguments)] // one call site; a struct would only rename the arguments
-fn wait_for_field(
+pub(super) fn wait_for_field(
     waitset: &WaitSet<ipc::Service>,
     fields: &FrameSubscriber,
     session: &NavigatorSession,

@@ -1,45 +1,12 @@
-//! The launcher behind `generator show`: it resolves one config, writes it to the output
-//! folder, and runs the monitor, the navigator and a generator node as three child processes
-//! with that config and a fresh run id. It waits for them, kills them all on Ctrl-C or when one
-//! fails, and sums up the show from their summary files.
+//! The summary of a show: what the navigator and the monitor say in their summary files,
+//! checked against each other and the config, and its one-screen text.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
 use genswarms_common::config::ShowConfig;
 use serde::Serialize;
 
-/// Where a show's outputs go.
-#[derive(Debug, Clone)]
-pub struct ShowPaths {
-    /// The output folder.
-    pub dir: PathBuf,
-    /// The resolved config every process reads.
-    pub config: PathBuf,
-    /// The recording.
-    pub mcap: PathBuf,
-    /// The monitor's summary.
-    pub monitor_summary: PathBuf,
-    /// The navigator's summary.
-    pub navigator_summary: PathBuf,
-}
-
-impl ShowPaths {
-    /// The standard layout under `dir`.
-    pub fn new(dir: &Path) -> Self {
-        Self {
-            dir: dir.to_path_buf(),
-            config: dir.join("show.toml"),
-            mcap: dir.join("show.mcap"),
-            monitor_summary: dir.join("monitor.json"),
-            navigator_summary: dir.join("navigator.json"),
-        }
-    }
-}
+use super::{ShowPaths, Supervision};
 
 /// One child's outcome.
 #[derive(Debug, Clone, Serialize)]
@@ -100,6 +67,9 @@ pub struct ShowSummary {
     /// navigator and recorded by the monitor (not in `ticks`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub held_frames: Option<HeldFrames>,
+    /// The realtime loop's figures (realtime shows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<RealtimeSummary>,
     /// The child processes.
     pub children: Vec<ChildOutcome>,
     /// The recording.
@@ -156,191 +126,47 @@ pub struct TransitionOutcome {
     pub min_distance_m: Option<f32>,
 }
 
-struct Running {
-    role: &'static str,
-    child: Child,
-    status: Option<ExitStatus>,
+/// p50, p99 and max of a realtime figure.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Spread {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
 }
 
-fn sibling_binary(name: &str) -> anyhow::Result<PathBuf> {
-    let me = std::env::current_exe().context("locating the generator binary")?;
-    let dir = me.parent().context("the generator binary has no folder")?;
-    // Test binaries live in target/<profile>/deps; the process binaries one level up.
-    for candidate in [dir.join(name), dir.join("..").join(name)] {
-        if candidate.is_file() {
-            return Ok(candidate);
-        }
-    }
-    bail!(
-        "cannot find the `{name}` binary next to {}: build the workspace (cargo build --release --bins)",
-        me.display()
-    )
-}
-
-/// Runs one of the monitor's offline commands (`monitor report`, `join`, `frames`: the
-/// recording format is the monitor's, so the generator reads recordings only through it) and
-/// returns its standard output; a failure carries the command and the tail of its stderr.
-pub fn monitor_tool<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> anyhow::Result<String> {
-    let bin = sibling_binary("monitor")?;
-    let out = Command::new(&bin)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .with_context(|| format!("starting {}", bin.display()))?;
-    if !out.status.success() {
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        let tail: Vec<&str> = stderr.lines().rev().take(8).collect();
-        let shown: Vec<String> = args
-            .iter()
-            .map(|a| a.as_ref().to_string_lossy().into_owned())
-            .collect();
-        bail!(
-            "`monitor {}` exited with {}: {}",
-            shown.join(" "),
-            out.status,
-            tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
-        );
-    }
-    String::from_utf8(out.stdout).context("monitor printed non-UTF-8 output")
-}
-
-fn signal(child: &Child, sig: i32) {
-    // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
-    unsafe {
-        libc::kill(child.id() as i32, sig);
-    }
-}
-
-/// Runs a show: spawns the three processes and waits for them.
-pub fn run_show(
-    config: &ShowConfig,
-    dir: &Path,
-    ipc_root: Option<&Path>,
-    quiet_children: bool,
-) -> anyhow::Result<ShowSummary> {
-    let paths = ShowPaths::new(dir);
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    for stale in [
-        &paths.mcap,
-        &paths.monitor_summary,
-        &paths.navigator_summary,
-    ] {
-        let _ = std::fs::remove_file(stale);
-    }
-    config.save(&paths.config)?;
-    let run_id = format!(
-        "show-{}-{}",
-        std::process::id(),
-        genswarms_common::clock::monotonic_ns() % 1_000_000
-    );
-    let common = |cmd: &mut Command| {
-        cmd.arg("--config")
-            .arg(&paths.config)
-            .arg("--run-id")
-            .arg(&run_id);
-        if let Some(root) = ipc_root {
-            cmd.arg("--ipc-root").arg(root);
-        }
-        if quiet_children {
-            cmd.stdout(Stdio::null());
-        }
-    };
-
-    let interrupted = Arc::new(AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&interrupted))
-        .context("installing the SIGINT handler")?;
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&interrupted))
-        .context("installing the SIGTERM handler")?;
-
-    let started = Instant::now();
-    let mut children: Vec<Running> = Vec::new();
-    let spawn = |role: &'static str, mut cmd: Command| -> anyhow::Result<Running> {
-        let child = cmd
-            .spawn()
-            .with_context(|| format!("starting the {role} ({cmd:?})"))?;
-        Ok(Running {
-            role,
-            child,
-            status: None,
-        })
-    };
-    let mut monitor = Command::new(sibling_binary("monitor")?);
-    common(&mut monitor);
-    monitor
-        .arg("--out")
-        .arg(&paths.mcap)
-        .arg("--summary")
-        .arg(&paths.monitor_summary);
-    let mut generator = Command::new(std::env::current_exe()?);
-    generator.arg("node");
-    common(&mut generator);
-    let mut navigator = Command::new(sibling_binary("navigator")?);
-    common(&mut navigator);
-    navigator.arg("--summary").arg(&paths.navigator_summary);
-
-    let launch = || -> anyhow::Result<Vec<Running>> {
-        let mut v = Vec::new();
-        if config.ipc.require_monitor {
-            v.push(spawn("monitor", monitor)?);
-        }
-        v.push(spawn("generator", generator)?);
-        v.push(spawn("navigator", navigator)?);
-        Ok(v)
-    };
-    match launch() {
-        Ok(v) => children = v,
-        Err(e) => {
-            for c in &mut children {
-                let _ = c.child.kill();
-            }
-            return Err(e);
-        }
-    }
-
-    // Wait; on a failure or a signal, stop the others (SIGTERM, then SIGKILL after a grace).
-    let mut stopping: Option<Instant> = None;
-    let grace = Duration::from_secs(5);
-    loop {
-        for c in children.iter_mut().filter(|c| c.status.is_none()) {
-            if let Some(s) = c.child.try_wait()? {
-                c.status = Some(s);
-                if !s.success() && stopping.is_none() {
-                    log::error!("the {} failed ({s}); stopping the show", c.role);
-                    stopping = Some(Instant::now());
-                }
-            }
-        }
-        if children.iter().all(|c| c.status.is_some()) {
-            break;
-        }
-        if interrupted.load(Ordering::Relaxed) && stopping.is_none() {
-            log::warn!("interrupted: stopping the show");
-            stopping = Some(Instant::now());
-        }
-        if let Some(since) = stopping {
-            for c in children.iter().filter(|c| c.status.is_none()) {
-                signal(
-                    &c.child,
-                    if since.elapsed() < grace {
-                        libc::SIGTERM
-                    } else {
-                        libc::SIGKILL
-                    },
-                );
-            }
-        }
-        // Reaping children: a short sleep is the portable way without a SIGCHLD handler; it
-        // does not touch the show's lockstep loop, which runs in the children.
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let wall_s = started.elapsed().as_secs_f64();
-    summarise(
-        config,
-        &paths,
-        &children,
-        wall_s,
-        interrupted.load(Ordering::Relaxed),
-    )
+/// A realtime show's control loop, from the navigator's summary and the launcher's
+/// supervision.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RealtimeSummary {
+    /// The control rate (Hz).
+    pub control_hz: f64,
+    /// Control ticks run.
+    pub control_ticks: u64,
+    /// Deadlines missed (ticks skipped after an overrun).
+    pub missed_deadlines: u64,
+    /// Fields taken into use.
+    pub field_updates: u64,
+    /// Field updates per second of show.
+    pub field_hz: f64,
+    /// Age of the field each tick applied (ms).
+    pub field_age_ms: Spread,
+    /// |actual − nominal period| (µs).
+    pub period_jitter_us: Spread,
+    /// How late the loop woke (µs).
+    pub wake_lateness_us: Spread,
+    /// Ticks without a fresh field.
+    pub hover_ticks: u64,
+    /// Times the generator was started again after it died.
+    pub generator_restarts: u32,
+    /// Whether the monitor died during the show, so its recording stops early.
+    pub recording_partial: bool,
+    /// Seconds of show, first state to last.
+    pub show_s: f64,
+    /// What the scheduling settings could not do.
+    pub scheduling_warnings: Vec<String>,
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
@@ -348,10 +174,12 @@ fn read_json(path: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&text).ok()
 }
 
-fn summarise(
+/// Sums a show up from the processes' summary files and the supervision.
+pub(super) fn summarise(
     config: &ShowConfig,
     paths: &ShowPaths,
-    children: &[Running],
+    children: &[ChildOutcome],
+    seen: &Supervision,
     wall_s: f64,
     interrupted: bool,
 ) -> anyhow::Result<ShowSummary> {
@@ -361,14 +189,25 @@ fn summarise(
     if interrupted {
         failed.push("the show was interrupted".to_string());
     }
+    let realtime = realtime_summary(config, &nav, seen);
     for c in children {
-        if !c.status.is_some_and(|s| s.success()) {
+        // In realtime a dead generator was started again, and a dead monitor is a partial
+        // recording, said below.
+        let tolerated = realtime.is_some() && c.role != "navigator";
+        if c.code != Some(0) && !tolerated {
             failed.push(format!(
                 "the {} exited with {}",
                 c.role,
-                c.status.map_or("no status".into(), |s| s.to_string())
+                c.code
+                    .map_or("a signal".to_string(), |code| format!("exit code {code}"))
             ));
         }
+    }
+    if let Some(why) = &seen.monitor_lost {
+        failed.push(format!(
+            "the monitor exited during the show ({why}): the recording is partial, readable up \
+             to its last chunk"
+        ));
     }
     let u = |v: &Option<serde_json::Value>, k: &str| {
         v.as_ref().and_then(|v| v[k].as_u64()).unwrap_or(0)
@@ -378,7 +217,13 @@ fn summarise(
     };
     let episodes = u(&nav, "episodes");
     let ticks = u(&nav, "ticks");
-    let expected = config.episodes as u64 * (config.steps as u64 + 1);
+    // Lockstep: K + 1 frames an episode. Realtime: as many as the navigator published (hovers
+    // lengthen an episode), and every one of them recorded.
+    let expected = if realtime.is_some() {
+        ticks
+    } else {
+        config.episodes as u64 * (config.steps as u64 + 1)
+    };
     if ticks != expected && failed.is_empty() {
         failed.push(format!(
             "the navigator published {ticks} of {expected} frames"
@@ -393,7 +238,7 @@ fn summarise(
         .filter_map(|e| e["ticks_recorded"].as_u64())
         .sum();
     let dropped = u(&mon, "dropped_frames");
-    if config.ipc.require_monitor && recorded != expected {
+    if config.ipc.require_monitor && recorded != expected && seen.monitor_lost.is_none() {
         failed.push(format!(
             "the monitor recorded {recorded} of {expected} frames ({dropped} dropped)"
         ));
@@ -502,15 +347,51 @@ fn summarise(
         per_episode,
         transitions,
         held_frames,
-        children: children
-            .iter()
-            .map(|c| ChildOutcome {
-                role: c.role,
-                code: c.status.and_then(|s| s.code()),
-            })
-            .collect(),
+        realtime,
+        children: children.to_vec(),
         mcap: paths.mcap.clone(),
         config: paths.config.clone(),
+    })
+}
+
+/// The realtime figures, for a realtime show.
+fn realtime_summary(
+    config: &ShowConfig,
+    nav: &Option<serde_json::Value>,
+    seen: &Supervision,
+) -> Option<RealtimeSummary> {
+    if !config.realtime.enabled {
+        return None;
+    }
+    let r = nav.as_ref().map(|n| &n["realtime"]);
+    let f = |k: &str| r.and_then(|r| r[k].as_f64()).unwrap_or(0.0);
+    let u = |k: &str| r.and_then(|r| r[k].as_u64()).unwrap_or(0);
+    let spread = |k: &str| Spread {
+        p50: r.and_then(|r| r[k]["p50"].as_f64()).unwrap_or(0.0),
+        p99: r.and_then(|r| r[k]["p99"].as_f64()).unwrap_or(0.0),
+        max: r.and_then(|r| r[k]["max"].as_f64()).unwrap_or(0.0),
+    };
+    Some(RealtimeSummary {
+        control_hz: f64::from(config.realtime.control_hz),
+        control_ticks: u("control_ticks"),
+        missed_deadlines: u("missed_deadlines"),
+        field_updates: u("field_updates"),
+        field_hz: f("field_hz"),
+        field_age_ms: spread("field_age_ms"),
+        period_jitter_us: spread("period_jitter_us"),
+        wake_lateness_us: spread("wake_lateness_us"),
+        hover_ticks: u("hover_ticks"),
+        generator_restarts: seen.generator_restarts,
+        recording_partial: seen.monitor_lost.is_some(),
+        show_s: f("show_s"),
+        scheduling_warnings: r
+            .and_then(|r| r["scheduling"]["warnings"].as_array())
+            .map(|w| {
+                w.iter()
+                    .filter_map(|s| s.as_str().map(String::from))
+                    .collect()
+            })
+            .unwrap_or_default(),
     })
 }
 
@@ -638,6 +519,38 @@ pub fn render(s: &ShowSummary) -> String {
             "  held        {} copies of the episodes' final frames ({} recorded)\n",
             h.published, h.recorded
         ));
+    }
+    if let Some(r) = &s.realtime {
+        out.push_str(&format!(
+            "  realtime    {:.1} s at {} Hz: {} ticks, {} missed deadlines, {} hover ticks, {} field \
+             updates ({:.1} Hz)\n",
+            r.show_s,
+            r.control_hz,
+            r.control_ticks,
+            r.missed_deadlines,
+            r.hover_ticks,
+            r.field_updates,
+            r.field_hz
+        ));
+        out.push_str(&format!(
+            "  field age   p50 {:.1} ms  p99 {:.1} ms  max {:.1} ms;  wake-up late p50 {:.0} µs  p99 \
+             {:.0} µs  max {:.0} µs\n",
+            r.field_age_ms.p50,
+            r.field_age_ms.p99,
+            r.field_age_ms.max,
+            r.wake_lateness_us.p50,
+            r.wake_lateness_us.p99,
+            r.wake_lateness_us.max
+        ));
+        if r.generator_restarts > 0 {
+            out.push_str(&format!(
+                "  restarts    the generator was started again {} time(s)\n",
+                r.generator_restarts
+            ));
+        }
+        for w in &r.scheduling_warnings {
+            out.push_str(&format!("  scheduling  {w}\n"));
+        }
     }
     if s.late_fields > 0 {
         out.push_str(&format!(
