@@ -221,7 +221,11 @@ impl NetworkField {
             }
         };
         Ok(Self {
-            kernel: FieldKernel::new(&model.velocity),
+            kernel: FieldKernel::new(&model.velocity).map(|k| {
+                k.with_threads(genswarms_common::threads::resolve(
+                    config.generator.threads as usize,
+                ))
+            }),
             config: model_config,
             model,
             category: categories[0],

@@ -466,6 +466,8 @@ impl Worker {
         m.quarantined = h.quarantined;
         m.dropped_frames = ep.summary.dropped_frames;
         m.latency_us = latency(&h);
+        m.hover = h.has(flags::HOVER);
+        m.final_frame = h.has(flags::FINAL);
         let kappa = ep.kappa_m;
         let nn = &self.nn_out;
         if h.has(flags::TRANSITION) || h.has(flags::FINAL_HOLD) {

@@ -303,6 +303,12 @@ pub struct RecordedFrame {
     pub positions: Vec<[f32; 3]>,
     /// The live monitor's mean and largest speed of the frame (m per tick).
     pub speeds: (f64, f64),
+    /// Drones closer than κ to their nearest neighbour, as the live monitor counted them.
+    pub collisions: u64,
+    /// Whether the frame was flown without a fresh field (realtime's hover).
+    pub hover: bool,
+    /// The message's log time (ns on the show's timeline) and publish time (ns, wall clock).
+    pub times: (u64, u64),
 }
 
 /// Reads every `/swarm/points` message of a recording (with the `mcap` crate), in order.
@@ -312,11 +318,13 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
     let mut clouds = Vec::new();
     let mut ticks = Vec::new();
+    let mut times = Vec::new();
     for msg in mcap::MessageStream::new(&bytes).expect("a valid MCAP") {
         let msg = msg.expect("a valid message");
         let doc: serde_json::Value = serde_json::from_slice(&msg.data).expect("JSON message");
         match msg.channel.topic.as_str() {
             "/swarm/points" => {
+                times.push((msg.log_time, msg.publish_time));
                 let stride = doc["point_stride"].as_u64().expect("stride") as usize;
                 let data = base64::engine::general_purpose::STANDARD
                     .decode(doc["data"].as_str().expect("data"))
@@ -337,6 +345,8 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
                     doc["mean_speed_m_per_tick"].as_f64().expect("mean speed"),
                     doc["max_speed_m_per_tick"].as_f64().expect("max speed"),
                 ),
+                doc["collisions"].as_u64().expect("collisions"),
+                doc["hover"].as_bool().expect("hover"),
             )),
             _ => {}
         }
@@ -349,17 +359,43 @@ pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
     clouds
         .into_iter()
         .zip(ticks)
+        .zip(times)
         .map(
-            |(positions, (episode, tick, transition, hold, speeds))| RecordedFrame {
-                episode,
-                tick,
-                transition,
-                hold,
-                positions,
-                speeds,
+            |((positions, (episode, tick, transition, hold, speeds, collisions, hover)), times)| {
+                RecordedFrame {
+                    episode,
+                    tick,
+                    transition,
+                    hold,
+                    positions,
+                    speeds,
+                    collisions,
+                    hover,
+                    times,
+                }
             },
         )
         .collect()
+}
+
+/// The child of `parent` whose command line has `arg` (from `/proc`): how a test finds the
+/// generator (`node`) or the monitor (`--out`) that `generator show` started.
+pub fn child_with_arg(parent: i32, arg: &str) -> Option<i32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+        // pid (comm) state ppid …: the command name may hold spaces, so split after it.
+        let ppid: i32 = stat
+            .rsplit_once(')')?
+            .1
+            .split_whitespace()
+            .nth(1)?
+            .parse()
+            .ok()?;
+        let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+        let has_arg = cmdline.split(|&b| b == 0).any(|a| a == arg.as_bytes());
+        (ppid == parent && has_arg).then_some(pid)
+    })
 }
 
 /// Runs the independent Python checker `tests/python/{script}` with `args` and returns the JSON

@@ -2,7 +2,9 @@
 
 use std::time::{Duration, Instant};
 
-use genswarms_tests::{Proc, TestRun, interrupt_show, python_check, run, wait_until};
+use genswarms_tests::{
+    Proc, TestRun, child_with_arg, interrupt_show, python_check, run, wait_until,
+};
 
 const LONG: Duration = Duration::from_secs(60);
 
@@ -212,25 +214,6 @@ fn a_killed_generator_makes_the_navigator_fail_at_once_with_a_clear_message() {
         noticed < Duration::from_secs(20),
         "noticed after {noticed:?}"
     );
-}
-
-/// The child of `parent` whose command line has `arg` (from `/proc`).
-fn child_with_arg(parent: i32, arg: &str) -> Option<i32> {
-    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
-        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
-        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
-        // pid (comm) state ppid …: the command name may hold spaces, so split after it.
-        let ppid: i32 = stat
-            .rsplit_once(')')?
-            .1
-            .split_whitespace()
-            .nth(1)?
-            .parse()
-            .ok()?;
-        let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
-        let has_arg = cmdline.split(|&b| b == 0).any(|a| a == arg.as_bytes());
-        (ppid == parent && has_arg).then_some(pid)
-    })
 }
 
 /// A show stopped and continued (SIGSTOP, then SIGCONT to its process group: Ctrl-Z and `fg`

@@ -6,11 +6,13 @@
 //! - `data`: the dataset and import commands, read back with numpy;
 //! - `model`: the bundled Gen-Swarms and diffusion models driving shows;
 //! - `eval`: `generator tables`, the paper's tables through the pipeline, and its resumption;
-//! - `transition`: transition mode's flights between episodes, recorded bit for bit.
+//! - `transition`: transition mode's flights between episodes, recorded bit for bit;
+//! - `realtime`: realtime shows: the clock, a killed or stalled generator, a killed monitor.
 
 mod data;
 mod eval;
 mod faults;
 mod model;
 mod pipeline;
+mod realtime;
 mod transition;

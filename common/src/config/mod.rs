@@ -8,6 +8,7 @@
 //! | `[transition]` | [`transition`] | transition mode between episodes                          |
 //! | `[start]`      | here           | a start point file instead of X_T ~ N(0, I)               |
 //! | `[field]`      | [`field`]      | where the field comes from: shape, target file or category |
+//! | `[generator]`  | [`generator`]  | the field's threads                                       |
 //! | `[navigator]`  | [`navigator`]  | the avoidance stage and its threads                       |
 //! | `[orca]`       | [`orca`]       | ORCA-3D's parameters                                      |
 //! | `[metrics]`    | [`metrics`]    | the show scale and κ                                      |
@@ -25,6 +26,7 @@
 //! Flow time runs from t = 1 (noise) to t = 0 (data) over the K ticks of an episode.
 
 pub mod field;
+pub mod generator;
 pub mod ipc;
 pub mod metrics;
 pub mod navigator;
@@ -45,6 +47,7 @@ pub use field::{
     Approach, Assignment, BuiltinShape, CategoryField, FieldSource, Frame, Objective, ShapeField,
     TargetFile,
 };
+pub use generator::GeneratorConfig;
 pub use ipc::IpcConfig;
 pub use metrics::MetricsConfig;
 pub use navigator::{Avoidance, NavigatorConfig};
@@ -124,6 +127,9 @@ pub struct ShowConfig {
     pub start: StartConfig,
     /// Field source.
     pub field: FieldSource,
+    /// Generator settings.
+    #[serde(skip_serializing_if = "GeneratorConfig::is_default")]
+    pub generator: GeneratorConfig,
     /// Navigator settings.
     pub navigator: NavigatorConfig,
     /// ORCA parameters.
@@ -150,6 +156,7 @@ impl Default for ShowConfig {
             transition: TransitionConfig::default(),
             start: StartConfig::default(),
             field: FieldSource::default(),
+            generator: GeneratorConfig::default(),
             navigator: NavigatorConfig::default(),
             orca: OrcaConfig::default(),
             metrics: MetricsConfig::default(),
@@ -293,6 +300,7 @@ impl ShowConfig {
         if self.transition.enabled && self.transition.assignment == Assignment::Optimal {
             check_optimal_assignment_size("transition.assignment", self.drones as usize)?;
         }
+        self.generator.validate()?;
         self.navigator.validate()?;
         self.orca.validate()?;
         self.metrics.validate()?;

@@ -93,6 +93,12 @@ impl FieldKernel {
         })
     }
 
+    /// The kernel on `threads` threads (at least one) instead of one per core.
+    pub fn with_threads(mut self, threads: usize) -> Self {
+        self.threads = threads.max(1);
+        self
+    }
+
     /// Width of the context [e(t), z] the layers expect.
     pub fn context_dim(&self) -> usize {
         self.layers[0].gate_weight.len() / self.layers[0].d_out

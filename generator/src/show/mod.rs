@@ -4,7 +4,7 @@
 //! ([`summary`]).
 //!
 //! In lockstep a child that fails stops the show. In realtime only the navigator's end ends it:
-//! a generator that dies is started again (after 0.5 s, doubling to at most 8 s, each restart
+//! a generator that dies is started again (after 1 s, doubling to at most 8 s, each restart
 //! logged and counted), and a monitor that dies leaves the show flying and its recording partial
 //! (the launcher does not start another: a monitor started by hand with another `--out` joins
 //! the running show and records from there). A live line on stderr says where the show is
@@ -71,7 +71,7 @@ pub struct Supervision {
 }
 
 /// The first delay before a dead generator is started again; it doubles with each restart.
-const RESTART_BACKOFF: Duration = Duration::from_millis(500);
+const RESTART_BACKOFF: Duration = Duration::from_secs(1);
 /// The longest delay between restarts.
 const RESTART_BACKOFF_MAX: Duration = Duration::from_secs(8);
 

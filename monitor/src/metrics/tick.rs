@@ -45,6 +45,12 @@ pub struct TickMetrics {
     /// Whether the frame is copy `tick − K` (from 1) of the episode's final frame, held after
     /// it in transition mode (docs/method.md §5.5); such frames count in no episode metric.
     pub hold: bool,
+    /// Realtime: whether the frame was flown without a fresh field (braking toward a hover,
+    /// flow time paused).
+    pub hover: bool,
+    /// Whether the frame ends its episode's formation (flow time 0): FIN's frame.
+    #[serde(rename = "final")]
+    pub final_frame: bool,
 }
 
 /// Where one tick's time went (µs), from the stage stamps.

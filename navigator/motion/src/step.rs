@@ -65,9 +65,6 @@ pub struct StepReport {
 pub struct Stepper {
     avoidance: Box<dyn Avoidance>,
     preferred: Vec<f32>,
-    /// The preferred velocities of the last step, which [`Stepper::limit_change`] holds the
-    /// next ones to.
-    last_preferred: Vec<f32>,
     velocity: Vec<f32>,
     timing: Timing,
     /// The most a drone's commanded velocity may change in one step (realtime: the
@@ -96,7 +93,6 @@ impl Stepper {
         Self {
             avoidance: avoidance::from_config(config, timing.orca_dt, timing.flow_per_time),
             preferred: vec![0.0; 3 * m],
-            last_preferred: vec![0.0; 3 * m],
             velocity: vec![0.0; 3 * m],
             timing,
             velocity_change: None,
@@ -133,8 +129,6 @@ impl Stepper {
         let m = swarm.len();
         self.preferred.clear();
         self.preferred.resize(3 * m, 0.0);
-        self.last_preferred.clear();
-        self.last_preferred.resize(3 * m, 0.0);
         self.velocity.resize(3 * m, 0.0);
         self.avoidance.begin_episode(swarm);
     }
@@ -171,27 +165,17 @@ impl Stepper {
     }
 
     /// Holds each drone's preferred velocity to within `max_change` (the units of the swarm's
-    /// velocities) of the one it had at the last step, moving it that far toward the one asked:
-    /// so a drone's preferred velocity starts, brakes and resumes at a bounded acceleration
-    /// (realtime's `max_accel` × the period). ORCA may still change the velocity faster to
-    /// keep the drones apart. Returns how many drones were held back.
-    pub fn limit_change(&mut self, max_change: f32) -> u32 {
+    /// velocities) of the velocity it flies at, moving it that far toward the one asked: so a
+    /// drone starts, brakes and resumes at a bounded acceleration (realtime's `max_accel` × the
+    /// period), however far the field's wish is from what it does. Returns how many drones
+    /// were held back.
+    pub fn limit_change(&mut self, swarm: &Swarm, max_change: f32) -> u32 {
         let m = self.preferred.len() / 3;
-        self.last_preferred.resize(3 * m, 0.0);
-        let mut held = 0;
-        for i in 0..m {
-            let d = [0, 1, 2].map(|a| self.preferred[a * m + i] - self.last_preferred[a * m + i]);
-            let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if norm > max_change {
-                let f = max_change / norm;
-                for (a, c) in d.iter().enumerate() {
-                    self.preferred[a * m + i] = self.last_preferred[a * m + i] + c * f;
-                }
-                held += 1;
-            }
-        }
-        self.last_preferred.copy_from_slice(&self.preferred);
-        held
+        hold_change(
+            PlanesMut::new(&mut self.preferred, m).expect("3·M preferred buffer"),
+            swarm.velocities(),
+            max_change,
+        )
     }
 
     /// The preferred velocities the next [`advance`](Self::advance) uses (finite after an
@@ -261,8 +245,8 @@ fn hold_change(wanted: PlanesMut<'_>, from: Planes<'_>, limit: f32) -> u32 {
 mod tests {
     use super::*;
 
-    /// A hover from 3 m/s at 1 m/s per step brakes over three steps, along the velocity, and a
-    /// target within reach is taken as it is.
+    /// A drone asked for 3 m/s from rest at 1 m/s per step reaches it in three steps, and a
+    /// hover brakes it back over three, along its velocity.
     #[test]
     fn the_preferred_velocity_changes_by_at_most_the_limit_per_step() {
         let config = ShowConfig {
@@ -274,22 +258,22 @@ mod tests {
             ..ShowConfig::default()
         };
         let mut s = Stepper::with_timing(&config, Timing::realtime(0.02, 100.0));
-        s.begin_episode(&Swarm::new(&[0.0; 3]));
-        s.intake(Planes::new(&[3.0, 0.0, 0.0], 1).unwrap());
-        assert_eq!(s.limit_change(1.0), 1);
-        assert_eq!(s.preferred_mut().x[0], 1.0);
+        let mut swarm = Swarm::new(&[0.0; 3]);
+        s.begin_episode(&swarm);
         let mut seen = Vec::new();
         for _ in 0..4 {
             s.intake(Planes::new(&[3.0, 0.0, 0.0], 1).unwrap());
-            s.limit_change(1.0);
-            seen.push(s.preferred_mut().x[0]);
+            s.limit_change(&swarm, 1.0);
+            s.advance(&mut swarm);
+            seen.push(swarm.velocities().x[0]);
         }
-        assert_eq!(seen, [2.0, 3.0, 3.0, 3.0]);
+        assert_eq!(seen, [1.0, 2.0, 3.0, 3.0]);
         let mut braking = Vec::new();
         for _ in 0..4 {
             s.intake_hover(1);
-            s.limit_change(1.0);
-            braking.push(s.preferred_mut().x[0]);
+            s.limit_change(&swarm, 1.0);
+            s.advance(&mut swarm);
+            braking.push(swarm.velocities().x[0]);
         }
         assert_eq!(braking, [2.0, 1.0, 0.0, 0.0]);
     }

@@ -343,7 +343,7 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
                     stepper.intake(Planes::new(&want, m).expect("3·M preferred"));
                 }
             }
-            rtr.accel_limited += u64::from(stepper.limit_change(max_change));
+            rtr.accel_limited += u64::from(stepper.limit_change(&swarm, max_change));
             header.stamps[Stage::FieldReceived as usize] = intake_start;
             header.stamps[Stage::IntakeDone as usize] = monotonic_ns();
             let (avoided, integrated) = stepper.advance_by(&mut swarm, dt);
