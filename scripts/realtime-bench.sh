@@ -2,7 +2,7 @@
 # The realtime goals, measured: 2048 drones at 50 Hz and 10 000 drones at 10 Hz, 60 s of show
 # each, with the generator and the monitor beside the navigator on this machine; each with 1
 # and 2 threads for the navigator's ORCA and the generator's field; and beside them the
-# machine's own floor, cyclictest (Debian rt-tests) at the same interval and priority.
+# machine's own floor, cyclictest (scripts/cyclictest.sh) at the same interval and priority.
 #
 #   bash scripts/realtime-bench.sh [--quick] [--out DIR]
 #
@@ -28,37 +28,9 @@ while [ $# -gt 0 ]; do
 done
 mkdir -p "$out"
 
-if ! command -v cyclictest > /dev/null; then
-  echo "installing rt-tests (cyclictest)" >&2
-  apt-get update -qq > /dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq rt-tests > /dev/null
-fi
 cargo build --release --bins 2>&1 | tail -1 >&2
 bin=target/release
-
-# cyclictest at an interval (µs): p50, p99 and max wake-up lateness (µs) from its histogram.
-cyclic() {
-  local interval=$1 loops=$2
-  cyclictest --mlockall --priority=80 --interval="$interval" --loops="$loops" \
-    --histogram=20000 --quiet 2> /dev/null | python3 -c '
-import sys
-counts = {}
-for line in sys.stdin:
-    if line.startswith("#") or not line.strip():
-        continue
-    parts = line.split()
-    if len(parts) >= 2 and parts[0].isdigit():
-        counts[int(parts[0])] = counts.get(int(parts[0]), 0) + int(parts[1])
-total = sum(counts.values())
-def q(p):
-    seen = 0
-    for us in sorted(counts):
-        seen += counts[us]
-        if seen >= p * total:
-            return us
-    return max(counts)
-print(q(0.5), q(0.99), max(k for k, v in counts.items() if v))
-'
-}
+cyclic() { bash scripts/cyclictest.sh "$@"; }
 
 # One realtime show; prints its summary's figures as a table row.
 show() {

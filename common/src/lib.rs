@@ -45,5 +45,6 @@ pub mod session;
 pub mod stats;
 pub mod threads;
 pub mod topic;
+pub mod usage;
 
 pub use error::{Error, Result};

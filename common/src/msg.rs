@@ -40,7 +40,7 @@ pub const NO_SOURCE: u64 = u64::MAX;
 /// the field it applied (`SourcePublished`, the publication of *that field's* state, and the
 /// generator's stages, copied from the field) and the navigator's stages of the step that
 /// produced it. So one state frame holds a whole sense-to-act cycle: state published →
-/// generator → field → navigator's step.
+/// generator → field → navigator's step; the monitor adds when it received the frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(usize)]
 pub enum Stage {
@@ -66,6 +66,9 @@ pub enum Stage {
     TickWoke = 9,
     /// A state frame: when the state the applied field was computed from was published.
     SourcePublished = 10,
+    /// The monitor took the state out of shared memory (stamped on the monitor's own copy;
+    /// 0 on the wire).
+    MonitorReceived = 11,
 }
 
 /// Number of stamp slots in a frame header.

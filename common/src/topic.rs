@@ -7,6 +7,7 @@
 //! | `field`   | pub-sub + event     | generator → navigator, monitor | [`FrameHeader`] + 3·n f32 (desired velocity planes) |
 //! | `control` | pub-sub + event     | navigator → generator, monitor | [`ControlHeader`] + config TOML bytes |
 //! | `peers`   | event               | generator, monitor → navigator | [`PeerEvent`] ids        |
+//! | `usage`   | pub-sub (polled)    | generator, navigator → monitor | [`ProcessUsage`] (CPU time, peak RSS, about 1 Hz and at the end) |
 //!
 //! The services enable safe overflow: a subscriber that falls its queue depth behind loses the
 //! oldest frame instead of blocking the publisher. In lockstep the generator and navigator
@@ -27,6 +28,7 @@ use crate::config::IpcConfig;
 use crate::error::{Error, Result};
 use crate::ipc::{IpcNode, IpcSettings};
 use crate::msg::{ControlHeader, FrameHeader, PeerEvent};
+use crate::usage::ProcessUsage;
 
 /// Values per drone in a state frame (position and velocity planes).
 pub const STATE_PLANES: usize = 6;
@@ -161,6 +163,23 @@ impl Topics {
             .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
         let event = open_event(node, &full)?;
         Ok(ControlService { pubsub, event })
+    }
+
+    /// Opens (or creates) the usage service. It has no wake-up event: the monitor takes what
+    /// arrived whenever it wakes for a frame or its ready interval.
+    pub fn open_usage(&self, node: &IpcNode) -> Result<UsageService> {
+        let full = self.name("usage");
+        let pubsub = node
+            .service_builder(&service_name(&full)?)
+            .publish_subscribe::<ProcessUsage>()
+            .enable_safe_overflow(true)
+            .history_size(0)
+            .subscriber_max_buffer_size(USAGE_BUFFER)
+            .max_subscribers(4)
+            .max_publishers(8)
+            .open_or_create()
+            .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
+        Ok(UsageService { pubsub })
     }
 
     /// Opens (or creates) the peers' event service.
@@ -451,4 +470,70 @@ pub fn drain_peer_events(listener: &Listener<Svc>, mut f: impl FnMut(PeerEvent))
         .try_wait(|activation| f(PeerEvent::from(activation.id)))
         .map_err(|e| Error::ipc("wait on peers listener", e))?;
     Ok(())
+}
+
+/// Queue depth of the usage subscriber: a few seconds of reports from every process.
+const USAGE_BUFFER: usize = 16;
+
+/// The usage service (generator, navigator → monitor).
+#[derive(Debug)]
+pub struct UsageService {
+    pubsub: PubSubService<Svc, ProcessUsage, ()>,
+}
+
+/// Sends a process's [`ProcessUsage`].
+#[derive(Debug)]
+pub struct UsagePublisher {
+    publisher: Publisher<Svc, ProcessUsage, ()>,
+}
+
+/// Receives every process's [`ProcessUsage`].
+#[derive(Debug)]
+pub struct UsageSubscriber {
+    subscriber: Subscriber<Svc, ProcessUsage, ()>,
+}
+
+impl UsageService {
+    /// A process's usage publisher.
+    pub fn publisher(&self) -> Result<UsagePublisher> {
+        let publisher = self
+            .pubsub
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| Error::ipc("create usage publisher", e))?;
+        Ok(UsagePublisher { publisher })
+    }
+
+    /// The monitor's usage subscriber.
+    pub fn subscriber(&self) -> Result<UsageSubscriber> {
+        let subscriber = self
+            .pubsub
+            .subscriber_builder()
+            .buffer_size(USAGE_BUFFER)
+            .create()
+            .map_err(|e| Error::ipc("create usage subscriber", e))?;
+        Ok(UsageSubscriber { subscriber })
+    }
+}
+
+impl UsagePublisher {
+    /// Sends `usage`.
+    pub fn publish(&self, usage: ProcessUsage) -> Result<()> {
+        self.publisher
+            .send_copy(usage)
+            .map_err(|e| Error::ipc("send usage", e))?;
+        Ok(())
+    }
+}
+
+impl UsageSubscriber {
+    /// The next report, if any.
+    pub fn receive(&self) -> Result<Option<ProcessUsage>> {
+        Ok(self
+            .subscriber
+            .receive()
+            .map_err(|e| Error::ipc("receive usage", e))?
+            .map(|s| *s.payload()))
+    }
 }

@@ -16,6 +16,7 @@ use genswarms_common::msg::{FrameHeader, Role, Stage, flags};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
 use genswarms_common::topic::{FramePublisher, FrameSample, FrameTopic, Topics};
+use genswarms_common::usage::UsageReporter;
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
 
@@ -197,6 +198,7 @@ pub fn run(
         .open_frames(&node, FrameTopic::Field, &config.ipc)?
         .publisher(config.drones as usize)?;
     let newest_only = config.realtime.enabled;
+    let mut usage = UsageReporter::new(Role::Generator, topics.open_usage(&node)?.publisher()?);
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -296,8 +298,11 @@ pub fn run(
                 return CallbackProgression::Stop;
             }
         }
+        // After the field: a report never delays one.
+        usage.maybe(g.report.superseded);
         CallbackProgression::Continue
     });
+    usage.finish(g.report.superseded);
     session.bye();
     if let Some(e) = failure {
         return Err(e);

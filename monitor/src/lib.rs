@@ -6,6 +6,7 @@
 //! - [`metrics`]: nearest-neighbour distances, collision share, speeds;
 //! - [`record`]: the MCAP writer and its embedded schemas;
 //! - [`report`]: `monitor report`, the paper's metrics and figures from recordings;
+//! - [`latency`]: where a tick's time goes, live (`/swarm/latency`) and `monitor latency`;
 //! - [`export`]: `monitor export`, a recorded episode as a Skybrush `.skyc` show and a
 //!   Blender CSV archive, timed to and checked against real-show limits;
 //!
@@ -23,6 +24,7 @@
 //! ```
 
 pub mod export;
+pub mod latency;
 pub mod live;
 pub mod metrics;
 pub mod node;
@@ -51,6 +53,9 @@ pub enum Error {
     /// `monitor export` failed (a recording, an option, a flight, an output file).
     #[error(transparent)]
     Export(#[from] export::ExportError),
+    /// `monitor latency` failed (a recording, a figure, an output file).
+    #[error(transparent)]
+    Latency(#[from] latency::report::LatencyError),
 }
 
 impl genswarms_common::cli::Classify for Error {
@@ -62,6 +67,7 @@ impl genswarms_common::cli::Classify for Error {
                 e,
                 report::ReportError::Read(_) | report::ReportError::Reference(_)
             ),
+            Error::Latency(e) => e.is_bad_input(),
             Error::Export(e) => !matches!(
                 e,
                 export::ExportError::Output { .. }

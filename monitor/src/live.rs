@@ -5,11 +5,17 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::path::PathBuf;
 
-use genswarms_common::msg::{FrameHeader, Stage, flags};
+use genswarms_common::clock::monotonic_ns;
+use genswarms_common::msg::{FrameHeader, Role, flags};
 use genswarms_common::planes::Planes;
+use genswarms_common::usage::ProcessUsage;
 use serde::Serialize;
 
-use crate::metrics::tick::Latency;
+use crate::latency::hist::StageStat;
+use crate::latency::live::LiveLatency;
+use crate::latency::process::{ProcessRecord, Processes};
+use crate::latency::stages::Mode;
+use crate::latency::stamps::{FrameKind, FrameTiming, Stamps};
 use crate::metrics::{NearestNeighbours, frame_metrics};
 use crate::record::Recorder;
 use crate::record::mcap_sink::RecordError;
@@ -42,6 +48,8 @@ pub enum Item {
     State(FrameHeader, Vec<f32>),
     /// A field frame (3·n values).
     Field(FrameHeader, Vec<f32>),
+    /// A process's usage report.
+    Usage(ProcessUsage),
     /// The episode ended; `dropped` frames were lost before reaching the worker.
     End {
         /// Episode id.
@@ -62,7 +70,7 @@ impl Item {
             Item::State(_, v) | Item::Field(_, v) => {
                 std::mem::size_of::<FrameHeader>() + 4 * v.capacity()
             }
-            Item::Start { .. } | Item::End { .. } => 0,
+            Item::Start { .. } | Item::End { .. } | Item::Usage(_) => 0,
         }
     }
 }
@@ -133,6 +141,22 @@ pub struct RunSummary {
     pub dropped_frames: u64,
     /// Whether the file was finalised.
     pub finalised: bool,
+    /// The whole run's latency per stage (docs/architecture.md, "Latency").
+    pub latency: Vec<SummaryStage>,
+    /// Frames whose stamps were missing or out of order (left out of the latency).
+    pub latency_broken_frames: u64,
+    /// Each process's CPU time and memory, its last report.
+    pub processes: Vec<ProcessRecord>,
+}
+
+/// A stage's figures in the run summary, marked when the show's one-screen summary prints it.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SummaryStage {
+    /// The figures.
+    #[serde(flatten)]
+    pub stat: StageStat,
+    /// One of the main stages.
+    pub main: bool,
 }
 
 /// A recorded state kept for the field computed from it.
@@ -179,6 +203,14 @@ pub struct Worker {
     /// The monitor's own config: an episode whose frames carry its hash can be joined from
     /// them (a monitor started after the show, or a realtime frame ahead of its start).
     own: OwnConfig,
+    /// The run's latency so far, and its current window.
+    latency: LiveLatency,
+    /// How long recording the last frame took (ns), recorded with the next.
+    last_write_ns: u64,
+    /// Every process's latest usage report.
+    processes: Processes,
+    /// When the monitor started, for its own usage.
+    started: std::time::Instant,
 }
 
 /// What the worker needs of the monitor's config to open an episode from a frame header.
@@ -196,6 +228,8 @@ pub struct OwnConfig {
     pub steps: u32,
     /// κ in metres.
     pub kappa_m: f32,
+    /// Lockstep, or realtime at its control period.
+    pub mode: Mode,
 }
 
 impl OwnConfig {
@@ -208,15 +242,15 @@ impl OwnConfig {
             drones: config.drones,
             steps: config.steps,
             kappa_m: config.metrics.kappa_m(),
+            mode: if config.realtime.enabled {
+                Mode::Realtime {
+                    period_ns: config.realtime.period_ns(),
+                }
+            } else {
+                Mode::Lockstep
+            },
         }
     }
-}
-
-fn us(later: u64, earlier: u64) -> f64 {
-    if later == 0 || earlier == 0 {
-        return 0.0;
-    }
-    later.saturating_sub(earlier) as f64 / 1000.0
 }
 
 /// An episode to open.
@@ -251,21 +285,6 @@ fn interlude_summary(ep: &mut Active, m: &crate::metrics::TickMetrics) {
     }
 }
 
-fn latency(h: &FrameHeader) -> Option<Latency> {
-    let s = |st: Stage| h.stamp_of(st);
-    if s(Stage::Integrated) == 0 {
-        return None; // X_T: no cycle produced it
-    }
-    Some(Latency {
-        state_ipc: us(s(Stage::StateReceived), s(Stage::SourcePublished)),
-        field: us(s(Stage::FieldComputed), s(Stage::StateReceived)),
-        field_ipc: us(s(Stage::FieldReceived), s(Stage::FieldPublished)),
-        avoidance: us(s(Stage::AvoidanceDone), s(Stage::IntakeDone)),
-        integrate: us(s(Stage::Integrated), s(Stage::AvoidanceDone)),
-        cycle: us(s(Stage::Integrated), s(Stage::SourcePublished)),
-    })
-}
-
 impl Worker {
     /// A worker writing to `recorder`, for a show of `own` config.
     pub fn new(recorder: Recorder, mcap: PathBuf, own: OwnConfig) -> Self {
@@ -281,7 +300,11 @@ impl Worker {
             },
             wrote_metadata: false,
             spare: Vec::new(),
+            latency: LiveLatency::new(own.mode),
             own,
+            last_write_ns: 0,
+            processes: Processes::default(),
+            started: std::time::Instant::now(),
         }
     }
 
@@ -329,6 +352,10 @@ impl Worker {
             }
             Item::State(h, data) => self.state(h, data),
             Item::Field(h, data) => self.field(h, data),
+            Item::Usage(u) => {
+                self.usage(ProcessRecord::of(&u))?;
+                Ok(None)
+            }
             Item::End {
                 episode,
                 ticks,
@@ -424,6 +451,7 @@ impl Worker {
     }
 
     fn state(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
+        let dequeued = monotonic_ns();
         if !self.episode_for(h.episode, h.config_hash)? {
             return Ok(Some(data));
         }
@@ -460,39 +488,84 @@ impl Worker {
         kept.clear();
         kept.extend_from_slice(&data[..3 * n]);
         ep.previous = Some((frame, kept));
+        let interlude = h.has(flags::TRANSITION) || h.has(flags::FINAL_HOLD);
+        if !interlude {
+            ep.smooth
+                .push((0..n).map(|i| [positions.x[i], positions.y[i], positions.z[i]]));
+        }
         m.episode = h.episode;
         m.tick = h.tick;
         m.t_flow = h.t_flow;
         m.quarantined = h.quarantined;
         m.dropped_frames = ep.summary.dropped_frames;
-        m.latency_us = latency(&h);
         m.hover = h.has(flags::HOVER);
         m.final_frame = h.has(flags::FINAL);
+        m.transition = h.has(flags::TRANSITION);
+        m.hold = h.has(flags::FINAL_HOLD);
+        // Transition steps keep the episode's smoothness as it stands (0 before its X_T).
+        if !m.transition {
+            let sm = ep.smooth.metrics();
+            (m.acc, m.jerk) = (sm.acc, sm.jerk);
+        }
+        m.seq = h.seq;
+        m.source_seq = (h.source_seq != genswarms_common::msg::NO_SOURCE).then_some(h.source_seq);
+        m.stamps_ns = Stamps {
+            monitor_dequeued: dequeued,
+            monitor_measured: monotonic_ns(),
+            previous_write_ns: self.last_write_ns,
+            ..Stamps::of(&h)
+        };
+        let write_start = monotonic_ns();
         let kappa = ep.kappa_m;
         let nn = &self.nn_out;
-        if h.has(flags::TRANSITION) || h.has(flags::FINAL_HOLD) {
-            m.transition = h.has(flags::TRANSITION);
-            m.hold = h.has(flags::FINAL_HOLD);
-            if m.hold {
-                let sm = ep.smooth.metrics();
-                (m.acc, m.jerk) = (sm.acc, sm.jerk);
-            }
-            self.recorder
-                .points(frame, positions, velocities, |i| nn[i] < kappa)?;
-            self.recorder.metrics(frame, &m)?;
-            interlude_summary(ep, &m);
-            self.frames_written = self.frames_written.max(frame + 1);
-            self.recorder.flush()?;
-            return Ok(Some(data));
-        }
-        ep.smooth
-            .push((0..n).map(|i| [positions.x[i], positions.y[i], positions.z[i]]));
-        let sm = ep.smooth.metrics();
-        m.acc = sm.acc;
-        m.jerk = sm.jerk;
         self.recorder
             .points(frame, positions, velocities, |i| nn[i] < kappa)?;
         self.recorder.metrics(frame, &m)?;
+        self.frames_written = self.frames_written.max(frame + 1);
+        let timing = FrameTiming {
+            episode: h.episode,
+            tick: h.tick,
+            seq: h.seq,
+            source_seq: m.source_seq,
+            kind: FrameKind {
+                transition: m.transition,
+                hold: m.hold,
+                hover: m.hover,
+                final_frame: m.final_frame,
+            },
+            stamps: m.stamps_ns,
+        };
+        let released = if interlude {
+            interlude_summary(ep, &m);
+            Some(data)
+        } else {
+            self.trajectory_frame(&h, &m, frame, data)?
+        };
+        // One chunk per tick, flushed: a killed monitor loses at most the tick in progress.
+        self.recorder.flush()?;
+        let now = monotonic_ns();
+        self.last_write_ns = now - write_start;
+        if let Some(window) = self.latency.frame(&timing, now) {
+            self.recorder.latency(frame, &window)?;
+            let own =
+                ProcessUsage::measure(Role::Monitor, self.started, self.run.dropped_frames, false);
+            self.usage(ProcessRecord::of(&own))?;
+        }
+        Ok(released)
+    }
+
+    /// A formation frame's part of the episode's summary, and the field that waited for it.
+    /// Returns a buffer to reuse (the oldest state kept for its field).
+    fn trajectory_frame(
+        &mut self,
+        h: &FrameHeader,
+        m: &crate::metrics::TickMetrics,
+        frame: u64,
+        data: Vec<f32>,
+    ) -> Result<Option<Vec<f32>>, RecordError> {
+        let Some(ep) = self.active.as_mut() else {
+            return Ok(Some(data));
+        };
         ep.summary.ticks_recorded += 1;
         ep.summary.quarantined += h.quarantined as u64;
         ep.collision_sum += m.collision_pct;
@@ -505,7 +578,6 @@ impl Worker {
         if let Some(d) = m.min_distance_m {
             ep.summary.min_distance_m = Some(ep.summary.min_distance_m.map_or(d, |x| x.min(d)));
         }
-        self.frames_written = self.frames_written.max(frame + 1);
         // Keep the state for the field computed from it; recycle the oldest buffer.
         ep.recent.push_back(Recent {
             seq: h.seq,
@@ -529,9 +601,15 @@ impl Worker {
             self.write_field(&fh, &field)?;
             self.spare.push(field);
         }
-        // One chunk per tick, flushed: a killed monitor loses at most the tick in progress.
-        self.recorder.flush()?;
         Ok(oldest.flatten().map(|r| r.data))
+    }
+
+    /// Records a process's usage report and keeps it as that process's latest.
+    fn usage(&mut self, r: ProcessRecord) -> Result<(), RecordError> {
+        let frame = self.frames_written.saturating_sub(1);
+        self.recorder.process(frame, &r)?;
+        self.processes.update(r);
+        Ok(())
     }
 
     fn field(&mut self, h: FrameHeader, data: Vec<f32>) -> Result<Option<Vec<f32>>, RecordError> {
@@ -612,8 +690,23 @@ impl Worker {
 
     /// Finalises the recording and returns the run summary.
     pub fn finish(mut self) -> Result<RunSummary, RecordError> {
+        let own = ProcessUsage::measure(Role::Monitor, self.started, self.run.dropped_frames, true);
+        self.usage(ProcessRecord::of(&own))?;
         self.recorder.finish()?;
         self.run.finalised = true;
+        self.run.latency = self
+            .latency
+            .run_stats()
+            .into_iter()
+            .map(|stat| SummaryStage {
+                main: crate::latency::stages::STAGES
+                    .iter()
+                    .any(|d| d.main && d.name == stat.name),
+                stat,
+            })
+            .collect();
+        self.run.latency_broken_frames = self.latency.collector().broken_frames;
+        self.run.processes = self.processes.all().to_vec();
         Ok(self.run)
     }
 }

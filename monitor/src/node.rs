@@ -13,9 +13,10 @@ use crossbeam::channel::{self, Receiver, Sender};
 use genswarms_common::Error as CommonError;
 use genswarms_common::config::ShowConfig;
 use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
-use genswarms_common::msg::Role;
+use genswarms_common::msg::{Role, Stage};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
-use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics};
+use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, UsageSubscriber};
+use genswarms_common::usage::role_of;
 use iceoryx2::prelude::*;
 
 use crate::live::{Item, OwnConfig, RunSummary, Worker};
@@ -62,6 +63,8 @@ struct Intake {
     free: Receiver<Vec<f32>>,
     last_seq: [Option<u64>; 2],
     dropped: u64,
+    /// The processes that sent their end-of-process usage report.
+    ended: std::collections::HashSet<Role>,
 }
 
 impl Intake {
@@ -84,6 +87,28 @@ impl Intake {
         }
     }
 
+    /// Queues every usage report that arrived.
+    fn drain_usage(&mut self, sub: &UsageSubscriber) {
+        loop {
+            match sub.receive() {
+                Ok(Some(u)) => {
+                    if let Some(r) = role_of(u.role)
+                        && u.at_end != 0
+                    {
+                        self.ended.insert(r);
+                    }
+                    // Reports are tiny and never dropped for the frames' budget.
+                    let _ = self.tx.send(Item::Usage(u));
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    log::debug!("usage reports: {e}");
+                    return;
+                }
+            }
+        }
+    }
+
     /// Copies every queued frame of `sub` into the channel; returns how many arrived.
     fn drain(&mut self, sub: &FrameSubscriber, topic: FrameTopic) -> Result<usize> {
         sub.clear_wakeups();
@@ -101,7 +126,8 @@ impl Intake {
                 Err(e) => return Err(e.into()),
             };
             arrived += 1;
-            let h = *sample.user_header();
+            let mut h = *sample.user_header();
+            h.stamp(Stage::MonitorReceived);
             if let Some(last) = self.last_seq[slot]
                 && h.seq > last + 1
             {
@@ -198,8 +224,13 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         free: free_rx,
         last_seq: [None, None],
         dropped: 0,
+        ended: Default::default(),
     };
-    let loop_result = receive_loop(&session, &states, &fields, config, &mut intake);
+    let usage = topics.open_usage(&node)?.subscriber()?;
+    let loop_result = receive_loop(&session, (&states, &fields, &usage), config, &mut intake);
+    if matches!(loop_result, Ok(Stop::Shutdown)) {
+        final_usage(&usage, &mut intake);
+    }
     session.bye();
     drop(intake); // closes the channel: the worker finishes the file
     let summary = handle
@@ -227,10 +258,29 @@ fn write_summary(path: &Path, summary: &RunSummary) -> Result<()> {
     })
 }
 
+/// After the shutdown: the end reports of the navigator and the generator, for at most
+/// [`FINAL_USAGE_WAIT`] (the generator sends its own as it leaves; a show shorter than a
+/// second may have sent no other).
+fn final_usage(usage: &UsageSubscriber, intake: &mut Intake) {
+    let waiting_since = std::time::Instant::now();
+    loop {
+        intake.drain_usage(usage);
+        let missing = [Role::Navigator, Role::Generator]
+            .iter()
+            .any(|r| !intake.ended.contains(r));
+        if !missing || waiting_since.elapsed() >= FINAL_USAGE_WAIT {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+/// How long the monitor waits after the shutdown for its peers' end-of-process usage.
+const FINAL_USAGE_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
+
 fn receive_loop(
     session: &PeerSession,
-    states: &FrameSubscriber,
-    fields: &FrameSubscriber,
+    (states, fields, usage): (&FrameSubscriber, &FrameSubscriber, &UsageSubscriber),
     config: &ShowConfig,
     intake: &mut Intake,
 ) -> Result<Stop> {
@@ -252,6 +302,7 @@ fn receive_loop(
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
     let result = process_until_stopped(&waitset, |id| {
+        intake.drain_usage(usage);
         // A lost navigator ends the run: the recording is finished with what arrived.
         if id.has_event_from(&ready_guard)
             && let Err(e) = session.on_ready_interval(in_episode)

@@ -59,6 +59,10 @@ pub fn python() -> PathBuf {
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
+/// One realtime show at a time, across the test modules: two would share the two cores'
+/// time between their control loops.
+pub static REALTIME_ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// A test's own folder, run id and iceoryx2 root.
 #[derive(Debug)]
 pub struct TestRun {

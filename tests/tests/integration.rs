@@ -7,11 +7,13 @@
 //! - `model`: the bundled Gen-Swarms and diffusion models driving shows;
 //! - `eval`: `generator tables`, the paper's tables through the pipeline, and its resumption;
 //! - `transition`: transition mode's flights between episodes, recorded bit for bit;
+//! - `latency`: `monitor latency` on synthetic stamps and on shows with a stalled generator;
 //! - `realtime`: realtime shows: the clock, a killed or stalled generator, a killed monitor.
 
 mod data;
 mod eval;
 mod faults;
+mod latency;
 mod model;
 mod pipeline;
 mod realtime;

@@ -7,16 +7,12 @@
 //! checks hold a loaded 2-core machine: a missed deadline skips a tick, so tick counts are
 //! checked together with the deadlines missed.
 
-use std::sync::Mutex;
 use std::time::Duration;
 
 use genswarms_tests::{
-    Finished, Proc, RecordedFrame, TestRun, child_with_arg, python_check, recorded_frames, run,
-    wait_until,
+    Finished, Proc, REALTIME_ONE_AT_A_TIME, RecordedFrame, TestRun, child_with_arg, python_check,
+    recorded_frames, run, wait_until,
 };
-
-/// One realtime show at a time: two would share the two cores' time between their loops.
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 const LONG: Duration = Duration::from_secs(120);
 
@@ -46,7 +42,9 @@ fn realtime(summary: &serde_json::Value) -> &serde_json::Value {
 
 #[test]
 fn a_realtime_show_keeps_its_clock_and_records_every_frame() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
     let t = TestRun::new("rt-clock");
     let cfg = config(&t, 5.0, "");
     let done = run(&t, "show", t.show_command(&cfg), LONG);
@@ -99,7 +97,9 @@ fn top_speed(f: &RecordedFrame) -> f64 {
 
 #[test]
 fn a_killed_generator_brakes_the_swarm_to_a_hover_and_is_started_again() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
     let t = TestRun::new("rt-kill-gen");
     // ORCA's speed limit 0.3 units per unit of flow time, at 33.3 m a unit over 10 s: 1 m/s, so
     // the swarm brakes to a hover (≤ 0.25 s at 4 m/s², after the field's 0.5 s of age) well
@@ -150,7 +150,9 @@ fn hovering(f: &RecordedFrame) -> bool {
 
 #[test]
 fn a_stalled_generator_hovers_the_swarm_without_a_missed_deadline() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
     let t = TestRun::new("rt-stop-gen");
     let cfg = config(&t, 6.0, "");
     let show = Proc::spawn(&t, "show", t.show_command(&cfg));
@@ -180,7 +182,9 @@ fn a_stalled_generator_hovers_the_swarm_without_a_missed_deadline() {
 
 #[test]
 fn a_killed_monitor_leaves_the_show_flying_and_its_recording_partial() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
     let t = TestRun::new("rt-kill-mon");
     let cfg = config(&t, 5.0, "");
     let show = Proc::spawn(&t, "show", t.show_command(&cfg));

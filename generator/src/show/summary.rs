@@ -70,12 +70,79 @@ pub struct ShowSummary {
     /// The realtime loop's figures (realtime shows).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub realtime: Option<RealtimeSummary>,
+    /// The main latency stages over the whole show, as the monitor measured them
+    /// (`monitor latency` on the recording gives every stage).
+    pub latency: Vec<LatencyLine>,
+    /// Each process's CPU time and peak memory, from its last report.
+    pub processes: Vec<ProcessLine>,
     /// The child processes.
     pub children: Vec<ChildOutcome>,
     /// The recording.
     pub mcap: PathBuf,
     /// The resolved config.
     pub config: PathBuf,
+}
+
+/// One latency stage of the show (µs).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LatencyLine {
+    /// The stage (`generator.field`, `sense_to_act`, …).
+    pub name: String,
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+/// One process's cost.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ProcessLine {
+    /// `generator`, `navigator` or `monitor`.
+    pub role: String,
+    /// CPU time as a share of one core over its life (%).
+    pub cpu_pct: f64,
+    /// CPU time, user and kernel (s).
+    pub cpu_s: f64,
+    /// Peak resident memory (MiB).
+    pub peak_rss_mib: f64,
+}
+
+/// The monitor summary's main latency stages and process reports.
+fn costs(mon: &Option<serde_json::Value>) -> (Vec<LatencyLine>, Vec<ProcessLine>) {
+    let Some(m) = mon else {
+        return (Vec::new(), Vec::new());
+    };
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(0.0);
+    let latency = m["latency"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter(|s| s["main"].as_bool() == Some(true))
+                .map(|s| LatencyLine {
+                    name: s["name"].as_str().unwrap_or("?").to_string(),
+                    p50_us: f(s, "p50_us"),
+                    p99_us: f(s, "p99_us"),
+                    max_us: f(s, "max_us"),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let processes = m["processes"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|p| ProcessLine {
+                    role: p["role"].as_str().unwrap_or("?").to_string(),
+                    cpu_pct: f(p, "cpu_pct"),
+                    cpu_s: f(p, "cpu_user_s") + f(p, "cpu_system_s"),
+                    peak_rss_mib: f(p, "peak_rss_mib"),
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    (latency, processes)
 }
 
 /// Frames held after the episodes (transition mode's copies of each final frame).
@@ -306,6 +373,7 @@ pub(super) fn summarise(
             ));
         }
     }
+    let (latency, processes) = costs(&mon);
     let held_frames = config.transition.enabled.then(|| HeldFrames {
         published: u(&nav, "hold_frames"),
         recorded: eps.iter().filter_map(|e| e["hold_frames"].as_u64()).sum(),
@@ -348,6 +416,8 @@ pub(super) fn summarise(
         transitions,
         held_frames,
         realtime,
+        latency,
+        processes,
         children: children.to_vec(),
         mcap: paths.mcap.clone(),
         config: paths.config.clone(),
@@ -551,6 +621,48 @@ pub fn render(s: &ShowSummary) -> String {
         for w in &r.scheduling_warnings {
             out.push_str(&format!("  scheduling  {w}\n"));
         }
+    }
+    if !s.latency.is_empty() {
+        let t = |us: f64| {
+            if us >= 1e4 {
+                format!("{:.1} ms", us / 1e3)
+            } else if us >= 100.0 {
+                format!("{us:.0} µs")
+            } else {
+                format!("{us:.1} µs")
+            }
+        };
+        out.push_str(
+            "  latency     p50 / p99 / max (monitor latency RUN.mcap: every stage)
+",
+        );
+        for l in &s.latency {
+            out.push_str(&format!(
+                "    {:<24}{:>10} {:>10} {:>10}
+",
+                l.name,
+                t(l.p50_us),
+                t(l.p99_us),
+                t(l.max_us)
+            ));
+        }
+    }
+    if !s.processes.is_empty() {
+        let line: Vec<String> = s
+            .processes
+            .iter()
+            .map(|p| {
+                format!(
+                    "{} {:.0} % CPU ({:.1} s), {:.0} MiB peak",
+                    p.role, p.cpu_pct, p.cpu_s, p.peak_rss_mib
+                )
+            })
+            .collect();
+        out.push_str(&format!(
+            "  processes   {}
+",
+            line.join(" · ")
+        ));
     }
     if s.late_fields > 0 {
         out.push_str(&format!(

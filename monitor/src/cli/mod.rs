@@ -2,6 +2,7 @@
 //! `run`; this file only dispatches.
 
 mod export;
+mod latency;
 mod record;
 mod recordings;
 mod report;
@@ -54,6 +55,18 @@ enum Cmd {
     /// steps as fast as the limits allow, each step on its own. A line on stderr names the
     /// stage the export is in (not with --json).
     Export(export::ExportArgs),
+    /// Where every microsecond of a tick went, from recorded shows (lockstep or realtime):
+    /// per stage (IPC, the generator's field, the navigator's intake, ORCA and integration,
+    /// the monitor's queue, metrics and write, sense to act, the realtime field age, period and
+    /// wake-up lateness) count, p50, p90, p99, p99.9 and max, the control loop's missed
+    /// deadlines and hovers, each process's CPU time and peak memory; latency.md,
+    /// latency.json and figures per recording (a CDF per stage, the p99 over show time, the
+    /// period's histogram). Several recordings are compared side by side.
+    ///
+    /// Reads the files streaming (one chunk in memory, however large). Frames whose stamps
+    /// are missing or out of order are left out and listed by frame: the command then exits 1
+    /// (the files are still written). docs/architecture.md, "Latency", defines every stage.
+    Latency(latency::LatencyArgs),
     /// Join the recordings of one run made in parts into one recording, message for message
     /// (what `generator tables` does with its resumable parts).
     Join(recordings::JoinArgs),
@@ -69,6 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         None => record::run(args.record),
         Some(Cmd::Report(a)) => report::run(a),
         Some(Cmd::Export(a)) => export::run(a),
+        Some(Cmd::Latency(a)) => latency::run(a),
         Some(Cmd::Join(a)) => recordings::join(a),
         Some(Cmd::Frames(a)) => recordings::frames(a),
     }

@@ -5,6 +5,7 @@ use genswarms_common::planes::Planes;
 use serde::Serialize;
 
 use super::NearestNeighbours;
+use crate::latency::stamps::Stamps;
 
 /// Metrics of one state frame. Distances in metres; speeds as displacement per tick (metres per
 /// frame, the per-frame convention of docs/method.md §8.5; a realtime tick is one control
@@ -37,8 +38,13 @@ pub struct TickMetrics {
     pub acc: f64,
     /// Running JERK of the episode so far (m/frame³).
     pub jerk: f64,
-    /// Stage latencies of the cycle that produced this frame (µs), when known.
-    pub latency_us: Option<Latency>,
+    /// The navigator's sequence number of the state.
+    pub seq: u64,
+    /// The state whose field the step applied (`None`: X_T, a hover, a transition step).
+    pub source_seq: Option<u64>,
+    /// The frame's stage stamps, raw (`monitor latency` and `/swarm/latency` make stages of
+    /// them).
+    pub stamps_ns: Stamps,
     /// Whether the frame is step `tick` (from 1) of transition mode's flight into the episode
     /// (docs/method.md §5.5), before its X_T; such frames count in no episode metric.
     pub transition: bool,
@@ -51,23 +57,6 @@ pub struct TickMetrics {
     /// Whether the frame ends its episode's formation (flow time 0): FIN's frame.
     #[serde(rename = "final")]
     pub final_frame: bool,
-}
-
-/// Where one tick's time went (µs), from the stage stamps.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct Latency {
-    /// State published → received by the generator.
-    pub state_ipc: f64,
-    /// Field computation in the generator.
-    pub field: f64,
-    /// Field published → received by the navigator.
-    pub field_ipc: f64,
-    /// Avoidance stage.
-    pub avoidance: f64,
-    /// Integration.
-    pub integrate: f64,
-    /// State published → next state's inputs ready (the whole cycle minus publication).
-    pub cycle: f64,
 }
 
 /// Computes the metrics of one frame by the shared definitions

@@ -8,6 +8,8 @@
 //! | `/swarm/field`    | `foxglove.PointCloud`   | the generator's field `fx, fy, fz` at the positions it was evaluated at |
 //! | `/swarm/metrics`  | `genswarms.TickMetrics` | per-tick safety metrics and stage latencies      |
 //! | `/swarm/episode`  | `genswarms.EpisodeEvent`| episode start and end (with its summary)         |
+//! | `/swarm/latency`  | `genswarms.LatencyWindow`| the last second's p50/p90/p99/max per latency stage, about once a second |
+//! | `/swarm/process`  | `genswarms.ProcessUsage`| each process's CPU time and peak memory, about once a second and at its end |
 //!
 //! Message log times follow the show's timeline, one frame period per tick, so Foxglove plays
 //! a show at its intended pace; publish times are the wall-clock times of recording. The
@@ -62,7 +64,14 @@ pub enum Topic {
     Metrics,
     /// `/swarm/episode`.
     Episode,
+    /// `/swarm/latency`.
+    Latency,
+    /// `/swarm/process`.
+    Process,
 }
+
+/// Number of channels.
+const TOPICS: usize = 6;
 
 impl Topic {
     /// The MCAP topic name.
@@ -72,6 +81,8 @@ impl Topic {
             Topic::Field => "/swarm/field",
             Topic::Metrics => "/swarm/metrics",
             Topic::Episode => "/swarm/episode",
+            Topic::Latency => "/swarm/latency",
+            Topic::Process => "/swarm/process",
         }
     }
 }
@@ -216,7 +227,7 @@ fn colour(i: usize, m: usize, colliding: bool) -> [u8; 4] {
 pub struct Recorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
-    channels: [u16; 4],
+    channels: [u16; TOPICS],
     sequence: u32,
     frame_period_ns: u64,
     start_ns: u64,
@@ -280,13 +291,29 @@ impl Recorder {
                 schemas::EPISODE_EVENT.as_bytes(),
             )
             .map_err(mcap_err)?;
+        let latency = writer
+            .add_schema(
+                "genswarms.LatencyWindow",
+                "jsonschema",
+                schemas::LATENCY_WINDOW.as_bytes(),
+            )
+            .map_err(mcap_err)?;
+        let process = writer
+            .add_schema(
+                "genswarms.ProcessUsage",
+                "jsonschema",
+                schemas::PROCESS_USAGE.as_bytes(),
+            )
+            .map_err(mcap_err)?;
         let none = BTreeMap::new();
-        let mut channels = [0u16; 4];
+        let mut channels = [0u16; TOPICS];
         for (slot, (topic, schema)) in [
             (Topic::Points, cloud),
             (Topic::Field, cloud),
             (Topic::Metrics, metrics),
             (Topic::Episode, episode),
+            (Topic::Latency, latency),
+            (Topic::Process, process),
         ]
         .into_iter()
         .enumerate()
@@ -428,6 +455,24 @@ impl Recorder {
     /// Writes a tick's metrics.
     pub fn metrics(&mut self, frame: u64, metrics: &TickMetrics) -> Result<(), RecordError> {
         self.write_json(Topic::Metrics, frame, metrics)
+    }
+
+    /// Writes a latency window.
+    pub fn latency(
+        &mut self,
+        frame: u64,
+        window: &crate::latency::live::LatencyWindow,
+    ) -> Result<(), RecordError> {
+        self.write_json(Topic::Latency, frame, window)
+    }
+
+    /// Writes a process's usage.
+    pub fn process(
+        &mut self,
+        frame: u64,
+        usage: &crate::latency::process::ProcessRecord,
+    ) -> Result<(), RecordError> {
+        self.write_json(Topic::Process, frame, usage)
     }
 
     /// Writes an episode event.

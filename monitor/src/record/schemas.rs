@@ -8,6 +8,10 @@ pub const POINT_CLOUD: &str = include_str!("../../schemas/PointCloud.json");
 pub const TICK_METRICS: &str = include_str!("../../schemas/genswarms.TickMetrics.json");
 /// `genswarms.EpisodeEvent`.
 pub const EPISODE_EVENT: &str = include_str!("../../schemas/genswarms.EpisodeEvent.json");
+/// `genswarms.LatencyWindow`.
+pub const LATENCY_WINDOW: &str = include_str!("../../schemas/genswarms.LatencyWindow.json");
+/// `genswarms.ProcessUsage`.
+pub const PROCESS_USAGE: &str = include_str!("../../schemas/genswarms.ProcessUsage.json");
 
 #[cfg(test)]
 mod tests {
@@ -17,6 +21,8 @@ mod tests {
             (super::POINT_CLOUD, "foxglove.PointCloud"),
             (super::TICK_METRICS, "genswarms.TickMetrics"),
             (super::EPISODE_EVENT, "genswarms.EpisodeEvent"),
+            (super::LATENCY_WINDOW, "genswarms.LatencyWindow"),
+            (super::PROCESS_USAGE, "genswarms.ProcessUsage"),
         ] {
             let v: serde_json::Value = serde_json::from_str(text).unwrap();
             assert_eq!(v["title"], title);

@@ -94,8 +94,6 @@ struct Decoder<'p> {
     metadata: BTreeMap<String, String>,
     /// Whether a `genswarms` metadata record was read: episodes wait for it.
     has_metadata: bool,
-    /// Whether the file's footer was read: a recording without one was cut short.
-    footer: bool,
 }
 
 impl Decoder<'_> {
@@ -176,7 +174,6 @@ impl Decoder<'_> {
                 self.metadata = m.metadata;
                 self.has_metadata = true;
             }
-            Record::Footer(_) => self.footer = true,
             _ => {}
         }
         Ok(())
@@ -197,17 +194,16 @@ pub struct RecordingInfo {
     pub truncated: bool,
 }
 
-/// Reads `path`, streaming, and hands `visit` each episode, in recording order, with the
-/// recording's metadata, as soon as the episode is read whole. The file is read a block at a
-/// time (mcap's sans-io reader), so memory holds one episode's frames, not the file or the
-/// recording: a 607-episode recording reads in the memory of one episode. An episode read
-/// before the metadata record (every genswarms recording writes it first) waits for it, or for
-/// the end of the file. The last episode of a file cut short is handed over as far as it was
-/// recorded. A file with no complete frame is an error.
-pub fn read_episodes<E: From<ReadError>>(
+/// Reads the records of `path` in file order, streaming, and hands each one (a chunk's
+/// messages opened) to `on_record`, and the bytes read so far to `on_read`. The file is read
+/// a block at a time (mcap's sans-io reader), so memory holds one chunk, not the file.
+/// Returns whether the file was cut short: a damaged or missing tail, or no footer (a
+/// finished recording has one). A file that is not even an MCAP header is an error.
+pub fn stream_records<E: From<ReadError>>(
     path: &Path,
-    mut visit: impl FnMut(&BTreeMap<String, String>, EpisodeFrames) -> Result<(), E>,
-) -> Result<RecordingInfo, E> {
+    mut on_record: impl FnMut(mcap::records::Record<'_>) -> Result<(), E>,
+    mut on_read: impl FnMut(u64),
+) -> Result<bool, E> {
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
     use std::io::Read;
 
@@ -215,32 +211,24 @@ pub fn read_episodes<E: From<ReadError>>(
     // A recording cut short (a killed monitor) lacks the end magic.
     let mut reader =
         LinearReader::new_with_options(LinearReaderOptions::default().with_skip_end_magic(true));
-    let mut d = Decoder {
-        path,
-        channels: BTreeMap::new(),
-        clouds: VecDeque::new(),
-        ticks: VecDeque::new(),
-        current: None,
-        done: Vec::new(),
-        metadata: BTreeMap::new(),
-        has_metadata: false,
-        footer: false,
-    };
-    let mut truncated = false;
     let mut records = 0usize;
-    let mut episodes = 0usize;
+    let mut bytes = 0u64;
+    let mut footer = false;
     while let Some(event) = reader.next_event() {
         let whole = match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
                 let n = file.read(reader.insert(need)).map_err(|e| err(path, e))?;
                 reader.notify_read(n);
+                bytes += n as u64;
+                on_read(bytes);
                 continue;
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 records += 1;
                 match mcap::parse_record(opcode, data) {
                     Ok(r) => {
-                        d.record(r)?;
+                        footer |= matches!(r, mcap::records::Record::Footer(_));
+                        on_record(r)?;
                         true
                     }
                     Err(_) => false,
@@ -253,16 +241,50 @@ pub fn read_episodes<E: From<ReadError>>(
             Err(_) => false,
         };
         if !whole {
-            truncated = true;
-            break;
-        }
-        if d.has_metadata {
-            for ep in d.done.drain(..) {
-                episodes += 1;
-                visit(&d.metadata, ep)?;
-            }
+            return Ok(true);
         }
     }
+    // A file cut between two records (a monitor killed right after a flush) reads to its end
+    // without an error, but lacks the footer.
+    Ok(!footer)
+}
+
+/// Reads `path`, streaming, and hands `visit` each episode, in recording order, with the
+/// recording's metadata, as soon as the episode is read whole ([`stream_records`]), so memory
+/// holds one episode's frames, not the file or the recording: a 607-episode recording reads in
+/// the memory of one episode. An episode read before the metadata record (every genswarms
+/// recording writes it first) waits for it, or for the end of the file. The last episode of a
+/// file cut short is handed over as far as it was recorded. A file with no complete frame is
+/// an error.
+pub fn read_episodes<E: From<ReadError>>(
+    path: &Path,
+    mut visit: impl FnMut(&BTreeMap<String, String>, EpisodeFrames) -> Result<(), E>,
+) -> Result<RecordingInfo, E> {
+    let mut d = Decoder {
+        path,
+        channels: BTreeMap::new(),
+        clouds: VecDeque::new(),
+        ticks: VecDeque::new(),
+        current: None,
+        done: Vec::new(),
+        metadata: BTreeMap::new(),
+        has_metadata: false,
+    };
+    let mut episodes = 0usize;
+    let truncated = stream_records(
+        path,
+        |r| -> Result<(), E> {
+            d.record(r)?;
+            if d.has_metadata {
+                for ep in d.done.drain(..) {
+                    episodes += 1;
+                    visit(&d.metadata, ep)?;
+                }
+            }
+            Ok(())
+        },
+        |_| {},
+    )?;
     // The episode being read at the end (a cloud without its metrics message was cut off and
     // is left out).
     d.done.extend(d.current.take());
@@ -273,13 +295,11 @@ pub fn read_episodes<E: From<ReadError>>(
     if episodes == 0 {
         return Err(err(path, "the recording holds no complete frame").into());
     }
-    // A file cut between two records (a monitor killed right after a flush) reads to its end
-    // without an error, but lacks the footer.
     Ok(RecordingInfo {
         path: path.to_path_buf(),
         metadata: d.metadata,
         episodes,
-        truncated: truncated || !d.footer,
+        truncated,
     })
 }
 

@@ -34,6 +34,7 @@ pub(super) fn run(link: &mut Link<'_>) -> Result<NavReport> {
     let session = &link.session;
     let fields = &link.fields;
     let states = &mut link.states;
+    let usage = &mut link.usage;
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
     let mut report = NavReport::default();
     let mut stepper = Stepper::new(config);
@@ -129,6 +130,7 @@ pub(super) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             header.stamp(Stage::StatePublished);
             let published_seq = states.publish(header, swarm.frame())?;
             report.ticks += 1;
+            usage.maybe(0);
             if k == config.steps {
                 last_state = Some(swarm.frame()[..3 * swarm.len()].to_vec());
                 if config.transition.enabled {

@@ -21,6 +21,7 @@ use genswarms_common::ipc::{IpcNode, IpcSettings};
 use genswarms_common::msg::Role;
 use genswarms_common::session::{NavigatorSession, SessionError};
 use genswarms_common::topic::{FramePublisher, FrameSubscriber, FrameTopic, Topics};
+use genswarms_common::usage::UsageReporter;
 use genswarms_motion::transition::TransitionEnd;
 
 use crate::Result;
@@ -32,6 +33,8 @@ pub(crate) struct Link<'c> {
     pub(crate) session: NavigatorSession,
     pub(crate) states: FramePublisher,
     pub(crate) fields: FrameSubscriber,
+    /// The navigator's CPU time and memory, reported to the monitor about once a second.
+    pub(crate) usage: UsageReporter,
 }
 
 /// What the navigator did, for the launcher's summary.
@@ -109,6 +112,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
     let fields = topics
         .open_frames(&node, FrameTopic::Field, &config.ipc)?
         .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
+    let usage = UsageReporter::new(Role::Navigator, topics.open_usage(&node)?.publisher()?);
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
     match session.wait_for_peers(startup) {
         Err(SessionError::Interrupted) => {
@@ -126,10 +130,18 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         session,
         states,
         fields,
+        usage,
     };
-    if config.realtime.enabled {
+    let report = if config.realtime.enabled {
         realtime::run(&mut link)
     } else {
         lockstep::run(&mut link)
-    }
+    };
+    let dropped = report
+        .as_ref()
+        .ok()
+        .and_then(|r| r.realtime.as_ref())
+        .map_or(0, |r| r.fields_dropped);
+    link.usage.finish(dropped);
+    report
 }

@@ -416,6 +416,7 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         }
         header.stamp(Stage::StatePublished);
         link.states.publish(header, swarm.frame())?;
+        link.usage.maybe(rtr.fields_dropped);
         match phase {
             Phase::Formation => report.ticks += 1,
             Phase::Hold(_) => report.hold_frames += 1,
