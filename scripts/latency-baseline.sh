@@ -28,6 +28,7 @@ while [ $# -gt 0 ]; do
   shift
 done
 mkdir -p "$out"
+out="$(cd "$out" && pwd)"
 cargo build --release --bins 2>&1 | tail -1 >&2
 bin=target/release
 interval=$((1000000 / hz))
@@ -36,7 +37,7 @@ echo "cyclictest at ${interval} µs, $((seconds * hz)) loops" >&2
 read -r c_p50 c_p99 c_max < <(bash scripts/cyclictest.sh "$interval" $((seconds * hz)))
 
 echo "IPC round trip bench" >&2
-IPC_BENCH_JSON="$PWD/$out/ipc.json" cargo bench -q -p genswarms-common --bench ipc_roundtrip \
+IPC_BENCH_JSON="$out/ipc.json" cargo bench -q -p genswarms-common --bench ipc_roundtrip \
   > "$out/ipc.txt" 2> /dev/null
 
 echo "lockstep show, $drones drones" >&2

@@ -115,6 +115,10 @@ pub struct ConfigArgs {
         allow_negative_numbers = true
     )]
     pub duration: Option<f32>,
+    /// In a realtime show, stream every drone's setpoint over MAVLink each tick to
+    /// udpout:HOST:PORT (fleet.link; architecture.md, "Fleet link")
+    #[arg(long, value_name = "LINK")]
+    pub fleet: Option<String>,
 }
 
 fn needs(flag: &'static str, what: &'static str) -> Error {
@@ -179,6 +183,9 @@ impl ConfigArgs {
         }
         if let Some(v) = self.duration {
             c.realtime.formation_s = v;
+        }
+        if let Some(v) = &self.fleet {
+            c.fleet.link = v.clone();
         }
         c.validate()?;
         Ok(c)
@@ -285,6 +292,34 @@ impl IpcArgs {
     }
 }
 
+/// The live view's address when none is given: the Foxglove app's default connection.
+pub const LIVE_DEFAULT: &str = "127.0.0.1:8765";
+
+/// Flags of the live view (the show over the Foxglove WebSocket protocol).
+#[derive(Debug, Clone, clap::Args)]
+pub struct LiveArgs {
+    /// Serve the show live to Foxglove (Open connection → Foxglove WebSocket) on HOST:PORT
+    /// (127.0.0.1:8765 without a value; port 0 picks a free one). On by default in realtime
+    /// shows, off in lockstep
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = LIVE_DEFAULT)]
+    pub live: Option<String>,
+    /// No live view, even in a realtime show
+    #[arg(long, conflicts_with = "live")]
+    pub no_live: bool,
+}
+
+impl LiveArgs {
+    /// The address to serve on, if any, for a show of `config`.
+    pub fn resolve(&self, config: &crate::config::ShowConfig) -> Option<String> {
+        if self.no_live {
+            return None;
+        }
+        self.live
+            .clone()
+            .or_else(|| config.realtime.enabled.then(|| LIVE_DEFAULT.to_string()))
+    }
+}
+
 /// Errors that know whether they were caused by the user's input (exit 2) rather than by a
 /// failed run (exit 1). Each crate's error enum implements it, delegating to what it wraps.
 pub trait Classify {
@@ -350,8 +385,20 @@ pub fn report(program: &str, err: &anyhow::Error) {
     eprintln!("{program}: error: {err:#}");
 }
 
+/// For the commands that print a result and run nothing else (`monitor latency`, `generator
+/// dataset`, …): the default SIGPIPE, so output piped into a reader that stops early
+/// (`monitor latency … | head`) ends the process quietly, as other Unix tools do, instead of
+/// failing a print. Not for the show's processes: a node whose log pipe closed must go on
+/// and finish its recording.
+pub fn quiet_broken_pipe() {
+    // SAFETY: restoring a signal's default disposition, before the command starts threads.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// Starts logging: `RUST_LOG` if set, else `info` for our crates and `warn` for the rest.
-pub fn init_logging() {
+pub fn init_process() {
     let _ = env_logger::Builder::from_env(
         env_logger::Env::default().default_filter_or("warn,genswarms=info"),
     )

@@ -27,6 +27,7 @@ pub mod assign;
 pub mod cli;
 pub mod clock;
 pub mod config;
+pub mod cue;
 pub mod episode;
 pub mod error;
 #[cfg(feature = "figures")]

@@ -192,8 +192,9 @@ pub struct ControlHeader {
     pub seed: u64,
     /// Number of drones.
     pub n: u32,
-    /// Explicit padding.
-    pub _pad: u32,
+    /// A start: 1 when the episode flies a live cue (its config is the show's with another
+    /// `[field]`, docs/architecture.md "Live cues"), else 0.
+    pub cued: u32,
 }
 
 const _: () = assert!(core::mem::size_of::<ControlHeader>() == 40);

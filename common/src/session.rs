@@ -121,6 +121,8 @@ pub enum ControlEvent {
         config: Box<ShowConfig>,
         /// The config's TOML text, as sent.
         config_text: String,
+        /// Whether it flies a live cue (the show's config with another `[field]`).
+        cued: bool,
     },
     /// The episode ended.
     End {
@@ -290,7 +292,9 @@ impl PeerSession {
                             "the config text does not match the hash sent with it".into(),
                         ));
                     }
-                    if h.config_hash != self.hash {
+                    // A live cue's episode is the show with another field.
+                    let cue_of_ours = h.cued == 1 && self.config.same_show(&config);
+                    if h.config_hash != self.hash && !cue_of_ours {
                         let _ = self.peers.send(PeerEvent::Refuse(self.role));
                         return Err(SessionError::HashMismatch {
                             role: self.role.name(),
@@ -306,6 +310,7 @@ impl PeerSession {
                         seed: h.seed,
                         config: Box::new(config),
                         config_text: text,
+                        cued: cue_of_ours,
                     });
                 }
                 Some(ControlKind::End) => events.push(ControlEvent::End {
@@ -442,11 +447,13 @@ impl NavigatorSession {
     /// Announces episode `episode` without waiting for the peers: a realtime show does not
     /// stop for them (a peer that refuses says so on the peers listener, which the control
     /// loop drains every tick; one that joins late learns the episode from its frames).
+    /// `cued`: the episode flies a live cue, its config the show's with another `[field]`.
     pub fn announce_episode(
         &self,
         config: &ShowConfig,
         episode: u64,
         seed: u64,
+        cued: bool,
     ) -> std::result::Result<(), SessionError> {
         let text = config.to_toml();
         let header = ControlHeader {
@@ -456,7 +463,7 @@ impl NavigatorSession {
             config_hash: config.hash(),
             seed,
             n: config.drones,
-            _pad: 0,
+            cued: u32::from(cued),
         };
         self.control.publish(header, text.as_bytes())?;
         Ok(())
@@ -484,7 +491,7 @@ impl NavigatorSession {
             config_hash: config.hash(),
             seed,
             n: config.drones,
-            _pad: 0,
+            cued: 0,
         };
         self.control.publish(header, text.as_bytes())?;
         let mut accepted: Vec<Role> = Vec::new();

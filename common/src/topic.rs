@@ -8,6 +8,8 @@
 //! | `control` | pub-sub + event     | navigator → generator, monitor | [`ControlHeader`] + config TOML bytes |
 //! | `peers`   | event               | generator, monitor → navigator | [`PeerEvent`] ids        |
 //! | `usage`   | pub-sub (polled)    | generator, navigator → monitor | [`ProcessUsage`] (CPU time, peak RSS, about 1 Hz and at the end) |
+//! | `cue`     | pub-sub (polled)    | senders → generator            | [`crate::cue::CueRequest`] JSON |
+//! | `cued`    | pub-sub (polled)    | generator → navigator, monitor, senders | [`crate::cue::CueReply`] JSON |
 //!
 //! The services enable safe overflow: a subscriber that falls its queue depth behind loses the
 //! oldest frame instead of blocking the publisher. In lockstep the generator and navigator
@@ -180,6 +182,28 @@ impl Topics {
             .open_or_create()
             .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
         Ok(UsageService { pubsub })
+    }
+
+    /// Opens (or creates) the `cue` (requests) and `cued` (replies) services of live cues.
+    /// Polled: the generator looks at every state, the navigator every tick, a sender every
+    /// few milliseconds.
+    pub fn open_cues(&self, node: &IpcNode) -> Result<CueServices> {
+        let open = |leaf: &str| -> Result<PubSubService<Svc, [u8], ()>> {
+            let full = self.name(leaf);
+            node.service_builder(&service_name(&full)?)
+                .publish_subscribe::<[u8]>()
+                .enable_safe_overflow(true)
+                .history_size(0)
+                .subscriber_max_buffer_size(CUE_BUFFER)
+                .max_subscribers(16)
+                .max_publishers(16)
+                .open_or_create()
+                .map_err(|e| Error::ipc(format!("open service {full}"), e))
+        };
+        Ok(CueServices {
+            requests: open("cue")?,
+            replies: open("cued")?,
+        })
     }
 
     /// Opens (or creates) the peers' event service.
@@ -535,5 +559,112 @@ impl UsageSubscriber {
             .receive()
             .map_err(|e| Error::ipc("receive usage", e))?
             .map(|s| *s.payload()))
+    }
+}
+
+/// Queue depth of the cue subscribers.
+const CUE_BUFFER: usize = 16;
+
+/// The live cues' services: requests (`cue`) and replies (`cued`).
+#[derive(Debug)]
+pub struct CueServices {
+    requests: PubSubService<Svc, [u8], ()>,
+    replies: PubSubService<Svc, [u8], ()>,
+}
+
+/// Sends JSON messages on a cue service.
+#[derive(Debug)]
+pub struct JsonPublisher {
+    publisher: Publisher<Svc, [u8], ()>,
+    what: &'static str,
+}
+
+/// Receives JSON messages from a cue service.
+#[derive(Debug)]
+pub struct JsonSubscriber {
+    subscriber: Subscriber<Svc, [u8], ()>,
+    what: &'static str,
+}
+
+fn json_publisher(s: &PubSubService<Svc, [u8], ()>, what: &'static str) -> Result<JsonPublisher> {
+    let publisher = s
+        .publisher_builder()
+        .initial_max_slice_len(crate::cue::MAX_CUE_BYTES)
+        .max_loaned_samples(2)
+        .create()
+        .map_err(|e| Error::ipc(format!("create {what} publisher"), e))?;
+    Ok(JsonPublisher { publisher, what })
+}
+
+fn json_subscriber(s: &PubSubService<Svc, [u8], ()>, what: &'static str) -> Result<JsonSubscriber> {
+    let subscriber = s
+        .subscriber_builder()
+        .buffer_size(CUE_BUFFER)
+        .create()
+        .map_err(|e| Error::ipc(format!("create {what} subscriber"), e))?;
+    Ok(JsonSubscriber { subscriber, what })
+}
+
+impl CueServices {
+    /// A sender's request publisher.
+    pub fn request_publisher(&self) -> Result<JsonPublisher> {
+        json_publisher(&self.requests, "cue")
+    }
+
+    /// The generator's request subscriber.
+    pub fn request_subscriber(&self) -> Result<JsonSubscriber> {
+        json_subscriber(&self.requests, "cue")
+    }
+
+    /// The generator's reply publisher.
+    pub fn reply_publisher(&self) -> Result<JsonPublisher> {
+        json_publisher(&self.replies, "cued")
+    }
+
+    /// A reply subscriber (navigator, monitor, senders).
+    pub fn reply_subscriber(&self) -> Result<JsonSubscriber> {
+        json_subscriber(&self.replies, "cued")
+    }
+}
+
+impl JsonPublisher {
+    /// Sends `value` as JSON.
+    pub fn send(&self, value: &impl serde::Serialize) -> Result<()> {
+        let text = serde_json::to_vec(value).expect("cue messages serialise");
+        if text.len() > crate::cue::MAX_CUE_BYTES {
+            return Err(Error::Frame {
+                topic: self.what,
+                message: format!("{} bytes exceed {}", text.len(), crate::cue::MAX_CUE_BYTES),
+            });
+        }
+        let sample = self
+            .publisher
+            .loan_slice_uninit(text.len())
+            .map_err(|e| Error::ipc(format!("loan {} message", self.what), e))?;
+        sample
+            .write_from_slice(&text)
+            .send()
+            .map_err(|e| Error::ipc(format!("send {} message", self.what), e))?;
+        Ok(())
+    }
+}
+
+impl JsonSubscriber {
+    /// The next message, if any; one that is not the JSON of `T` is an
+    /// [`Error::Frame`] (the caller skips it and goes on).
+    pub fn receive<T: serde::de::DeserializeOwned>(&self) -> Result<Option<T>> {
+        let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| Error::ipc(format!("receive {} message", self.what), e))?
+        else {
+            return Ok(None);
+        };
+        serde_json::from_slice(sample.payload())
+            .map(Some)
+            .map_err(|e| Error::Frame {
+                topic: self.what,
+                message: format!("not a {} message ({e})", self.what),
+            })
     }
 }

@@ -54,6 +54,20 @@ pub enum Error {
         /// The model's categories, comma-separated.
         served: String,
     },
+    /// The live view's address is taken or not an address.
+    #[error(
+        "the live view cannot listen on {addr} ({why}); --live HOST:PORT for another address, \
+         --no-live for none"
+    )]
+    LiveAddress {
+        /// The address.
+        addr: String,
+        /// Why not.
+        why: String,
+    },
+    /// A live cue was refused, or not answered.
+    #[error("{0}")]
+    Cue(String),
     /// An output file could not be written.
     #[error("{}: {message}", path.display())]
     Output {
@@ -71,8 +85,8 @@ impl genswarms_common::cli::Classify for Error {
             Error::Session(e) => e.is_bad_input(),
             Error::Weights(_) => true,
             Error::Train(e) => !matches!(e, train::TrainError::Io { .. }),
-            Error::Category { .. } => true,
-            Error::Output { .. } => false,
+            Error::Category { .. } | Error::LiveAddress { .. } => true,
+            Error::Cue(_) | Error::Output { .. } => false,
         }
     }
 }

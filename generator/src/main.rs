@@ -9,7 +9,7 @@ use clap::Parser;
 use genswarms_common::cli as common_cli;
 
 fn main() -> ExitCode {
-    common_cli::init_logging();
+    common_cli::init_process();
     let result = cli::run(cli::Args::parse());
     if let Err(e) = &result {
         common_cli::report("generator", e);

@@ -10,12 +10,14 @@
 //! seed follows from the config and the episode number.
 
 use genswarms_common::config::ShowConfig;
+use genswarms_common::cue::{self, CueReply, CueRequest};
 use genswarms_common::episode::episode_seed;
 use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
 use genswarms_common::msg::{FrameHeader, Role, Stage, flags};
 use genswarms_common::planes::{Planes, PlanesMut};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
 use genswarms_common::topic::{FramePublisher, FrameSample, FrameTopic, Topics};
+use genswarms_common::topic::{JsonPublisher, JsonSubscriber};
 use genswarms_common::usage::UsageReporter;
 use genswarms_common::{Error as CommonError, clock};
 use iceoryx2::prelude::*;
@@ -47,6 +49,8 @@ struct Episode {
     id: u64,
     seed: u64,
     config: ShowConfig,
+    /// `config.hash()`: a live cue's episode has its own.
+    hash: u64,
     began: bool,
 }
 
@@ -60,6 +64,13 @@ struct Generator<'a> {
     out: Vec<f32>,
     episode: Option<Episode>,
     report: NodeReport,
+    /// The field the source computes (the show's, or the last cue's).
+    source_field: genswarms_common::config::FieldSource,
+    /// The field of an accepted cue, built when it was checked, for its episode's start.
+    cued: Option<(
+        genswarms_common::config::FieldSource,
+        Box<dyn VelocityField + Send>,
+    )>,
 }
 
 impl Generator<'_> {
@@ -69,7 +80,7 @@ impl Generator<'_> {
         let known = self
             .episode
             .as_ref()
-            .is_some_and(|e| e.id == h.episode && h.config_hash == self.hash);
+            .is_some_and(|e| e.id == h.episode && h.config_hash == e.hash);
         if !known {
             if h.config_hash != self.hash {
                 log::warn!(
@@ -86,10 +97,12 @@ impl Generator<'_> {
                 h.episode,
                 h.tick
             );
+            self.use_field(self.config.field.clone());
             self.episode = Some(Episode {
                 id: h.episode,
                 seed: episode_seed(self.config.seed, h.episode),
                 config: self.config.clone(),
+                hash: self.hash,
                 began: false,
             });
             self.report.episodes += 1;
@@ -145,6 +158,72 @@ impl Generator<'_> {
         Ok(())
     }
 
+    /// Makes the source compute `field`: the cue's, built when it was checked, or a new one
+    /// (a restarted generator joining a cued episode). A field that cannot be built keeps the
+    /// source as it was, and says so.
+    fn use_field(&mut self, field: genswarms_common::config::FieldSource) {
+        if field == self.source_field {
+            return;
+        }
+        let built = match self.cued.take() {
+            Some((f, source)) if f == field => Ok(source),
+            _ => crate::network::velocity_field(&self.config.with_field(field.clone())),
+        };
+        match built {
+            Ok(source) => {
+                log::info!("the field is now {}", cue::describe(&field));
+                self.source = source;
+                self.source_field = field;
+            }
+            Err(e) => log::error!("cannot fly {}: {e}", cue::describe(&field)),
+        }
+    }
+
+    /// Checks every cue that arrived and answers each on `cued`.
+    fn serve_cues(&mut self, requests: &JsonSubscriber, replies: &JsonPublisher) {
+        loop {
+            let request: CueRequest = match requests.receive() {
+                Ok(Some(r)) => r,
+                Ok(None) => return,
+                Err(e) => {
+                    log::warn!("ignoring a cue: {e}");
+                    continue;
+                }
+            };
+            let what = cue::describe(&request.field);
+            let checked = if !self.config.realtime.enabled {
+                Err("live cues change realtime shows only (this show is lockstep)".to_string())
+            } else {
+                let cued = self.config.with_field(request.field.clone());
+                cued.validate()
+                    .map_err(|e| e.to_string())
+                    .and_then(|()| crate::network::velocity_field(&cued).map_err(|e| e.to_string()))
+            };
+            let (accepted, message) = match checked {
+                Ok(source) => {
+                    self.cued = Some((request.field.clone(), source));
+                    (true, format!("{what}: accepted, the drones fly to it next"))
+                }
+                Err(why) => (false, format!("{what}: refused: {why}")),
+            };
+            if accepted {
+                log::info!("cue from {}: {message}", request.sender);
+            } else {
+                log::warn!("cue from {}: {message}", request.sender);
+            }
+            let reply = CueReply {
+                id: request.id,
+                sender: request.sender,
+                accepted,
+                message,
+                field: request.field,
+            };
+            if let Err(e) = replies.send(&reply) {
+                log::warn!("the reply to a cue was not sent: {e}");
+            }
+        }
+    }
+
     /// Applies the control events the session read.
     fn control(&mut self, events: Vec<ControlEvent>) -> Option<Stop> {
         for ev in events {
@@ -155,14 +234,21 @@ impl Generator<'_> {
                     config,
                     ..
                 } => {
-                    if self.episode.as_ref().is_some_and(|e| e.id == id) {
+                    let hash = config.hash();
+                    if self
+                        .episode
+                        .as_ref()
+                        .is_some_and(|e| e.id == id && e.hash == hash)
+                    {
                         continue; // joined from its frames before its start arrived
                     }
                     log::debug!("episode {id} starts");
+                    self.use_field(config.field.clone());
                     self.episode = Some(Episode {
                         id,
                         seed,
                         config: *config,
+                        hash,
                         began: false,
                     });
                     self.report.episodes += 1;
@@ -199,6 +285,8 @@ pub fn run(
         .publisher(config.drones as usize)?;
     let newest_only = config.realtime.enabled;
     let mut usage = UsageReporter::new(Role::Generator, topics.open_usage(&node)?.publisher()?);
+    let cues = topics.open_cues(&node)?;
+    let (cue_requests, cue_replies) = (cues.request_subscriber()?, cues.reply_publisher()?);
 
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
@@ -221,6 +309,8 @@ pub fn run(
         out: vec![0.0f32; 3 * config.drones as usize],
         episode: None,
         report: NodeReport::default(),
+        source_field: config.field.clone(),
+        cued: None,
     };
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
@@ -298,7 +388,8 @@ pub fn run(
                 return CallbackProgression::Stop;
             }
         }
-        // After the field: a report never delays one.
+        // After the field: a report or a cue never delays one.
+        g.serve_cues(&cue_requests, &cue_replies);
         usage.maybe(g.report.superseded);
         CallbackProgression::Continue
     });

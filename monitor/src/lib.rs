@@ -2,10 +2,11 @@
 //! metrics and records everything to an MCAP file that Foxglove opens.
 //!
 //! - [`node`]: the iceoryx2 side (copy frames out of shared memory, count losses);
-//! - [`live`]: the worker thread (metrics, recording, episode summaries);
+//! - [`worker`]: the worker thread (metrics, recording, episode summaries);
 //! - [`metrics`]: nearest-neighbour distances, collision share, speeds;
 //! - [`record`]: the MCAP writer and its embedded schemas;
 //! - [`report`]: `monitor report`, the paper's metrics and figures from recordings;
+//! - [`view`]: the live view, the recording's channels over the Foxglove WebSocket protocol;
 //! - [`latency`]: where a tick's time goes, live (`/swarm/latency`) and `monitor latency`;
 //! - [`export`]: `monitor export`, a recorded episode as a Skybrush `.skyc` show and a
 //!   Blender CSV archive, timed to and checked against real-show limits;
@@ -17,6 +18,7 @@
 //!     mcap: "out/show.mcap".into(),
 //!     frame_period_ns: 100_000_000,
 //!     summary: None,
+//!     live: None,
 //! };
 //! let ipc = IpcSettings::new("demo", None).expect("a valid run id");
 //! let summary = run(&ipc, &ShowConfig::default(), &opts).expect("the run was recorded");
@@ -25,11 +27,12 @@
 
 pub mod export;
 pub mod latency;
-pub mod live;
 pub mod metrics;
 pub mod node;
 pub mod record;
 pub mod report;
+pub mod view;
+pub mod worker;
 
 /// Errors of the monitor library.
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +56,9 @@ pub enum Error {
     /// `monitor export` failed (a recording, an option, a flight, an output file).
     #[error(transparent)]
     Export(#[from] export::ExportError),
+    /// The live view could not start (its address is taken).
+    #[error(transparent)]
+    View(#[from] view::ViewError),
     /// `monitor latency` failed (a recording, a figure, an output file).
     #[error(transparent)]
     Latency(#[from] latency::report::LatencyError),
@@ -68,6 +74,7 @@ impl genswarms_common::cli::Classify for Error {
                 report::ReportError::Read(_) | report::ReportError::Reference(_)
             ),
             Error::Latency(e) => e.is_bad_input(),
+            Error::View(_) => true,
             Error::Export(e) => !matches!(
                 e,
                 export::ExportError::Output { .. }

@@ -19,9 +19,13 @@ use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, UsageSubscrib
 use genswarms_common::usage::role_of;
 use iceoryx2::prelude::*;
 
-use crate::live::{Item, OwnConfig, RunSummary, Worker};
 use crate::record::Recorder;
+use crate::record::mcap_sink::CHANNELS;
+use crate::view::{ClientCue, LiveView};
+use crate::worker::{Item, OwnConfig, RunSummary, Worker};
 use crate::{Error, Result};
+use genswarms_common::cue::{CueReply, CueRequest};
+use genswarms_common::topic::{JsonPublisher, JsonSubscriber};
 
 /// Bytes of frames the channel may hold before it drops (bounds the monitor's memory).
 pub const CHANNEL_BYTES: usize = 512 << 20;
@@ -35,6 +39,8 @@ pub struct MonitorOptions {
     pub frame_period_ns: u64,
     /// Where to write the run summary (JSON), if anywhere.
     pub summary: Option<PathBuf>,
+    /// Serve the show live over the Foxglove WebSocket protocol on this `HOST:PORT`.
+    pub live: Option<String>,
 }
 
 /// Bytes of frames queued between the intake and the worker.
@@ -174,7 +180,16 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
     } else {
         opts.frame_period_ns
     };
-    let recorder = Recorder::create(&opts.mcap, frame_period_ns)?;
+    // The view first: a taken address fails before the recording's file is touched.
+    let (client_cues_tx, client_cues) = channel::bounded::<ClientCue>(64);
+    let view = match &opts.live {
+        Some(addr) => Some(Arc::new(LiveView::start(addr, &CHANNELS, client_cues_tx)?)),
+        None => None,
+    };
+    let mut recorder = Recorder::create(&opts.mcap, frame_period_ns)?;
+    if let Some(view) = &view {
+        recorder.attach_live(Arc::clone(view));
+    }
     let frame_bytes = 4 * 6 * config.drones as usize;
     // Spare buffers kept for reuse: as many as a full channel of state frames, at most 4096.
     let spares = (CHANNEL_BYTES / frame_bytes.max(1)).clamp(16, 4096);
@@ -187,6 +202,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         .name("monitor-worker".into())
         .spawn(
             move || -> std::result::Result<RunSummary, crate::record::mcap_sink::RecordError> {
+                yield_to_the_show();
                 let mut worker = worker;
                 let mut failure = None;
                 for item in rx {
@@ -226,17 +242,35 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         dropped: 0,
         ended: Default::default(),
     };
-    let usage = topics.open_usage(&node)?.subscriber()?;
-    let loop_result = receive_loop(&session, (&states, &fields, &usage), config, &mut intake);
+    let cues = topics.open_cues(&node)?;
+    let side = Side {
+        usage: topics.open_usage(&node)?.subscriber()?,
+        cue_requests: cues.request_publisher()?,
+        cue_replies: cues.reply_subscriber()?,
+        client_cues,
+        view: view.clone(),
+    };
+    let loop_result = receive_loop(&session, (&states, &fields), &side, config, &mut intake);
     if matches!(loop_result, Ok(Stop::Shutdown)) {
-        final_usage(&usage, &mut intake);
+        final_usage(&side.usage, &mut intake);
     }
+    side.forward_cues(&mut intake);
     session.bye();
     drop(intake); // closes the channel: the worker finishes the file
-    let summary = handle
+    let mut summary = handle
         .join()
         .map_err(|_| Error::WorkerPanicked)?
         .map_err(Error::Record)?;
+    drop(side);
+    if let Some(view) = view {
+        summary.live = Some(crate::worker::LiveSummary {
+            addr: view.addr().to_string(),
+            messages_offered: view.offered(),
+        });
+        if let Ok(view) = Arc::try_unwrap(view) {
+            view.stop();
+        }
+    }
     // The summary of what was recorded is written even when the run failed (a lost
     // navigator): it lists every episode that ended.
     if let Some(path) = &opts.summary {
@@ -244,6 +278,27 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
     }
     loop_result?;
     Ok(summary)
+}
+
+/// Nice value of the worker thread: the metrics and the recording yield the cores to the
+/// generator and the navigator, so the monitor never stands on the show's critical path
+/// (docs/architecture.md, "Latency": on 2 cores it cut the generator's wake-up p99 from
+/// 1.9–2.6 ms to 0.3–1.3 ms at 2048 drones, and the worker still keeps up; SCHED_IDLE cut it
+/// further but let the worker's queue grow to 24 ms). The intake thread keeps the default, as
+/// it must take frames out of shared memory promptly.
+const WORKER_NICE: i32 = 10;
+
+/// Lowers the calling thread's scheduling weight to [`WORKER_NICE`] (Linux: a thread's nice
+/// value is its own).
+fn yield_to_the_show() {
+    // SAFETY: gettid and setpriority on the calling thread only.
+    let ok = unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, WORKER_NICE) == 0
+    };
+    if !ok {
+        log::debug!("the monitor's worker keeps its priority (setpriority failed)");
+    }
 }
 
 fn write_summary(path: &Path, summary: &RunSummary) -> Result<()> {
@@ -278,9 +333,71 @@ fn final_usage(usage: &UsageSubscriber, intake: &mut Intake) {
 /// How long the monitor waits after the shutdown for its peers' end-of-process usage.
 const FINAL_USAGE_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
 
+/// What the monitor serves beside the frames: usage reports, live cues (its clients' and
+/// their answers) and the live view.
+struct Side {
+    usage: UsageSubscriber,
+    cue_requests: JsonPublisher,
+    cue_replies: JsonSubscriber,
+    client_cues: Receiver<ClientCue>,
+    view: Option<Arc<LiveView>>,
+}
+
+impl Side {
+    /// Sends the cues the live view's clients published to the generator (a malformed one is
+    /// answered here), and records every answer the generator gave; the clients hear the
+    /// answers as status messages.
+    fn forward_cues(&self, intake: &mut Intake) {
+        while let Ok(cue) = self.client_cues.try_recv() {
+            match genswarms_common::cue::field_from_json(&cue.payload) {
+                Ok(field) => {
+                    let request = CueRequest {
+                        id: cue.id,
+                        sender: cue.sender,
+                        field,
+                    };
+                    if let Err(e) = self.cue_requests.send(&request) {
+                        log::warn!("a client's cue was not sent: {e}");
+                    }
+                }
+                Err(why) => {
+                    let message = format!("cue refused: {why}");
+                    log::warn!("{}: {message}", cue.sender);
+                    if let Some(v) = &self.view {
+                        v.status(false, &message);
+                    }
+                    let _ = intake.tx.send(Item::Cue(CueReply {
+                        id: cue.id,
+                        sender: cue.sender,
+                        accepted: false,
+                        message,
+                        field: Default::default(),
+                    }));
+                }
+            }
+        }
+        loop {
+            match self.cue_replies.receive::<CueReply>() {
+                Ok(Some(reply)) => {
+                    if let Some(v) = &self.view {
+                        v.status(reply.accepted, &reply.message);
+                    }
+                    let _ = intake.tx.send(Item::Cue(reply));
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    log::warn!("ignoring a cue answer: {e}");
+                    return;
+                }
+            }
+        }
+    }
+}
+
 fn receive_loop(
     session: &PeerSession,
-    (states, fields, usage): (&FrameSubscriber, &FrameSubscriber, &UsageSubscriber),
+    (states, fields): (&FrameSubscriber, &FrameSubscriber),
+    side: &Side,
     config: &ShowConfig,
     intake: &mut Intake,
 ) -> Result<Stop> {
@@ -302,7 +419,8 @@ fn receive_loop(
     let mut failure: Option<Error> = None;
     let mut stop = Stop::Signal;
     let result = process_until_stopped(&waitset, |id| {
-        intake.drain_usage(usage);
+        intake.drain_usage(&side.usage);
+        side.forward_cues(intake);
         // A lost navigator ends the run: the recording is finished with what arrived.
         if id.has_event_from(&ready_guard)
             && let Err(e) = session.on_ready_interval(in_episode)
@@ -339,6 +457,7 @@ fn receive_loop(
                         seed,
                         config,
                         config_text,
+                        ..
                     } => {
                         in_episode = true;
                         dropped_at_start = intake.dropped;
@@ -350,6 +469,7 @@ fn receive_loop(
                             drones: config.drones,
                             steps: config.steps,
                             kappa_m: config.metrics.kappa_m(),
+                            field: genswarms_common::cue::describe(&config.field),
                         });
                     }
                     ControlEvent::End { episode, ticks } => {

@@ -11,6 +11,7 @@
 //! println!("{} ticks", report.ticks);
 //! ```
 
+pub mod fleet;
 pub mod node;
 
 /// Errors of the navigator library.

@@ -222,7 +222,7 @@ fn run(args: Args) -> anyhow::Result<u8> {
 }
 
 fn main() -> ExitCode {
-    cli::init_logging();
+    cli::init_process();
     let result = run(Args::parse());
     if let Err(e) = &result {
         cli::report("navigator", e);

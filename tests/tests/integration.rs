@@ -8,12 +8,16 @@
 //! - `eval`: `generator tables`, the paper's tables through the pipeline, and its resumption;
 //! - `transition`: transition mode's flights between episodes, recorded bit for bit;
 //! - `latency`: `monitor latency` on synthetic stamps and on shows with a stalled generator;
-//! - `realtime`: realtime shows: the clock, a killed or stalled generator, a killed monitor.
+//! - `realtime`: realtime shows: the clock, a killed or stalled generator, a killed monitor;
+//! - `live`: the live view watched by an independent Foxglove client, and live cues;
+//! - `fleet`: the MAVLink fleet link heard by an independent pymavlink receiver.
 
 mod data;
 mod eval;
 mod faults;
+mod fleet;
 mod latency;
+mod live;
 mod model;
 mod pipeline;
 mod realtime;

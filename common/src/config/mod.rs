@@ -14,6 +14,7 @@
 //! | `[metrics]`    | [`metrics`]    | the show scale and κ                                      |
 //! | `[ipc]`        | [`ipc`]        | deadlines, timeouts, queue depths                         |
 //! | `[realtime]`   | [`realtime`]   | a show on the wall clock: control rate, show time, hover  |
+//! | `[fleet]`      | [`fleet`]      | the MAVLink link a realtime show streams setpoints on     |
 //!
 //! [`ShowConfig::default`] is the `paper` profile of docs/method.md §5.6; [`ShowConfig::release`]
 //! is the `release` profile. [`ShowConfig::validate`] names the first bad key and value.
@@ -26,6 +27,7 @@
 //! Flow time runs from t = 1 (noise) to t = 0 (data) over the K ticks of an episode.
 
 pub mod field;
+pub mod fleet;
 pub mod generator;
 pub mod ipc;
 pub mod metrics;
@@ -47,6 +49,7 @@ pub use field::{
     Approach, Assignment, BuiltinShape, CategoryField, FieldSource, Frame, Objective, ShapeField,
     TargetFile,
 };
+pub use fleet::FleetConfig;
 pub use generator::GeneratorConfig;
 pub use ipc::IpcConfig;
 pub use metrics::MetricsConfig;
@@ -141,6 +144,9 @@ pub struct ShowConfig {
     /// Realtime show mode.
     #[serde(skip_serializing_if = "RealtimeConfig::is_default")]
     pub realtime: RealtimeConfig,
+    /// The drones' MAVLink link.
+    #[serde(skip_serializing_if = "FleetConfig::is_default")]
+    pub fleet: FleetConfig,
 }
 
 impl Default for ShowConfig {
@@ -162,6 +168,7 @@ impl Default for ShowConfig {
             metrics: MetricsConfig::default(),
             ipc: IpcConfig::default(),
             realtime: RealtimeConfig::default(),
+            fleet: FleetConfig::default(),
         }
     }
 }
@@ -246,6 +253,20 @@ impl ShowConfig {
         })
     }
 
+    /// This config with `field` as its `[field]`: a live cue's episode.
+    pub fn with_field(&self, field: FieldSource) -> ShowConfig {
+        ShowConfig {
+            field,
+            ..self.clone()
+        }
+    }
+
+    /// Whether `other` is this show with another `[field]` (or none): what a live cue may
+    /// change.
+    pub fn same_show(&self, other: &ShowConfig) -> bool {
+        other.with_field(self.field.clone()).hash() == self.hash()
+    }
+
     /// A stable 64-bit hash of every value (SHA-256 of the canonical JSON, first 8 bytes).
     pub fn hash(&self) -> u64 {
         let json = serde_json::to_vec(self).expect("every ShowConfig field serialises to JSON");
@@ -306,6 +327,15 @@ impl ShowConfig {
         self.metrics.validate()?;
         self.ipc.validate()?;
         self.realtime.validate()?;
+        self.fleet.validate(self.drones)?;
+        if self.fleet.enabled() && !self.realtime.enabled {
+            return Err(bad(
+                "fleet.link",
+                &self.fleet.link,
+                "streams setpoints in a realtime show only (--realtime): a lockstep show's \
+                 ticks are not on the wall clock",
+            ));
+        }
         if self.realtime.enabled {
             if self.episodes > 1 && !self.transition.enabled {
                 return Err(bad(

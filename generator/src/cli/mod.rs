@@ -1,6 +1,7 @@
 //! The generator's command line: one module per command family, each with its flags and its
 //! `run_…`; this file only dispatches.
 
+mod cue;
 mod data;
 mod model;
 mod show;
@@ -74,13 +75,29 @@ enum Cmd {
     ExportModel(model::ExportModelArgs),
     /// Run only the generator node (for deployments that start the processes themselves).
     Node(show::NodeArgs),
+    /// Cue what a running realtime show forms next: a category, a built-in shape or a point
+    /// file. The show's generator checks it (the model must serve the category, the file must
+    /// read) and answers; then the formation under way ends where the drones are, they fly to
+    /// the next X_T (transition mode's flight, ORCA on), the cued shape forms and holds, and
+    /// the show ends there unless cued again. Name the show by its run id (`generator show
+    /// --run-id`, or the id it printed). Exits 0 when the cue is accepted, 1 when it is
+    /// refused (the reason is printed, and recorded) or no generator answered.
+    Cue(cue::CueArgs),
 }
 
 /// Runs the command `args` names; the exit code on success.
 pub fn run(args: Args) -> anyhow::Result<u8> {
+    // The commands that print a result and supervise nothing.
+    if matches!(
+        args.command,
+        Cmd::Dataset(_) | Cmd::Results(_) | Cmd::Curves(_) | Cmd::Evaluate(_) | Cmd::Cue(_)
+    ) {
+        genswarms_common::cli::quiet_broken_pipe();
+    }
     match args.command {
         Cmd::Show(a) => show::run_show(a),
         Cmd::Node(a) => show::run_node(a),
+        Cmd::Cue(a) => cue::run(a),
         Cmd::Dataset(a) => data::run_dataset(a),
         Cmd::Import(a) => data::run_import(a),
         Cmd::Train(a) => model::run_train(a),

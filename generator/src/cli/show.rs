@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use genswarms_common::cli::{ConfigArgs, EXIT_FAILED, EXIT_OK, IpcArgs};
+use genswarms_common::cli::{ConfigArgs, EXIT_FAILED, EXIT_OK, IpcArgs, LiveArgs};
 use genswarms_generator::{network, node, show};
 
 /// The flags of `generator show`.
@@ -20,6 +20,12 @@ pub struct ShowArgs {
     /// iceoryx2 root directory (default: iceoryx2's own)
     #[arg(long, value_name = "DIR")]
     pub ipc_root: Option<PathBuf>,
+    /// Run id (default: show-<pid>-<n>, printed at the start): `generator cue --run-id`
+    /// names the show by it
+    #[arg(long, value_name = "ID")]
+    pub run_id: Option<String>,
+    #[command(flatten)]
+    pub live: LiveArgs,
 }
 
 /// Runs `generator show`: exit 1 when a check failed.
@@ -27,7 +33,13 @@ pub fn run_show(a: ShowArgs) -> anyhow::Result<u8> {
     let config = a.config.resolve()?;
     // Check the field's inputs here, so bad input fails before any process starts.
     network::velocity_field(&config)?;
-    let summary = show::run_show(&config, &a.out, a.ipc_root.as_deref(), a.json)?;
+    let launch = show::Launch {
+        ipc_root: a.ipc_root.clone(),
+        run_id: a.run_id.clone(),
+        live: a.live.resolve(&config),
+        quiet: a.json,
+    };
+    let summary = show::run_show(&config, &a.out, &launch)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {

@@ -117,6 +117,21 @@ pub fn monitor_tool<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> anyhow::Result<Str
     String::from_utf8(out.stdout).context("monitor printed non-UTF-8 output")
 }
 
+/// Fails, naming the address, when the live view could not listen on `addr` (a port of 0 is
+/// always free).
+fn check_live_address(addr: &str) -> crate::Result<()> {
+    let taken = |why: String| crate::Error::LiveAddress {
+        addr: addr.to_string(),
+        why,
+    };
+    let sock: std::net::SocketAddr = std::net::ToSocketAddrs::to_socket_addrs(addr)
+        .map_err(|e| taken(e.to_string()))?
+        .next()
+        .ok_or_else(|| taken("no such address".into()))?;
+    std::net::TcpListener::bind(sock).map_err(|e| taken(e.to_string()))?;
+    Ok(())
+}
+
 fn signal(child: &Child, sig: i32) {
     // SAFETY: kill(2) on our own child's pid has no memory-safety preconditions.
     unsafe {
@@ -124,13 +139,48 @@ fn signal(child: &Child, sig: i32) {
     }
 }
 
+/// How a show is launched, beyond its config.
+#[derive(Debug, Clone, Default)]
+pub struct Launch {
+    /// The iceoryx2 root (default: iceoryx2's own).
+    pub ipc_root: Option<PathBuf>,
+    /// The run id (default: `show-<pid>-<n>`); `generator cue --run-id` names it.
+    pub run_id: Option<String>,
+    /// Serve the show live on this `HOST:PORT` (the monitor's Foxglove WebSocket server).
+    pub live: Option<String>,
+    /// Keep the children's stdout quiet and print no live line (`--json`, the tables).
+    pub quiet: bool,
+}
+
+impl Launch {
+    /// A quiet launch on `ipc_root`, no live view (the tables' episodes).
+    pub fn quiet(ipc_root: Option<&Path>) -> Self {
+        Self {
+            ipc_root: ipc_root.map(Path::to_path_buf),
+            quiet: true,
+            ..Self::default()
+        }
+    }
+}
+
 /// Runs a show: spawns the processes, supervises them, and sums the show up.
-pub fn run_show(
-    config: &ShowConfig,
-    dir: &Path,
-    ipc_root: Option<&Path>,
-    quiet_children: bool,
-) -> anyhow::Result<ShowSummary> {
+pub fn run_show(config: &ShowConfig, dir: &Path, launch: &Launch) -> anyhow::Result<ShowSummary> {
+    let ipc_root = launch.ipc_root.as_deref();
+    let quiet_children = launch.quiet;
+    let run_id = launch.run_id.clone().unwrap_or_else(|| {
+        format!(
+            "show-{}-{}",
+            std::process::id(),
+            genswarms_common::clock::monotonic_ns() % 1_000_000
+        )
+    });
+    // Checked first, so a bad id or a taken address fails before any process starts or an
+    // earlier show's files in `dir` are touched.
+    genswarms_common::ipc::IpcSettings::new(&run_id, ipc_root.map(Path::to_path_buf))
+        .map_err(crate::Error::from)?;
+    if let Some(addr) = &launch.live {
+        check_live_address(addr)?;
+    }
     let paths = ShowPaths::new(dir);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for stale in [
@@ -141,10 +191,12 @@ pub fn run_show(
         let _ = std::fs::remove_file(stale);
     }
     config.save(&paths.config)?;
-    let run_id = format!(
-        "show-{}-{}",
-        std::process::id(),
-        genswarms_common::clock::monotonic_ns() % 1_000_000
+    log::info!(
+        "run id {run_id}{}",
+        launch
+            .live
+            .as_ref()
+            .map_or(String::new(), |a| format!(", live view on ws://{a}"))
     );
     let command = |role: &str| -> anyhow::Result<Command> {
         let mut cmd = match role {
@@ -171,6 +223,10 @@ pub fn run_show(
                     .arg(&paths.mcap)
                     .arg("--summary")
                     .arg(&paths.monitor_summary);
+                match &launch.live {
+                    Some(addr) => cmd.arg("--live").arg(addr),
+                    None => cmd.arg("--no-live"),
+                };
             }
             "navigator" => {
                 cmd.arg("--summary").arg(&paths.navigator_summary);

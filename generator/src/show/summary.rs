@@ -75,6 +75,12 @@ pub struct ShowSummary {
     pub latency: Vec<LatencyLine>,
     /// Each process's CPU time and peak memory, from its last report.
     pub processes: Vec<ProcessLine>,
+    /// Every live cue and its answer, as the monitor recorded them (docs/formats.md §2.4).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub cues: Vec<serde_json::Value>,
+    /// What the live view served: its address and the messages handed to clients.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<serde_json::Value>,
     /// The child processes.
     pub children: Vec<ChildOutcome>,
     /// The recording.
@@ -234,6 +240,9 @@ pub struct RealtimeSummary {
     pub show_s: f64,
     /// What the scheduling settings could not do.
     pub scheduling_warnings: Vec<String>,
+    /// What the fleet link sent (the navigator's report), when the show had one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fleet: Option<serde_json::Value>,
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
@@ -318,11 +327,17 @@ pub(super) fn summarise(
             let episode = e["episode"].as_u64().unwrap_or(0);
             EpisodeOutcome {
                 episode,
-                subject: config
-                    .field
-                    .category_of(episode)
-                    .unwrap_or("target flight")
-                    .to_string(),
+                // A live cue's episode names its own field.
+                subject: match e["field"].as_str() {
+                    Some(f) if f != genswarms_common::cue::describe(&config.field) => {
+                        f.trim_start_matches("category ").to_string()
+                    }
+                    _ => config
+                        .field
+                        .category_of(episode)
+                        .unwrap_or("target flight")
+                        .to_string(),
+                },
                 traj_pct: e["traj_pct"].as_f64(),
                 fin_pct: e["fin_pct"].as_f64(),
                 min_distance_m: e["min_distance_m"].as_f64().map(|d| d as f32),
@@ -380,7 +395,8 @@ pub(super) fn summarise(
     });
     if let Some(h) = held_frames {
         let asked = episodes * config.transition.hold as u64;
-        if h.published != asked && failed.is_empty() {
+        // Realtime holds are ticks, and a show's last episode holds only when cued.
+        if h.published != asked && failed.is_empty() && realtime.is_none() {
             failed.push(format!(
                 "the navigator held {} of {asked} copies of the episodes' final frames",
                 h.published
@@ -418,6 +434,14 @@ pub(super) fn summarise(
         realtime,
         latency,
         processes,
+        cues: mon
+            .as_ref()
+            .and_then(|m| m["cues"].as_array().cloned())
+            .unwrap_or_default(),
+        live: mon
+            .as_ref()
+            .map(|m| m["live"].clone())
+            .filter(|l| !l.is_null()),
         children: children.to_vec(),
         mcap: paths.mcap.clone(),
         config: paths.config.clone(),
@@ -462,6 +486,7 @@ fn realtime_summary(
                     .collect()
             })
             .unwrap_or_default(),
+        fleet: r.map(|r| r["fleet"].clone()).filter(|v| !v.is_null()),
     })
 }
 
@@ -621,6 +646,21 @@ pub fn render(s: &ShowSummary) -> String {
         for w in &r.scheduling_warnings {
             out.push_str(&format!("  scheduling  {w}\n"));
         }
+        if let Some(f) = &r.fleet {
+            let us = |k: usize| f["send_us"][k].as_f64().unwrap_or(0.0);
+            out.push_str(&format!(
+                "  fleet       {}: {} setpoints in {} datagrams on {} port(s), {} send errors; a \
+                 tick's send p50 {:.0} µs  p99 {:.0} µs  max {:.0} µs\n",
+                f["link"].as_str().unwrap_or("?"),
+                f["setpoints"],
+                f["datagrams"],
+                f["ports"],
+                f["send_errors"],
+                us(0),
+                us(1),
+                us(2)
+            ));
+        }
     }
     if !s.latency.is_empty() {
         let t = |us: f64| {
@@ -632,14 +672,10 @@ pub fn render(s: &ShowSummary) -> String {
                 format!("{us:.1} µs")
             }
         };
-        out.push_str(
-            "  latency     p50 / p99 / max (monitor latency RUN.mcap: every stage)
-",
-        );
+        out.push_str("  latency     p50 / p99 / max (monitor latency RUN.mcap: every stage)\n");
         for l in &s.latency {
             out.push_str(&format!(
-                "    {:<24}{:>10} {:>10} {:>10}
-",
+                "    {:<24}{:>10} {:>10} {:>10}\n",
                 l.name,
                 t(l.p50_us),
                 t(l.p99_us),
@@ -658,10 +694,25 @@ pub fn render(s: &ShowSummary) -> String {
                 )
             })
             .collect();
+        out.push_str(&format!("  processes   {}\n", line.join(" · ")));
+    }
+    if let Some(live) = &s.live {
         out.push_str(&format!(
-            "  processes   {}
-",
-            line.join(" · ")
+            "  live view   ws://{}: {} messages handed to clients\n",
+            live["addr"].as_str().unwrap_or("?"),
+            live["messages_offered"]
+        ));
+    }
+    for c in &s.cues {
+        out.push_str(&format!(
+            "  cue         {} from {}: {}\n",
+            if c["accepted"] == true {
+                "accepted"
+            } else {
+                "refused"
+            },
+            c["sender"].as_str().unwrap_or("?"),
+            c["message"].as_str().unwrap_or("")
         ));
     }
     if s.late_fields > 0 {

@@ -9,7 +9,7 @@ use genswarms_common::episode::show_to_model;
 
 use super::{Method, RunPlan, TablesOptions, TablesSummary, io, run_config};
 use crate::data::{Category, gallery};
-use crate::show::{monitor_tool, run_show};
+use crate::show::{Launch, monitor_tool, run_show};
 
 /// Final shapes shown per run.
 const FINALS_SHOWN: usize = 8;
@@ -68,8 +68,12 @@ pub fn evolution(options: &TablesOptions, categories: &[Category]) -> crate::Res
         };
         let config = run_config(&one, &plan, Path::new(""));
         let show_dir = dir.join(category.name());
-        let summary = run_show(&config, &show_dir, options.ipc_root.as_deref(), true)
-            .map_err(|e| io(&show_dir, format!("{e:#}")))?;
+        let summary = run_show(
+            &config,
+            &show_dir,
+            &Launch::quiet(options.ipc_root.as_deref()),
+        )
+        .map_err(|e| io(&show_dir, format!("{e:#}")))?;
         let picked = show_dir.join("evolution-frames.npy");
         let list = ticks
             .iter()

@@ -33,7 +33,7 @@ use genswarms_common::report::RunReport;
 
 use crate::data::{self, Category, ScaleMode, Selection, Split};
 use crate::network::WeightsProvenance;
-use crate::show::{ShowSummary, monitor_tool, run_show};
+use crate::show::{Launch, ShowSummary, monitor_tool, run_show};
 
 /// Which table to produce.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -501,8 +501,12 @@ fn fly_run(
             Some(r) => r,
             None => {
                 bar.set_message(format!("part {}/{parts}", p + 1));
-                let summary = run_show(&part_config, &part_dir, options.ipc_root.as_deref(), true)
-                    .map_err(|e| io(&part_dir, format!("{e:#}")))?;
+                let summary = run_show(
+                    &part_config,
+                    &part_dir,
+                    &Launch::quiet(options.ipc_root.as_deref()),
+                )
+                .map_err(|e| io(&part_dir, format!("{e:#}")))?;
                 check_complete(&summary, &part_config, &part_dir)?;
                 let r = PartRecord {
                     first_episode: first,

@@ -78,6 +78,9 @@ enum Cmd {
 
 /// Runs the command `args` names; the exit code on success.
 pub fn run(args: Args) -> anyhow::Result<u8> {
+    if args.command.is_some() {
+        genswarms_common::cli::quiet_broken_pipe();
+    }
     match args.command {
         None => record::run(args.record),
         Some(Cmd::Report(a)) => report::run(a),

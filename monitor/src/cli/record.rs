@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use genswarms_common::cli::{ConfigArgs, EXIT_OK, IpcArgs};
+use genswarms_common::cli::{ConfigArgs, EXIT_OK, IpcArgs, LiveArgs};
 use genswarms_monitor::node::{MonitorOptions, run as run_monitor};
 
 /// The flags of the monitor node.
@@ -21,6 +21,8 @@ pub struct RecordArgs {
     /// Write the run's summary (JSON) to this file
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+    #[command(flatten)]
+    pub live: LiveArgs,
 }
 
 /// Runs the monitor node until the navigator ends the run.
@@ -31,6 +33,7 @@ pub fn run(a: RecordArgs) -> anyhow::Result<u8> {
         mcap: a.out.clone(),
         frame_period_ns: a.frame_period_ms.max(1) * 1_000_000,
         summary: a.summary.clone(),
+        live: a.live.resolve(&config),
     };
     let summary = run_monitor(&ipc, &config, &opts)?;
     log::info!(

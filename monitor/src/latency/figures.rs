@@ -11,8 +11,9 @@ use plotters::prelude::*;
 
 use genswarms_common::figures::{FigureError, ensure_font};
 
+use super::gather::Gathered;
 use super::hist::StageSet;
-use super::report::{Gathered, LatencyError};
+use super::report::LatencyError;
 use super::stages::{STAGES, StageDef, StageId};
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;

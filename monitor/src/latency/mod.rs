@@ -11,6 +11,7 @@
 //! - [`report`]: `monitor latency`, its tables and figures.
 
 mod figures;
+mod gather;
 pub mod hist;
 pub mod live;
 pub mod process;

@@ -10,6 +10,7 @@
 //! | `/swarm/episode`  | `genswarms.EpisodeEvent`| episode start and end (with its summary)         |
 //! | `/swarm/latency`  | `genswarms.LatencyWindow`| the last second's p50/p90/p99/max per latency stage, about once a second |
 //! | `/swarm/process`  | `genswarms.ProcessUsage`| each process's CPU time and peak memory, about once a second and at its end |
+//! | `/swarm/cue`      | `genswarms.CueEvent`    | every live cue and its answer (accepted or refused, why) |
 //!
 //! Message log times follow the show's timeline, one frame period per tick, so Foxglove plays
 //! a show at its intended pace; publish times are the wall-clock times of recording. The
@@ -68,10 +69,40 @@ pub enum Topic {
     Latency,
     /// `/swarm/process`.
     Process,
+    /// `/swarm/cue`.
+    Cue,
 }
 
 /// Number of channels.
-const TOPICS: usize = 6;
+const TOPICS: usize = 7;
+
+/// Every channel: its topic, schema name and JSON Schema, in [`Topic`] order. The recording
+/// and the live view ([`crate::view`]) serve the same ones.
+pub const CHANNELS: [(Topic, &str, &str); TOPICS] = [
+    (Topic::Points, "foxglove.PointCloud", schemas::POINT_CLOUD),
+    (Topic::Field, "foxglove.PointCloud", schemas::POINT_CLOUD),
+    (
+        Topic::Metrics,
+        "genswarms.TickMetrics",
+        schemas::TICK_METRICS,
+    ),
+    (
+        Topic::Episode,
+        "genswarms.EpisodeEvent",
+        schemas::EPISODE_EVENT,
+    ),
+    (
+        Topic::Latency,
+        "genswarms.LatencyWindow",
+        schemas::LATENCY_WINDOW,
+    ),
+    (
+        Topic::Process,
+        "genswarms.ProcessUsage",
+        schemas::PROCESS_USAGE,
+    ),
+    (Topic::Cue, "genswarms.CueEvent", schemas::CUE_EVENT),
+];
 
 impl Topic {
     /// The MCAP topic name.
@@ -83,6 +114,7 @@ impl Topic {
             Topic::Episode => "/swarm/episode",
             Topic::Latency => "/swarm/latency",
             Topic::Process => "/swarm/process",
+            Topic::Cue => "/swarm/cue",
         }
     }
 }
@@ -233,6 +265,8 @@ pub struct Recorder {
     start_ns: u64,
     bytes: Vec<u8>,
     text: String,
+    /// The live view, fed every message the file gets.
+    live: Option<std::sync::Arc<crate::view::LiveView>>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -270,56 +304,24 @@ impl Recorder {
             source,
         };
         let mut writer = create_writer(path)?;
-        let cloud = writer
-            .add_schema(
-                "foxglove.PointCloud",
-                "jsonschema",
-                schemas::POINT_CLOUD.as_bytes(),
-            )
-            .map_err(mcap_err)?;
-        let metrics = writer
-            .add_schema(
-                "genswarms.TickMetrics",
-                "jsonschema",
-                schemas::TICK_METRICS.as_bytes(),
-            )
-            .map_err(mcap_err)?;
-        let episode = writer
-            .add_schema(
-                "genswarms.EpisodeEvent",
-                "jsonschema",
-                schemas::EPISODE_EVENT.as_bytes(),
-            )
-            .map_err(mcap_err)?;
-        let latency = writer
-            .add_schema(
-                "genswarms.LatencyWindow",
-                "jsonschema",
-                schemas::LATENCY_WINDOW.as_bytes(),
-            )
-            .map_err(mcap_err)?;
-        let process = writer
-            .add_schema(
-                "genswarms.ProcessUsage",
-                "jsonschema",
-                schemas::PROCESS_USAGE.as_bytes(),
-            )
-            .map_err(mcap_err)?;
+        // One schema record per type (the two point-cloud channels share one).
+        let mut schema_ids: BTreeMap<&str, u16> = BTreeMap::new();
         let none = BTreeMap::new();
         let mut channels = [0u16; TOPICS];
-        for (slot, (topic, schema)) in [
-            (Topic::Points, cloud),
-            (Topic::Field, cloud),
-            (Topic::Metrics, metrics),
-            (Topic::Episode, episode),
-            (Topic::Latency, latency),
-            (Topic::Process, process),
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        for (slot, (topic, name, schema)) in CHANNELS.iter().enumerate() {
+            let id = match schema_ids.get(name) {
+                Some(id) => *id,
+                None => {
+                    let id = writer
+                        .add_schema(name, "jsonschema", schema.as_bytes())
+                        .map_err(mcap_err)?;
+                    schema_ids.insert(name, id);
+                    id
+                }
+            };
+            debug_assert_eq!(*topic as usize, slot);
             channels[slot] = writer
-                .add_channel(schema, topic.name(), "json", &none)
+                .add_channel(id, topic.name(), "json", &none)
                 .map_err(mcap_err)?;
         }
         Ok(Self {
@@ -331,6 +333,7 @@ impl Recorder {
             start_ns: clock::unix_ns(),
             bytes: Vec::new(),
             text: String::new(),
+            live: None,
         })
     }
 
@@ -346,7 +349,15 @@ impl Recorder {
         self.start_ns + frame * self.frame_period_ns
     }
 
+    /// Serves every message from now on on `view` as well.
+    pub fn attach_live(&mut self, view: std::sync::Arc<crate::view::LiveView>) {
+        self.live = Some(view);
+    }
+
     fn write(&mut self, topic: Topic, frame: u64, data: &[u8]) -> Result<(), RecordError> {
+        if let Some(view) = &self.live {
+            view.log(topic, self.log_time(frame), data);
+        }
         let header = MessageHeader {
             channel_id: self.channels[topic as usize],
             sequence: self.sequence,
@@ -473,6 +484,11 @@ impl Recorder {
         usage: &crate::latency::process::ProcessRecord,
     ) -> Result<(), RecordError> {
         self.write_json(Topic::Process, frame, usage)
+    }
+
+    /// Writes a live cue's answer.
+    pub fn cue(&mut self, frame: u64, event: &serde_json::Value) -> Result<(), RecordError> {
+        self.write_json(Topic::Cue, frame, event)
     }
 
     /// Writes an episode event.

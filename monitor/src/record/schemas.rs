@@ -12,6 +12,8 @@ pub const EPISODE_EVENT: &str = include_str!("../../schemas/genswarms.EpisodeEve
 pub const LATENCY_WINDOW: &str = include_str!("../../schemas/genswarms.LatencyWindow.json");
 /// `genswarms.ProcessUsage`.
 pub const PROCESS_USAGE: &str = include_str!("../../schemas/genswarms.ProcessUsage.json");
+/// `genswarms.CueEvent`.
+pub const CUE_EVENT: &str = include_str!("../../schemas/genswarms.CueEvent.json");
 
 #[cfg(test)]
 mod tests {
@@ -23,6 +25,7 @@ mod tests {
             (super::EPISODE_EVENT, "genswarms.EpisodeEvent"),
             (super::LATENCY_WINDOW, "genswarms.LatencyWindow"),
             (super::PROCESS_USAGE, "genswarms.ProcessUsage"),
+            (super::CUE_EVENT, "genswarms.CueEvent"),
         ] {
             let v: serde_json::Value = serde_json::from_str(text).unwrap();
             assert_eq!(v["title"], title);

@@ -83,7 +83,7 @@ struct Decoder<'p> {
     path: &'p Path,
     channels: BTreeMap<u16, String>,
     /// Clouds and metrics messages not yet paired: a cloud is complete with its metrics
-    /// message (written right after it), so the n-th of each belong together.
+    /// message (written after it, in a chunk of its own), so the n-th of each belong together.
     clouds: VecDeque<Vec<[f32; 3]>>,
     /// Episode, tick and the part of the show it belongs to, per metrics message.
     ticks: VecDeque<(u64, u64, Part)>,

@@ -11,6 +11,7 @@
 
 mod clock;
 mod lockstep;
+mod program;
 pub mod realtime;
 mod sched;
 
@@ -35,6 +36,10 @@ pub(crate) struct Link<'c> {
     pub(crate) fields: FrameSubscriber,
     /// The navigator's CPU time and memory, reported to the monitor about once a second.
     pub(crate) usage: UsageReporter,
+    /// The generator's answers to live cues (realtime flies the accepted ones).
+    pub(crate) cues: genswarms_common::topic::JsonSubscriber,
+    /// The drones' MAVLink link, when `[fleet]` names one (realtime).
+    pub(crate) fleet: Option<crate::fleet::FleetLink>,
 }
 
 /// What the navigator did, for the launcher's summary.
@@ -113,6 +118,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         .open_frames(&node, FrameTopic::Field, &config.ipc)?
         .subscriber(genswarms_common::topic::LOCKSTEP_BUFFER)?;
     let usage = UsageReporter::new(Role::Navigator, topics.open_usage(&node)?.publisher()?);
+    let cues = topics.open_cues(&node)?.reply_subscriber()?;
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
     match session.wait_for_peers(startup) {
         Err(SessionError::Interrupted) => {
@@ -124,6 +130,14 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         }
         other => other?,
     }
+    let fleet = if config.fleet.enabled() {
+        Some(crate::fleet::FleetLink::open(
+            &config.fleet,
+            config.drones as usize,
+        )?)
+    } else {
+        None
+    };
     let mut link = Link {
         config,
         node,
@@ -131,12 +145,21 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig) -> Result<NavReport> {
         states,
         fields,
         usage,
+        cues,
+        fleet,
     };
-    let report = if config.realtime.enabled {
+    let mut report = if config.realtime.enabled {
         realtime::run(&mut link)
     } else {
         lockstep::run(&mut link)
     };
+    // Whatever ended the show, each drone is told to hold where it is before the stream stops.
+    if let Some(fleet) = link.fleet.as_mut() {
+        fleet.hold(Duration::from_secs_f64(config.realtime.period_s()));
+        if let Ok(Some(r)) = report.as_mut().map(|r| r.realtime.as_mut()) {
+            r.fleet = Some(fleet.report());
+        }
+    }
     let dropped = report
         .as_ref()
         .ok()

@@ -25,12 +25,14 @@
 use std::time::Duration;
 
 use genswarms_common::clock::monotonic_ns;
+use genswarms_common::config::FieldSource;
+use genswarms_common::cue::CueReply;
 use genswarms_common::episode::{episode_seed, initial_positions};
 use genswarms_common::ipc::termination_requested;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, Stage, flags};
 use genswarms_common::planes::Planes;
 use genswarms_common::session::SessionError;
-use genswarms_common::topic::drain_peer_events;
+use genswarms_common::topic::{JsonSubscriber, drain_peer_events};
 use genswarms_common::{Error as CommonError, config::ShowConfig};
 use genswarms_motion::step::{Stepper, Timing};
 use genswarms_motion::swarm::Swarm;
@@ -40,6 +42,7 @@ use serde::Serialize;
 
 use super::clock::{Deadlines, sleep_until};
 use super::lockstep::{Wait, wait_for_field};
+use super::program::Program;
 use super::sched::{self, Scheduling};
 use super::{Link, NavReport, TransitionReport};
 use crate::{Error, Result};
@@ -105,6 +108,9 @@ pub struct RealtimeReport {
     pub fields_dropped: u64,
     /// What the scheduling settings did.
     pub scheduling: Scheduling,
+    /// What the fleet link sent, when there was one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fleet: Option<crate::fleet::FleetReport>,
 }
 
 /// Histograms of the loop (µs, up to an hour).
@@ -167,7 +173,8 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         ..RealtimeReport::default()
     };
     let mut stats = Stats::new();
-    let hash = config.hash();
+    let mut program = Program::new(config);
+    let mut hash = program.current().hash;
     let max_change = rt.max_accel * period_s;
     let max_age_ns = (f64::from(rt.max_field_age_ms) * 1e6) as u64;
     let per_step = rt.ticks_per_step(config.steps);
@@ -178,10 +185,9 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         data: vec![0.0; 3 * m],
     };
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
-    let episodes: Vec<u64> = config.episode_range().collect();
 
     // The first episode is accepted before the clock starts: the drones wait at X_T.
-    let first = episodes[0];
+    let first = program.current().id;
     match link
         .session
         .start_episode(config, first, episode_seed(config.seed, first), startup)
@@ -206,6 +212,9 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
     };
     x_t.stamp(Stage::StatePublished);
     let x_t_seq = link.states.publish(x_t, swarm.frame())?;
+    if let Some(fleet) = link.fleet.as_mut() {
+        fleet.tick(swarm.frame());
+    }
     report.ticks += 1;
     rtr.control_ticks += 1;
     match first_field(link, (first, x_t_seq, hash), &mut field, &mut report)? {
@@ -222,7 +231,6 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
     let mut k: u64 = 1;
     let mut last_tick_at: Option<u64> = Some(0);
     let mut last_woke: Option<u64> = None;
-    let mut index = 0usize; // into `episodes`
     let mut episode = first;
     let mut phase = Phase::Formation;
     let mut t_flow = 1.0f32;
@@ -255,14 +263,27 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             break;
         }
 
-        // Peers: a refusal ends the show; a lost or departed generator only hovers it.
+        // Peers: a refusal ends the show; a lost or departed generator only hovers it; a
+        // generator that (re)starts hears the episode under way (a cued one it could not
+        // join from the frames alone).
         let mut refused = None;
         let mut left = false;
+        let mut ready = false;
         drain_peer_events(link.session.listener(), |e| match e {
             PeerEvent::Refuse(r) => refused = Some(r),
             PeerEvent::Bye(Role::Generator) => left = true,
+            PeerEvent::Ready(Role::Generator) => ready = true,
             _ => {}
         })?;
+        if ready && program.current().cued {
+            let e = program.current();
+            link.session.announce_episode(
+                &e.config,
+                e.id,
+                episode_seed(config.seed, e.id),
+                true,
+            )?;
+        }
         if let Some(r) = refused {
             failure = Some(SessionError::Refused(r.name()).into());
             break;
@@ -416,6 +437,9 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         }
         header.stamp(Stage::StatePublished);
         link.states.publish(header, swarm.frame())?;
+        if let Some(fleet) = link.fleet.as_mut() {
+            fleet.tick(swarm.frame());
+        }
         link.usage.maybe(rtr.fields_dropped);
         match phase {
             Phase::Formation => report.ticks += 1,
@@ -427,37 +451,75 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             .work_us
             .record(monotonic_ns().saturating_sub(intake_start) / 1000 + 1);
 
-        // The next phase: after a formation its hold and the flight to the next X_T.
-        let next_episode = episodes.get(index + 1).copied();
-        match phase {
-            Phase::Formation if t_flow <= 0.0 => {
-                report.episodes += 1;
-                let Some(_) = next_episode else {
-                    break;
-                };
-                link.session.announce_end(episode, final_tick + 1)?;
-                phase = if hold_ticks > 0 {
-                    Phase::Hold(hold_ticks)
-                } else {
-                    Phase::Transition
-                };
+        // The next phase: after a formation its hold and the flight to the next X_T; a live
+        // cue cuts a formation or a hold short (docs/architecture.md, "Live cues").
+        let formed = phase == Phase::Formation && t_flow <= 0.0;
+        if formed {
+            report.episodes += 1;
+        }
+        if let Some(cued) = newest_cue(&link.cues) {
+            match phase {
+                Phase::Formation | Phase::Hold(_) => {
+                    if phase == Phase::Formation && !formed {
+                        report.episodes += 1;
+                        final_tick = header.tick;
+                    }
+                    let next = program.cue_after(cued).id;
+                    log::info!("cue: episode {episode} ends here, episode {next} flies the cue");
+                    phase = Phase::Transition;
+                }
+                Phase::Transition => {
+                    let e = program.cue_current(cued).clone();
+                    log::info!("cue: episode {} flies the cue instead", e.id);
+                    link.session.announce_episode(
+                        &e.config,
+                        e.id,
+                        episode_seed(config.seed, e.id),
+                        true,
+                    )?;
+                    hash = e.hash;
+                    field.header = None;
+                }
             }
-            Phase::Hold(left) => {
-                phase = if left > 1 {
-                    Phase::Hold(left - 1)
-                } else {
-                    Phase::Transition
-                };
+        } else {
+            let more = program.next().is_some();
+            match phase {
+                Phase::Formation if formed => {
+                    // The last episode ends formed; a cued one holds its shape first.
+                    if !more && !program.current().cued {
+                        break;
+                    }
+                    phase = if hold_ticks > 0 {
+                        Phase::Hold(hold_ticks)
+                    } else if more {
+                        Phase::Transition
+                    } else {
+                        break;
+                    };
+                }
+                Phase::Hold(left) if left > 1 => phase = Phase::Hold(left - 1),
+                Phase::Hold(_) if more => phase = Phase::Transition,
+                Phase::Hold(_) => break,
+                _ => {}
             }
-            _ => {}
         }
         if phase == Phase::Transition && transition.is_none() {
-            let next = next_episode.expect("a transition leads into an episode");
-            link.session
-                .announce_episode(config, next, episode_seed(config.seed, next))?;
+            let next_entry = program
+                .next()
+                .expect("a transition leads into an episode")
+                .clone();
+            let next = next_entry.id;
+            // The episode ends after its hold: its hold frames are its own.
+            link.session.announce_end(episode, final_tick + 1)?;
+            link.session.announce_episode(
+                &next_entry.config,
+                next,
+                episode_seed(config.seed, next),
+                next_entry.cued,
+            )?;
             let goal = transition::pair_goal(
                 &swarm.frame()[..3 * m],
-                initial_positions(config, next)?,
+                initial_positions(&next_entry.config, next)?,
                 config.transition.assignment,
             )
             .map_err(|source| CommonError::Assign {
@@ -468,7 +530,8 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             transition_start = k;
             transition_frames = 0;
             episode = next;
-            index += 1;
+            program.advance();
+            hash = next_entry.hash;
             field.header = None;
         }
         last_tick_at = Some(k);
@@ -516,6 +579,23 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             Err(e)
         }
         None => Ok(report),
+    }
+}
+
+/// The field of the newest accepted cue that arrived (older ones are superseded by it;
+/// refused ones are the generator's to answer).
+fn newest_cue(cues: &JsonSubscriber) -> Option<FieldSource> {
+    let mut newest = None;
+    loop {
+        match cues.receive::<CueReply>() {
+            Ok(Some(reply)) if reply.accepted => newest = Some(reply.field),
+            Ok(Some(_)) => {}
+            Ok(None) => return newest,
+            Err(e) => {
+                log::warn!("ignoring a cue reply: {e}");
+                return newest;
+            }
+        }
     }
 }
 

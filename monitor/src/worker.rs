@@ -43,6 +43,8 @@ pub enum Item {
         steps: u32,
         /// κ in metres.
         kappa_m: f32,
+        /// What the episode forms (`category chair`), for the summary.
+        field: String,
     },
     /// A state frame (6·n values).
     State(FrameHeader, Vec<f32>),
@@ -50,6 +52,8 @@ pub enum Item {
     Field(FrameHeader, Vec<f32>),
     /// A process's usage report.
     Usage(ProcessUsage),
+    /// The generator's answer to a live cue.
+    Cue(genswarms_common::cue::CueReply),
     /// The episode ended; `dropped` frames were lost before reaching the worker.
     End {
         /// Episode id.
@@ -70,7 +74,7 @@ impl Item {
             Item::State(_, v) | Item::Field(_, v) => {
                 std::mem::size_of::<FrameHeader>() + 4 * v.capacity()
             }
-            Item::Start { .. } | Item::End { .. } | Item::Usage(_) => 0,
+            Item::Start { .. } | Item::End { .. } | Item::Usage(_) | Item::Cue(_) => 0,
         }
     }
 }
@@ -80,6 +84,9 @@ impl Item {
 pub struct EpisodeSummary {
     /// Episode id.
     pub episode: u64,
+    /// What it forms (`category airplane`, `shape sphere`, `target FILE`): the show's field,
+    /// or a live cue's.
+    pub field: String,
     /// State frames the episode's trajectory had, X_T to its final frame (K + 1 in lockstep),
     /// as the navigator said when it ended it.
     pub ticks_expected: u64,
@@ -147,6 +154,22 @@ pub struct RunSummary {
     pub latency_broken_frames: u64,
     /// Each process's CPU time and memory, its last report.
     pub processes: Vec<ProcessRecord>,
+    /// Every live cue and its answer, in order.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub cues: Vec<serde_json::Value>,
+    /// The live view, if the show was served.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveSummary>,
+}
+
+/// What the live view served.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LiveSummary {
+    /// The address it listened on.
+    pub addr: String,
+    /// Messages handed to subscribed clients (the SDK drops the oldest of a client more than
+    /// `view::BACKLOG` behind).
+    pub messages_offered: u64,
 }
 
 /// A stage's figures in the run summary, marked when the show's one-screen summary prints it.
@@ -230,6 +253,8 @@ pub struct OwnConfig {
     pub kappa_m: f32,
     /// Lockstep, or realtime at its control period.
     pub mode: Mode,
+    /// What its episodes form.
+    pub field: String,
 }
 
 impl OwnConfig {
@@ -242,6 +267,7 @@ impl OwnConfig {
             drones: config.drones,
             steps: config.steps,
             kappa_m: config.metrics.kappa_m(),
+            field: genswarms_common::cue::describe(&config.field),
             mode: if config.realtime.enabled {
                 Mode::Realtime {
                     period_ns: config.realtime.period_ns(),
@@ -262,6 +288,7 @@ struct Begin {
     drones: u32,
     steps: u32,
     kappa_m: f32,
+    field: String,
 }
 
 /// The ticks an episode that ends without its end message had: the frames recorded, as far
@@ -324,13 +351,19 @@ impl Worker {
                 drones,
                 steps,
                 kappa_m,
+                field,
             } => {
-                if self
+                if let Some(a) = self
                     .active
-                    .as_ref()
-                    .is_some_and(|a| a.summary.episode == episode)
+                    .as_mut()
+                    .filter(|a| a.summary.episode == episode)
                 {
-                    return Ok(None); // joined from its frames before its start arrived
+                    // Joined from its frames before its start arrived, or a live cue changed
+                    // the episode's field during the flight into it: its frames carry the new
+                    // hash from here on.
+                    a.config_hash = config_hash;
+                    a.summary.field = field;
+                    return Ok(None);
                 }
                 if let Some(a) = self.active.as_ref() {
                     let open = a.summary.episode;
@@ -345,6 +378,7 @@ impl Worker {
                         drones,
                         steps,
                         kappa_m,
+                        field,
                     },
                     false,
                 )?;
@@ -354,6 +388,21 @@ impl Worker {
             Item::Field(h, data) => self.field(h, data),
             Item::Usage(u) => {
                 self.usage(ProcessRecord::of(&u))?;
+                Ok(None)
+            }
+            Item::Cue(reply) => {
+                let event = serde_json::json!({
+                    "id": reply.id,
+                    "sender": reply.sender,
+                    "accepted": reply.accepted,
+                    "message": reply.message,
+                    "field": reply.field,
+                    "episode": self.active.as_ref().map(|a| a.summary.episode),
+                });
+                let frame = self.frames_written.saturating_sub(1);
+                self.recorder.cue(frame, &event)?;
+                self.recorder.flush()?;
+                self.run.cues.push(event);
                 Ok(None)
             }
             Item::End {
@@ -398,6 +447,7 @@ impl Worker {
         self.active = Some(Active {
             summary: EpisodeSummary {
                 episode: b.episode,
+                field: b.field,
                 ticks_expected: b.steps as u64 + 1,
                 joined,
                 ..EpisodeSummary::default()
@@ -444,6 +494,7 @@ impl Worker {
                 drones: own.drones,
                 steps: own.steps,
                 kappa_m: own.kappa_m,
+                field: own.field,
             },
             true,
         )?;
@@ -520,7 +571,6 @@ impl Worker {
         let nn = &self.nn_out;
         self.recorder
             .points(frame, positions, velocities, |i| nn[i] < kappa)?;
-        self.recorder.metrics(frame, &m)?;
         self.frames_written = self.frames_written.max(frame + 1);
         let timing = FrameTiming {
             episode: h.episode,
@@ -541,7 +591,11 @@ impl Worker {
         } else {
             self.trajectory_frame(&h, &m, frame, data)?
         };
-        // One chunk per tick, flushed: a killed monitor loses at most the tick in progress.
+        // Each tick's clouds close a chunk and its metrics another, both flushed: a killed
+        // monitor loses at most the tick in progress, and a reader of the metrics alone
+        // (`monitor latency`) skips the clouds' chunks by the file's index.
+        self.recorder.flush()?;
+        self.recorder.metrics(frame, &m)?;
         self.recorder.flush()?;
         let now = monotonic_ns();
         self.last_write_ns = now - write_start;
@@ -550,6 +604,7 @@ impl Worker {
             let own =
                 ProcessUsage::measure(Role::Monitor, self.started, self.run.dropped_frames, false);
             self.usage(ProcessRecord::of(&own))?;
+            self.recorder.flush()?;
         }
         Ok(released)
     }

@@ -1,0 +1,153 @@
+//! The fleet link through the real processes, heard by an independent receiver
+//! (`tests/python/mavlink_receiver.py`, PyPI `pymavlink`): every drone gets its setpoints at the
+//! control rate, in local NED, equal to the recorded positions, with the specified type mask,
+//! frame and ids, and a hold where it is when the show ends.
+
+use std::net::UdpSocket;
+use std::process::Command;
+use std::time::Duration;
+
+use genswarms_tests::{
+    Proc, REALTIME_ONE_AT_A_TIME, TestRun, python, recorded_frames, run, workspace,
+};
+
+const LONG: Duration = Duration::from_secs(180);
+
+/// `n` consecutive free UDP ports on 127.0.0.1 (the first of them).
+fn free_ports(n: u16) -> u16 {
+    loop {
+        let first = UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .expect("a free port")
+            .port();
+        if first > 65_000 {
+            continue;
+        }
+        let all: Vec<_> = (0..n)
+            .map(|k| UdpSocket::bind(("127.0.0.1", first + k)))
+            .collect();
+        if all.iter().all(|s| s.is_ok()) {
+            return first;
+        }
+    }
+}
+
+#[test]
+fn every_drone_receives_its_setpoints_in_ned_as_recorded_and_a_hold_at_the_end() {
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    let t = TestRun::new("fleet-setpoints");
+    // 300 drones: two ports (250 system ids each), 5 s at 50 Hz, the origin 10 m east.
+    let cfg = t.write(
+        "show.toml",
+        "drones = 300\n[realtime]\nenabled = true\ncontrol_hz = 50.0\nformation_s = 5.0\n\
+         priority = 50\nmax_accel = 1600.0\n[fleet]\norigin_m = [10.0, 0.0, 0.0]\n",
+    );
+    let port = free_ports(2);
+    let out = t.path("received.json");
+    let mut rx = Command::new(python());
+    rx.arg(workspace().join("tests/python/mavlink_receiver.py"))
+        .args(["--port", &port.to_string(), "--ports", "2", "--out"])
+        .arg(&out);
+    let receiver = Proc::spawn(&t, "receiver", rx);
+    std::thread::sleep(Duration::from_millis(500)); // its sockets bound
+    let mut show = t.show_command(&cfg);
+    show.arg("--fleet").arg(format!("udpout:127.0.0.1:{port}"));
+    let done = run(&t, "show", show, LONG);
+    let s = done.passed_show();
+    receiver.wait(LONG).assert_code(0);
+    let fleet = &s["realtime"]["fleet"];
+    assert_eq!(fleet["ports"], 2, "{s:#}");
+    assert_eq!(fleet["send_errors"], 0, "{s:#}");
+
+    let got: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(got["bad_bytes"], 0, "{}", got["bad_bytes"]);
+    assert_eq!(
+        got["frames"],
+        serde_json::json!([1]),
+        "MAV_FRAME_LOCAL_NED only"
+    );
+    assert_eq!(
+        got["components"],
+        serde_json::json!([1]),
+        "the autopilot only"
+    );
+    for beats in got["heartbeats"].as_array().unwrap() {
+        assert!(beats.as_u64().unwrap() >= 5, "1 Hz heartbeats: {beats}");
+    }
+    let frames = recorded_frames(&t.path("out/show.mcap"));
+    let drones = got["drones"].as_object().unwrap();
+    assert_eq!(drones.len(), 300);
+    for (i, sent) in drones {
+        let i: usize = i.parse().unwrap();
+        let sent = sent.as_array().unwrap();
+        let (stream, holds): (Vec<_>, Vec<_>) = sent
+            .iter()
+            .map(|v| {
+                let v: Vec<f64> = serde_json::from_value(v.clone()).unwrap();
+                v
+            })
+            .partition(|v| v[6] as u16 == 3520);
+        // ≥ 95 % of rate × duration, and three holds (position only) at the end.
+        assert!(stream.len() >= 238, "drone {i}: {} setpoints", stream.len());
+        assert_eq!(holds.len(), 3, "drone {i}");
+        assert!(
+            holds
+                .iter()
+                .all(|h| h[6] as u16 == 3576 && h[3..6] == [0.0; 3])
+        );
+        // In order, each setpoint is the recorded position of drone i in a later frame, in
+        // NED about the origin, within 1 mm.
+        let mut next = 0;
+        for sp in &stream {
+            let show = [sp[1] + 10.0, sp[0], -sp[2]];
+            let at = frames[next..]
+                .iter()
+                .position(|f| {
+                    let p = f.positions[i];
+                    (0..3).all(|d| (f64::from(p[d]) - show[d]).abs() <= 1e-3)
+                })
+                .unwrap_or_else(|| {
+                    panic!("drone {i}: setpoint {sp:?} is no later recorded position")
+                });
+            next += at + 1;
+        }
+        let last = frames.last().unwrap().positions[i];
+        let hold = &holds[0];
+        let held = [hold[1] + 10.0, hold[0], -hold[2]];
+        assert!(
+            (0..3).all(|d| (f64::from(last[d]) - held[d]).abs() <= 1e-3),
+            "drone {i} held at {held:?}, last {last:?}"
+        );
+    }
+}
+
+#[test]
+fn a_bad_fleet_link_exits_2_naming_the_key() {
+    let t = TestRun::new("fleet-bad");
+    for (args, key) in [
+        (vec!["--realtime", "--fleet", "tcp:1.2.3.4:5"], "fleet.link"),
+        (
+            vec![
+                "--realtime",
+                "--fleet",
+                "udpout:127.0.0.1:1",
+                "--set",
+                "fleet.system_id_base=0",
+            ],
+            "fleet.system_id_base",
+        ),
+        (
+            vec!["--set", "fleet.link=udpout:127.0.0.1:14550"],
+            "realtime show only",
+        ),
+    ] {
+        let mut all = vec!["show", "--drones", "64"];
+        all.extend(args.iter().copied());
+        let done = run(&t, "show", t.command("generator", &all, false), LONG);
+        done.assert_code(2);
+        done.assert_stderr_has(key);
+    }
+}
