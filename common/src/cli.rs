@@ -100,7 +100,7 @@ pub struct ConfigArgs {
     pub no_monitor: bool,
     /// Realtime show: the navigator runs ORCA and integration at a fixed rate on the wall
     /// clock whatever the model does, flow time advances with show time, and a stale field
-    /// brakes the drones to a hover (realtime.enabled; architecture.md, "Realtime")
+    /// brakes the drones to a hover (realtime.enabled; realtime.md, "Realtime")
     #[arg(long)]
     pub realtime: bool,
     /// With --realtime, the control rate (Hz; realtime.control_hz, 50)
@@ -116,7 +116,7 @@ pub struct ConfigArgs {
     )]
     pub duration: Option<f32>,
     /// In a realtime show, stream every drone's setpoint over MAVLink each tick to
-    /// udpout:HOST:PORT (fleet.link; architecture.md, "Fleet link")
+    /// udpout:HOST:PORT (fleet.link; realtime.md, "Fleet link")
     #[arg(long, value_name = "LINK")]
     pub fleet: Option<String>,
 }

@@ -193,7 +193,7 @@ pub struct ControlHeader {
     /// Number of drones.
     pub n: u32,
     /// A start: 1 when the episode flies a live cue (its config is the show's with another
-    /// `[field]`, docs/architecture.md "Live cues"), else 0.
+    /// `[field]`, docs/realtime.md "Live cues"), else 0.
     pub cued: u32,
 }
 

@@ -75,7 +75,11 @@ pub fn read_clouds(path: &Path) -> Result<Vec<Vec<[f32; 3]>>> {
 /// points in C order.
 fn read_npy_any(path: &Path, sets: bool) -> Result<(Vec<u64>, Vec<[f32; 3]>)> {
     let bytes = read_file(path)?;
-    let npy = npyz::NpyFile::new(&bytes[..])
+    check_npy_shape(&bytes).map_err(|why| points_err(path, why))?;
+    // npyz multiplies the header's shape unchecked (a debug build panics on overflow): the
+    // shape is checked above, and a panic left in it is still an error, not a crash.
+    let npy = std::panic::catch_unwind(|| npyz::NpyFile::new(&bytes[..]))
+        .map_err(|_| points_err(path, "not a valid .npy file: its header does not parse"))?
         .map_err(|e| points_err(path, format!("not a valid .npy file: {e}")))?;
     let shape = npy.shape().to_vec();
     let ok = (shape.len() == 2 || (sets && shape.len() == 3)) && shape.last() == Some(&3);
@@ -98,6 +102,26 @@ fn read_npy_any(path: &Path, sets: bool) -> Result<(Vec<u64>, Vec<[f32; 3]>)> {
     }
     let dtype = npy.dtype();
     let descr = dtype.descr();
+    // The header's count, checked against the file before anything is allocated for it: a
+    // header may claim more values than fit in memory, or than u64 counts.
+    let item = if descr.contains("f8") { 8u64 } else { 4 };
+    let claimed = shape
+        .iter()
+        .try_fold(1u64, |n, &d| n.checked_mul(d))
+        .and_then(|n| n.checked_mul(item));
+    match claimed {
+        Some(b) if b <= bytes.len() as u64 => {}
+        _ => {
+            return Err(points_err(
+                path,
+                format!(
+                    "the header's shape {shape:?} claims more data than the file's {} bytes \
+                     hold",
+                    bytes.len()
+                ),
+            ));
+        }
+    }
     let flat: Vec<f32> = match descr.trim_matches('\'') {
         "<f4" => npy
             .into_vec::<f32>()
@@ -117,6 +141,53 @@ fn read_npy_any(path: &Path, sets: bool) -> Result<(Vec<u64>, Vec<[f32; 3]>)> {
     };
     let pts = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     Ok((shape, pts))
+}
+
+/// Checks the `shape` of a `.npy` header before a parser sees it: every entry a number, and
+/// their product, in bytes of float64, within the file (a header may claim 10¹⁹ values).
+fn check_npy_shape(bytes: &[u8]) -> std::result::Result<(), String> {
+    let bad = |why: &str| Err(format!("not a valid .npy file: {why}"));
+    if bytes.len() < 10 || !bytes.starts_with(b"\x93NUMPY") {
+        return bad("no .npy magic");
+    }
+    let (len, start): (usize, usize) = match bytes[6] {
+        1 => (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+        _ => return bad("an unknown format version"),
+    };
+    let Some(header) = bytes.get(start..start.saturating_add(len)) else {
+        return bad("the header runs past the end of the file");
+    };
+    let header = String::from_utf8_lossy(header);
+    let Some(tuple) = header
+        .split_once("'shape'")
+        .and_then(|(_, rest)| rest.split_once('('))
+        .and_then(|(_, rest)| rest.split_once(')'))
+        .map(|(t, _)| t)
+    else {
+        return bad("its header names no shape");
+    };
+    let mut values = 1u64;
+    for d in tuple.split(',').map(str::trim).filter(|d| !d.is_empty()) {
+        let Ok(d) = d.parse::<u64>() else {
+            return bad(&format!("shape entry {d:?} is not a count"));
+        };
+        values = match values.checked_mul(d) {
+            Some(v) => v,
+            None => return bad(&format!("shape ({tuple}) overflows")),
+        };
+    }
+    if values.saturating_mul(4) > bytes.len() as u64 {
+        return Err(format!(
+            "the header's shape ({tuple}) claims {values} values, more than the file's {} \
+             bytes hold",
+            bytes.len()
+        ));
+    }
+    Ok(())
 }
 
 fn read_csv(path: &Path) -> Result<Vec<[f32; 3]>> {
@@ -228,6 +299,23 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("genswarms-points-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir.join(name)
+    }
+
+    #[test]
+    fn a_npy_header_claiming_more_values_than_its_file_holds_is_refused_unallocated() {
+        // Found by tests/tests/fuzz.rs: a shape whose product overflows, and one of 10⁹ points.
+        for shape in ["(18446744073709551615, 3)", "(1000000000, 3)", "(4, x)"] {
+            let header =
+                format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}\n");
+            let mut b = b"\x93NUMPY\x01\x00".to_vec();
+            b.extend((header.len() as u16).to_le_bytes());
+            b.extend(header.as_bytes());
+            b.extend([0u8; 48]);
+            let path = tmp("claims.npy");
+            std::fs::write(&path, &b).unwrap();
+            let e = read_points(&path).unwrap_err().to_string();
+            assert!(e.contains("claims.npy") && e.contains("shape"), "{e}");
+        }
     }
 
     #[test]

@@ -282,7 +282,7 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
 
 /// Nice value of the worker thread: the metrics and the recording yield the cores to the
 /// generator and the navigator, so the monitor never stands on the show's critical path
-/// (docs/architecture.md, "Latency": on 2 cores it cut the generator's wake-up p99 from
+/// (docs/realtime.md, "Latency": on 2 cores it cut the generator's wake-up p99 from
 /// 1.9–2.6 ms to 0.3–1.3 ms at 2048 drones, and the worker still keeps up; SCHED_IDLE cut it
 /// further but let the worker's queue grow to 24 ms). The intake thread keeps the default, as
 /// it must take frames out of shared memory promptly.

@@ -148,7 +148,7 @@ pub struct RunSummary {
     pub dropped_frames: u64,
     /// Whether the file was finalised.
     pub finalised: bool,
-    /// The whole run's latency per stage (docs/architecture.md, "Latency").
+    /// The whole run's latency per stage (docs/realtime.md, "Latency").
     pub latency: Vec<SummaryStage>,
     /// Frames whose stamps were missing or out of order (left out of the latency).
     pub latency_broken_frames: u64,

@@ -1,6 +1,6 @@
 //! The fleet link: every control tick of a realtime show, each drone's position and velocity as
 //! a MAVLink `SET_POSITION_TARGET_LOCAL_NED` (`mavlink` crate, MAVLink 2), and a 1 Hz
-//! `HEARTBEAT` from the controller (docs/architecture.md, "Fleet link").
+//! `HEARTBEAT` from the controller (docs/realtime.md, "Fleet link").
 //!
 //! - **Frames.** The show frame (x east, y north, z up, metres) becomes local NED about
 //!   `fleet.origin_m`: `(north, east, down) = (y − o_y, x − o_x, −(z − o_z))`, velocities alike.

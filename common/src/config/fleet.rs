@@ -1,6 +1,6 @@
 //! `[fleet]`: where a realtime show's setpoints go. With a link, the navigator streams every
 //! drone's position and velocity over MAVLink each control tick (`navigator/src/fleet/`,
-//! docs/architecture.md, "Fleet link"). Off by default: a show with no link flies only on
+//! docs/realtime.md, "Fleet link"). Off by default: a show with no link flies only on
 //! this machine.
 //!
 //! A MAVLink network names at most 254 vehicles by system id (255 is a ground station's), so

@@ -1,6 +1,6 @@
 //! `[realtime]`: a show that runs on the wall clock. The navigator runs ORCA and integration at
 //! a fixed control rate whatever the model does, flow time advances with show time, and the
-//! generator feeds it the newest field it can (`architecture.md`, "Realtime"). Off by default:
+//! generator feeds it the newest field it can (`realtime.md`, "Realtime"). Off by default:
 //! lockstep is what the paper's tables and the tests of the method use.
 //!
 //! The section is left out of the config text while it is at its defaults.

@@ -65,7 +65,7 @@ enum Cmd {
     ///
     /// Reads the files streaming (one chunk in memory, however large). Frames whose stamps
     /// are missing or out of order are left out and listed by frame: the command then exits 1
-    /// (the files are still written). docs/architecture.md, "Latency", defines every stage.
+    /// (the files are still written). docs/realtime.md, "Latency", defines every stage.
     Latency(latency::LatencyArgs),
     /// Join the recordings of one run made in parts into one recording, message for message
     /// (what `generator tables` does with its resumable parts).

@@ -1,4 +1,4 @@
-//! Where a tick's time goes: the stages of a show (docs/architecture.md, "Latency"), measured
+//! Where a tick's time goes: the stages of a show (docs/realtime.md, "Latency"), measured
 //! from the stamps every frame carries, live (`/swarm/latency`, about once a second) and from
 //! recordings (`monitor latency`).
 //!

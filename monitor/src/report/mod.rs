@@ -8,6 +8,7 @@
 
 pub mod figures;
 pub mod reader;
+pub mod record_check;
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};

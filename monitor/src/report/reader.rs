@@ -194,6 +194,11 @@ pub struct RecordingInfo {
     pub truncated: bool,
 }
 
+/// The longest record (or decompressed chunk) a recording may hold: the largest genswarms
+/// writes, a tick of 100 000 drones' clouds, is about 5 MB, so anything over this is damage, and
+/// is never allocated.
+pub const RECORD_LIMIT: usize = 256 << 20;
+
 /// Reads the records of `path` in file order, streaming, and hands each one (a chunk's
 /// messages opened) to `on_record`, and the bytes read so far to `on_read`. The file is read
 /// a block at a time (mcap's sans-io reader), so memory holds one chunk, not the file.
@@ -208,15 +213,27 @@ pub fn stream_records<E: From<ReadError>>(
     use std::io::Read;
 
     let mut file = std::fs::File::open(path).map_err(|e| err(path, e))?;
+    let size = file.metadata().map_err(|e| err(path, e))?.len();
     // A recording cut short (a killed monitor) lacks the end magic.
-    let mut reader =
-        LinearReader::new_with_options(LinearReaderOptions::default().with_skip_end_magic(true));
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_record_length_limit(RECORD_LIMIT),
+    );
     let mut records = 0usize;
     let mut bytes = 0u64;
     let mut footer = false;
     while let Some(event) = reader.next_event() {
         let whole = match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
+                // A record whose length runs past the end of the file is a damaged tail:
+                // never allocate what a corrupt length claims.
+                if need as u64 > size.saturating_sub(bytes) {
+                    if records == 0 {
+                        return Err(err(path, "not an MCAP file (it ends in its header)").into());
+                    }
+                    return Ok(true);
+                }
                 let n = file.read(reader.insert(need)).map_err(|e| err(path, e))?;
                 reader.notify_read(n);
                 bytes += n as u64;
@@ -225,6 +242,9 @@ pub fn stream_records<E: From<ReadError>>(
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
                 records += 1;
+                if !super::record_check::fits(opcode, data) {
+                    return Ok(true); // damage: a field claims more than its record holds
+                }
                 match mcap::parse_record(opcode, data) {
                     Ok(r) => {
                         footer |= matches!(r, mcap::records::Record::Footer(_));

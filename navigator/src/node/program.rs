@@ -1,5 +1,5 @@
 //! The episodes a realtime show flies, in order: its config's, until a live cue replaces the
-//! rest with one episode of the cued field (docs/architecture.md, "Live cues"). Each episode
+//! rest with one episode of the cued field (docs/realtime.md, "Live cues"). Each episode
 //! carries its own config, so its frames carry its own hash.
 
 use genswarms_common::config::{FieldSource, ShowConfig};

@@ -452,7 +452,7 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             .record(monotonic_ns().saturating_sub(intake_start) / 1000 + 1);
 
         // The next phase: after a formation its hold and the flight to the next X_T; a live
-        // cue cuts a formation or a hold short (docs/architecture.md, "Live cues").
+        // cue cuts a formation or a hold short (docs/realtime.md, "Live cues").
         let formed = phase == Phase::Formation && t_flow <= 0.0;
         if formed {
             report.episodes += 1;
