@@ -105,8 +105,9 @@ pub struct FrameHeader {
     /// The tick of the state named by `source_seq` (its field's age in ticks is `tick −
     /// source_tick` for a state frame).
     pub source_tick: u32,
-    /// Explicit padding.
-    pub _pad: u32,
+    /// A state frame of a show flown on telemetry: drones silent at this tick (kept at their
+    /// last reported position, docs/realtime.md "Fleet link"); 0 otherwise.
+    pub silent: u32,
     /// Stage timestamps, indexed by [`Stage`]; 0 where unknown.
     pub stamps: [u64; STAGE_SLOTS],
 }
@@ -127,7 +128,7 @@ impl Default for FrameHeader {
             flags: 0,
             quarantined: 0,
             source_tick: 0,
-            _pad: 0,
+            silent: 0,
             stamps: [0; STAGE_SLOTS],
         }
     }

@@ -198,11 +198,14 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
     let (free_tx, free_rx) = channel::bounded::<Vec<f32>>(spares);
     let worker_queued = Arc::clone(&queued);
     let worker = Worker::new(recorder, opts.mcap.clone(), OwnConfig::of(config));
+    let realtime = config.realtime.enabled;
     let handle = std::thread::Builder::new()
         .name("monitor-worker".into())
         .spawn(
             move || -> std::result::Result<RunSummary, crate::record::mcap_sink::RecordError> {
-                yield_to_the_show();
+                if realtime {
+                    yield_to_the_show();
+                }
                 let mut worker = worker;
                 let mut failure = None;
                 for item in rx {
@@ -285,7 +288,10 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
 /// (docs/realtime.md, "Latency": on 2 cores it cut the generator's wake-up p99 from
 /// 1.9–2.6 ms to 0.3–1.3 ms at 2048 drones, and the worker still keeps up; SCHED_IDLE cut it
 /// further but let the worker's queue grow to 24 ms). The intake thread keeps the default, as
-/// it must take frames out of shared memory promptly.
+/// it must take frames out of shared memory promptly. Realtime only: a lockstep show of a
+/// small swarm runs thousands of ticks a second, and a worker yielding on a loaded machine fell
+/// so far behind that draining its queue after a SIGTERM outlasted the launcher's grace (the
+/// recording was cut unfinished in a CI run); in realtime the ticks come at the control rate.
 const WORKER_NICE: i32 = 10;
 
 /// Lowers the calling thread's scheduling weight to [`WORKER_NICE`] (Linux: a thread's nice

@@ -108,6 +108,9 @@ pub struct EpisodeSummary {
     pub min_distance_m: Option<f32>,
     /// Drones quarantined over the episode.
     pub quarantined: u64,
+    /// The most drones silent at once in the episode (a show flown on telemetry).
+    #[serde(skip_serializing_if = "is_zero_u32")]
+    pub max_silent: u32,
     /// ACC, JERK, DIR, DIST of the recorded frames (docs/method.md §8.5; per frame, metres).
     pub smoothness: SmoothnessMetrics,
     /// Transition mode's flight into the episode (docs/method.md §5.5), if one was recorded. Its
@@ -160,6 +163,10 @@ pub struct RunSummary {
     /// The live view, if the show was served.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveSummary>,
+}
+
+fn is_zero_u32(v: &u32) -> bool {
+    *v == 0
 }
 
 /// What the live view served.
@@ -548,6 +555,7 @@ impl Worker {
         m.tick = h.tick;
         m.t_flow = h.t_flow;
         m.quarantined = h.quarantined;
+        m.silent = h.silent;
         m.dropped_frames = ep.summary.dropped_frames;
         m.hover = h.has(flags::HOVER);
         m.final_frame = h.has(flags::FINAL);
@@ -623,6 +631,7 @@ impl Worker {
         };
         ep.summary.ticks_recorded += 1;
         ep.summary.quarantined += h.quarantined as u64;
+        ep.summary.max_silent = ep.summary.max_silent.max(h.silent);
         ep.collision_sum += m.collision_pct;
         if h.tick == 0 {
             ep.summary.init_pct = Some(m.collision_pct);

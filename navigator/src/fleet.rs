@@ -10,6 +10,11 @@
 //! - **Batching.** A tick's messages for one port are packed back to back into datagrams of at
 //!   most [`DATAGRAM_BYTES`] (a MAVLink parser reads a datagram as a byte stream, so 21
 //!   setpoints share one): 2048 drones are 98 `send_to` calls a tick, not 2048.
+//! - **Telemetry.** With `fleet.positions = "telemetry"` the drones' `LOCAL_POSITION_NED`
+//!   reports, read from the same socket each tick, replace the navigator's own positions
+//!   ([`FleetLink::apply_telemetry`]); a drone silent for `fleet.telemetry_timeout_ms` stays at
+//!   its last known position, at rest, an obstacle the others avoid. Bytes that are no valid
+//!   MAVLink 2 frame and messages from no drone of the show are ignored and counted.
 //! - **Exit.** On the show's end, Ctrl-C or a fault, [`FleetLink::hold`] sends every drone a
 //!   position-only setpoint where it is, at rest, three times a period apart, then the stream
 //!   stops and each autopilot's own failsafe takes over (PX4 leaves offboard mode 1 s after the
@@ -20,7 +25,7 @@ use std::time::Duration;
 
 use genswarms_common::clock::monotonic_ns;
 use genswarms_common::config::FleetConfig;
-use genswarms_common::config::fleet::{show_to_ned, show_velocity_to_ned};
+use genswarms_common::config::fleet::{ned_to_show, show_to_ned, show_velocity_to_ned};
 use mavlink::common::{
     HEARTBEAT_DATA, MavAutopilot, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
     PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
@@ -58,6 +63,23 @@ pub struct FleetReport {
     pub send_errors: u64,
     /// Time to encode and send one tick's setpoints (µs): median, 99th percentile, largest.
     pub send_us: [f64; 3],
+    /// Position reports taken (telemetry).
+    pub reports: u64,
+    /// Datagrams with bytes that are no valid MAVLink 2 frame (ignored).
+    pub malformed_datagrams: u64,
+    /// Valid messages from no drone of the show (another system id or address; ignored).
+    pub foreign_messages: u64,
+    /// The most drones silent at once (telemetry older than fleet.telemetry_timeout_ms).
+    pub max_silent: u32,
+    /// Every drone that was silent at some tick, by index.
+    pub silent_drones: Vec<usize>,
+}
+
+/// A drone's last report, in the show frame.
+#[derive(Debug, Clone, Copy)]
+struct Report {
+    position: [f32; 3],
+    at_ns: u64,
 }
 
 /// The open link.
@@ -73,6 +95,11 @@ pub struct FleetLink {
     send_us: Vec<u32>,
     /// The last frame streamed, for the hold on exit.
     last: Vec<f32>,
+    /// Each drone's last position report.
+    reports: Vec<Option<Report>>,
+    /// Whether each drone is silent now, and whether it ever was.
+    silent: Vec<bool>,
+    ever_silent: Vec<bool>,
     report: FleetReport,
 }
 
@@ -85,11 +112,14 @@ impl FleetLink {
         } else {
             "[::]:0"
         };
-        let socket = UdpSocket::bind(bind).map_err(|e| genswarms_common::Error::Io {
+        let io = |e| genswarms_common::Error::Io {
             action: "opening the fleet link's UDP socket",
             path: bind.into(),
             source: e,
-        })?;
+        };
+        let socket = UdpSocket::bind(bind).map_err(io)?;
+        // Reports are read between ticks, never waited for.
+        socket.set_nonblocking(true).map_err(io)?;
         let ports = if drones == 0 {
             0
         } else {
@@ -110,6 +140,9 @@ impl FleetLink {
             buffers: vec![Vec::with_capacity(DATAGRAM_BYTES); usize::from(ports)],
             send_us: Vec::new(),
             last: Vec::new(),
+            reports: vec![None; drones],
+            silent: vec![false; drones],
+            ever_silent: vec![false; drones],
             report: FleetReport {
                 link: config.link.clone(),
                 ports,
@@ -133,7 +166,18 @@ impl FleetLink {
 
     fn send(&mut self, port: u16, bytes: &[u8]) {
         let addr = self.port_addr(port);
-        match self.socket.send_to(bytes, addr) {
+        let mut sent = self.socket.send_to(bytes, addr);
+        // The socket does not block (for the reports): a full send buffer waits a little.
+        for _ in 0..100 {
+            match &sent {
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    std::thread::sleep(Duration::from_micros(20));
+                    sent = self.socket.send_to(bytes, addr);
+                }
+                _ => break,
+            }
+        }
+        match sent {
             Ok(_) => self.report.datagrams += 1,
             Err(e) => {
                 if self.report.send_errors == 0 {
@@ -264,6 +308,107 @@ impl FleetLink {
         );
     }
 
+    /// Reads every report that has arrived (never waits).
+    pub fn poll(&mut self) {
+        let mut buf = [0u8; 65536];
+        loop {
+            let (n, from) = match self.socket.recv_from(&mut buf) {
+                Ok(r) => r,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return,
+                // An ICMP error for an earlier send, or the like: nothing to read.
+                Err(_) => continue,
+            };
+            self.take_datagram(&buf[..n], from);
+        }
+    }
+
+    fn take_datagram(&mut self, data: &[u8], from: SocketAddr) {
+        use mavlink::Message;
+        let now = monotonic_ns();
+        let offset = from.port().checked_sub(self.base.port());
+        let port = match offset {
+            Some(o) if from.ip() == self.base.ip() && o < self.report.ports => Some(o),
+            _ => None,
+        };
+        let mut reader = mavlink::peek_reader::PeekReader::new(data);
+        let mut framed = 0usize;
+        while let Ok(raw) = mavlink::read_v2_raw_message::<MavMessage, _>(&mut reader) {
+            framed += raw.raw_bytes().len();
+            let Ok(msg) = MavMessage::parse(MavlinkVersion::V2, raw.message_id(), raw.payload())
+            else {
+                continue;
+            };
+            let MavMessage::LOCAL_POSITION_NED(p) = msg else {
+                continue; // a drone's heartbeat or status: not ours to use
+            };
+            let index = port.and_then(|o| {
+                let id = raw.system_id().checked_sub(self.config.system_id_base)?;
+                (u16::from(id) < self.config.drones_per_port).then(|| {
+                    usize::from(o) * usize::from(self.config.drones_per_port) + usize::from(id)
+                })
+            });
+            match index {
+                Some(i)
+                    if i < self.reports.len() && [p.x, p.y, p.z].iter().all(|v| v.is_finite()) =>
+                {
+                    self.reports[i] = Some(Report {
+                        position: ned_to_show([p.x, p.y, p.z], self.config.origin_m),
+                        at_ns: now,
+                    });
+                    self.report.reports += 1;
+                }
+                _ => self.report.foreign_messages += 1,
+            }
+        }
+        if framed < data.len() {
+            if self.report.malformed_datagrams == 0 {
+                log::warn!(
+                    "fleet link: {} of {} bytes from {from} are no valid MAVLink 2 frame; \
+                     ignored (counted in the summary)",
+                    data.len() - framed,
+                    data.len()
+                );
+            }
+            self.report.malformed_datagrams += 1;
+        }
+    }
+
+    /// Puts the drones of `frame` (x, y, z, vx, vy, vz planes, show frame) where they last
+    /// reported; a silent one (no report for `timeout_ns`, or none yet that long after the
+    /// link opened) stays at its last report, or where it was commanded if it never reported.
+    /// Returns how many are silent ([`FleetLink::silent`] says which).
+    pub fn apply_telemetry(&mut self, frame: &mut [f32], timeout_ns: u64) -> u32 {
+        let m = frame.len() / 6;
+        let now = monotonic_ns();
+        let mut silent = 0u32;
+        for i in 0..m.min(self.reports.len()) {
+            let quiet = match self.reports[i] {
+                Some(r) => now.saturating_sub(r.at_ns) > timeout_ns,
+                None => now.saturating_sub(self.started_ns) > timeout_ns,
+            };
+            if let Some(r) = self.reports[i] {
+                for d in 0..3 {
+                    frame[d * m + i] = r.position[d];
+                }
+            }
+            if quiet && !self.ever_silent[i] {
+                log::warn!(
+                    "fleet link: drone {i} is silent: it is kept where it last was, an obstacle"
+                );
+                self.ever_silent[i] = true;
+            }
+            self.silent[i] = quiet;
+            silent += u32::from(quiet);
+        }
+        self.report.max_silent = self.report.max_silent.max(silent);
+        silent
+    }
+
+    /// Whether each drone was silent at the last [`FleetLink::apply_telemetry`].
+    pub fn silent(&self) -> &[bool] {
+        &self.silent
+    }
+
     /// What the link sent.
     pub fn report(&self) -> FleetReport {
         let mut r = self.report.clone();
@@ -274,6 +419,9 @@ impl FleetLink {
                 .map_or(0.0, |&v| f64::from(v))
         };
         r.send_us = [at(0.5), at(0.99), us.last().map_or(0.0, |&v| f64::from(v))];
+        r.silent_drones = (0..self.ever_silent.len())
+            .filter(|&i| self.ever_silent[i])
+            .collect();
         r
     }
 }

@@ -151,3 +151,80 @@ fn a_bad_fleet_link_exits_2_naming_the_key() {
         done.assert_stderr_has(key);
     }
 }
+
+#[test]
+fn a_show_closes_its_loop_on_an_independent_simulated_fleet_that_loses_a_drone() {
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    let t = TestRun::new("fleet-telemetry");
+    // 64 drones for 12 s at a scale of 4 m a unit: ORCA's speed limit is 6 · 4 / 12 = 2 m/s,
+    // within the simulated drones' limits, so they can follow with their 0.3 s lag.
+    let port = free_ports(1);
+    let cfg = t.write(
+        "show.toml",
+        &format!(
+            "drones = 64\n[realtime]\nenabled = true\ncontrol_hz = 50.0\nformation_s = 12.0\n\
+             priority = 50\n[metrics]\nscale_m = 4.0\n[fleet]\nlink = \
+             \"udpout:127.0.0.1:{port}\"\npositions = \"telemetry\"\n"
+        ),
+    );
+    // 1 % of setpoints and reports lost; drone 5 falls silent 3 s in; hostile bytes and a
+    // stranger's report one second in.
+    let out = t.path("sim.json");
+    let mut sim = Command::new(python());
+    sim.arg(workspace().join("tests/python/mavlink_sim_fleet.py"))
+        .args([
+            "--port",
+            &port.to_string(),
+            "--loss",
+            "0.01",
+            "--tau",
+            "0.3",
+        ])
+        .args([
+            "--silence",
+            "5",
+            "--silence-after",
+            "3",
+            "--hostile",
+            "--out",
+        ])
+        .arg(&out);
+    let fleet = Proc::spawn(&t, "sim-fleet", sim);
+    std::thread::sleep(Duration::from_millis(500));
+    let done = run(&t, "show", t.show_command(&cfg), LONG);
+    let s = done.passed_show();
+    fleet.wait(LONG).assert_code(0);
+    // FIN on the reported positions (the states are where the drones said they were).
+    assert_eq!(s["fin_pct"], 0.0, "{s:#}");
+    let f = &s["realtime"]["fleet"];
+    assert_eq!(f["silent_drones"], serde_json::json!([5]), "{f:#}");
+    assert_eq!(f["max_silent"], 1, "{f:#}");
+    assert!(f["malformed_datagrams"].as_u64().unwrap() >= 1, "{f:#}");
+    assert!(f["foreign_messages"].as_u64().unwrap() >= 1, "{f:#}");
+    assert!(f["reports"].as_u64().unwrap() > 30_000, "{f:#}");
+    // The silent drone stayed where it last reported, and the others kept clear of it.
+    let frames = recorded_frames(&t.path("out/show.mcap"));
+    let last = frames.last().unwrap();
+    let tail: Vec<_> = frames.iter().rev().take(100).collect();
+    assert!(tail.iter().all(|f| f.positions[5] == last.positions[5]));
+    let kappa = 0.06 * 4.0;
+    for (i, p) in last.positions.iter().enumerate().filter(|(i, _)| *i != 5) {
+        let d: f32 = (0..3)
+            .map(|k| (p[k] - last.positions[5][k]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        assert!(d >= kappa, "drone {i} is {d} m from the silent drone");
+    }
+    // The drones tracked their setpoints within what the lag allows.
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let worst = sim["drones"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|d| d["max_error_m"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!(worst < 1.0, "largest tracking error {worst} m");
+}

@@ -30,6 +30,24 @@ pub struct FleetConfig {
     pub system_id_base: u8,
     /// Drones served per UDP port (one MAVLink network of system ids each).
     pub drones_per_port: u16,
+    /// Which positions the show flies on: `commanded` (the navigator's own integration) or
+    /// `telemetry` (the `LOCAL_POSITION_NED` the drones report, so ORCA and the model see
+    /// where they really are).
+    pub positions: FleetPositions,
+    /// A drone whose last report is older than this (ms) is silent: it is kept at its last
+    /// known position, at rest, as an obstacle the others avoid, and counted.
+    pub telemetry_timeout_ms: u32,
+}
+
+/// Which positions a show with a fleet link flies on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FleetPositions {
+    /// The navigator's own integration.
+    #[default]
+    Commanded,
+    /// The drones' reports.
+    Telemetry,
 }
 
 impl Default for FleetConfig {
@@ -39,6 +57,8 @@ impl Default for FleetConfig {
             origin_m: [0.0; 3],
             system_id_base: 1,
             drones_per_port: 250,
+            positions: FleetPositions::Commanded,
+            telemetry_timeout_ms: 500,
         }
     }
 }
@@ -52,6 +72,11 @@ impl FleetConfig {
     /// Whether setpoints are streamed.
     pub fn enabled(&self) -> bool {
         !self.link.is_empty()
+    }
+
+    /// Whether the show flies on the drones' reported positions.
+    pub fn telemetry(&self) -> bool {
+        self.enabled() && self.positions == FleetPositions::Telemetry
     }
 
     /// The address of the link's first port (`udpout:HOST:PORT`), resolved.
@@ -80,7 +105,21 @@ impl FleetConfig {
     /// Checks the section for a show of `drones` drones.
     pub fn validate(&self, drones: u32) -> Result<()> {
         if !self.enabled() {
+            if self.positions == FleetPositions::Telemetry {
+                return Err(bad(
+                    "fleet.positions",
+                    "telemetry",
+                    "needs fleet.link: telemetry comes back on the link",
+                ));
+            }
             return Ok(());
+        }
+        if self.telemetry_timeout_ms == 0 || self.telemetry_timeout_ms > 60_000 {
+            return Err(bad(
+                "fleet.telemetry_timeout_ms",
+                self.telemetry_timeout_ms,
+                "must be in 1..=60000 (ms)",
+            ));
         }
         for (i, v) in self.origin_m.iter().enumerate() {
             if !v.is_finite() || v.abs() > 1e6 {

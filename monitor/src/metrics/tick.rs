@@ -32,6 +32,8 @@ pub struct TickMetrics {
     pub max_speed_m_per_tick: f64,
     /// Drones quarantined in the step that produced this frame (non-finite field).
     pub quarantined: u32,
+    /// A show flown on telemetry: drones silent at this frame, kept where they last reported.
+    pub silent: u32,
     /// Frames lost by the monitor so far in this episode (state and field).
     pub dropped_frames: u64,
     /// Running ACC of the episode so far (m/frame², docs/method.md §8.5).

@@ -36,6 +36,11 @@ impl Swarm {
         &self.data
     }
 
+    /// All six planes, for a fix from outside (the positions the drones report).
+    pub fn frame_mut(&mut self) -> &mut [f32] {
+        &mut self.data
+    }
+
     /// Position planes.
     pub fn positions(&self) -> Planes<'_> {
         Planes::new(&self.data[..3 * self.m], self.m).expect("3·M position values")

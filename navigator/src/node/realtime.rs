@@ -185,6 +185,9 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         data: vec![0.0; 3 * m],
     };
     let startup = Duration::from_millis(config.ipc.startup_timeout_ms);
+    let telemetry = config.fleet.telemetry();
+    let telemetry_timeout_ns = u64::from(config.fleet.telemetry_timeout_ms) * 1_000_000;
+    let mut sensed: Vec<f32> = Vec::with_capacity(6 * m);
 
     // The first episode is accepted before the clock starts: the drones wait at X_T.
     let first = program.current().id;
@@ -261,6 +264,15 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         if termination_requested() {
             interrupted = true;
             break;
+        }
+        // On telemetry, the drones are where they last reported (docs/realtime.md, "Fleet
+        // link"); `sensed` keeps those positions for the state this tick publishes.
+        let mut silent_now = 0;
+        if telemetry && let Some(fleet) = link.fleet.as_mut() {
+            fleet.poll();
+            silent_now = fleet.apply_telemetry(swarm.frame_mut(), telemetry_timeout_ns);
+            sensed.clear();
+            sensed.extend_from_slice(&swarm.frame()[..3 * m]);
         }
 
         // Peers: a refusal ends the show; a lost or departed generator only hovers it; a
@@ -368,6 +380,17 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             header.stamps[Stage::FieldReceived as usize] = intake_start;
             header.stamps[Stage::IntakeDone as usize] = monotonic_ns();
             let (avoided, integrated) = stepper.advance_by(&mut swarm, dt);
+            // A silent drone is held where it last was, at rest: an obstacle to the others.
+            if telemetry && let Some(fleet) = link.fleet.as_ref() {
+                let silent = fleet.silent();
+                let f = swarm.frame_mut();
+                for (i, _) in silent.iter().enumerate().filter(|(_, s)| **s) {
+                    for d in 0..3 {
+                        f[d * m + i] = sensed[d * m + i];
+                        f[(3 + d) * m + i] = 0.0;
+                    }
+                }
+            }
             header.stamps[Stage::AvoidanceDone as usize] = avoided;
             header.stamps[Stage::Integrated as usize] = integrated;
             header.quarantined = quarantined;
@@ -435,8 +458,17 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
                 header.flags |= flags::TRANSITION;
             }
         }
+        header.silent = silent_now;
         header.stamp(Stage::StatePublished);
-        link.states.publish(header, swarm.frame())?;
+        // On telemetry the state is where the drones are (their reports) moving at the
+        // velocities commanded; the setpoints are the commanded positions.
+        if telemetry {
+            sensed.truncate(3 * m);
+            sensed.extend_from_slice(&swarm.frame()[3 * m..]);
+            link.states.publish(header, &sensed)?;
+        } else {
+            link.states.publish(header, swarm.frame())?;
+        }
         if let Some(fleet) = link.fleet.as_mut() {
             fleet.tick(swarm.frame());
         }
