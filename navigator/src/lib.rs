@@ -13,6 +13,7 @@
 
 pub mod fleet;
 pub mod node;
+pub mod simfleet;
 
 /// Errors of the navigator library.
 #[derive(Debug, thiserror::Error)]

@@ -39,6 +39,81 @@ enum Cmd {
     /// Each step drone i prefers (goal_i − x_i), scaled down to --max-speed when longer.
     /// Writes the trajectory as float32 .npy [steps+1, N, 3].
     Fly(FlyArgs),
+    /// Simulate the drones of a show's [fleet] link, so a realtime show runs its whole loop
+    /// without drones (docs/realtime.md, "Fleet link").
+    ///
+    /// Each drone appears at its first setpoint, tracks its setpoints with a first-order lag
+    /// within the real-show limits (10 m/s horizontal, 2 m/s vertical, 4 m/s²) and reports
+    /// LOCAL_POSITION_NED at --report-hz. Runs until SIGTERM, or 5 s after the last setpoint;
+    /// prints what it did as JSON. `generator show --realtime --fleet sim` starts it for you.
+    SimFleet(SimFleetArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct SimFleetArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Lag of the position tracking (s)
+    #[arg(long, default_value_t = 0.3)]
+    tau: f32,
+    /// Share of setpoints and of reports lost (0 to 1)
+    #[arg(long, default_value_t = 0.0)]
+    loss: f32,
+    /// Standard deviation of the reported positions' noise (m)
+    #[arg(long, default_value_t = 0.0)]
+    noise_m: f32,
+    /// Steps and reports per second
+    #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+    report_hz: f32,
+    /// Seed of the loss and the noise
+    #[arg(long, default_value_t = 1)]
+    sim_seed: u64,
+}
+
+fn run_sim_fleet(a: SimFleetArgs) -> anyhow::Result<u8> {
+    let config = a.config.resolve()?;
+    let bad =
+        |what: &'static str, v: f32, expected: &'static str| genswarms_common::Error::Config {
+            field: what,
+            value: v.to_string(),
+            expected,
+        };
+    if !(a.tau.is_finite() && a.tau > 0.0) {
+        return Err(bad("--tau", a.tau, "a lag > 0 s").into());
+    }
+    if !(0.0..1.0).contains(&a.loss) {
+        return Err(bad("--loss", a.loss, "a share in 0..1").into());
+    }
+    if !(a.noise_m.is_finite() && a.noise_m >= 0.0) {
+        return Err(bad("--noise-m", a.noise_m, "a deviation ≥ 0 m").into());
+    }
+    if !(a.report_hz.is_finite() && a.report_hz > 0.0 && a.report_hz <= 1000.0) {
+        return Err(bad("--report-hz", a.report_hz, "a rate in (0, 1000] Hz").into());
+    }
+    if !config.fleet.enabled() {
+        return Err(bad(
+            "fleet.link",
+            0.0,
+            "a link to simulate (udpout:HOST:PORT; the fleet binds its ports)",
+        )
+        .into());
+    }
+    let opts = genswarms_navigator::simfleet::SimOptions {
+        tau: a.tau,
+        loss: a.loss,
+        noise_m: a.noise_m,
+        rate_hz: a.report_hz,
+        seed: a.sim_seed,
+        quiet: std::time::Duration::from_secs(5),
+    };
+    let report = genswarms_navigator::simfleet::run(
+        &config.fleet,
+        config.drones as usize,
+        &opts,
+        genswarms_common::ipc::termination_requested,
+    )?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(EXIT_OK)
 }
 
 #[derive(Debug, clap::Args)]
@@ -198,8 +273,10 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
 }
 
 fn run(args: Args) -> anyhow::Result<u8> {
-    if let Some(Cmd::Fly(a)) = args.command {
-        return run_fly(a);
+    match args.command {
+        Some(Cmd::Fly(a)) => return run_fly(a),
+        Some(Cmd::SimFleet(a)) => return run_sim_fleet(a),
+        None => {}
     }
     let config = args.config.resolve()?;
     let ipc = args.ipc.resolve()?;

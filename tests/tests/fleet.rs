@@ -228,3 +228,52 @@ fn a_show_closes_its_loop_on_an_independent_simulated_fleet_that_loses_a_drone()
         .fold(0.0, f64::max);
     assert!(worst < 1.0, "largest tracking error {worst} m");
 }
+
+#[test]
+fn fleet_sim_flies_a_show_against_the_simulated_fleet_started_beside_it() {
+    let _one = REALTIME_ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    let t = TestRun::new("fleet-sim");
+    let out = t.path("out");
+    // 64 drones for 6 s at 2 m a unit: ORCA's speed limit 6 · 2 / 6 = 2 m/s.
+    let cmd = t.command(
+        "generator",
+        &[
+            "show",
+            "--json",
+            "--drones",
+            "64",
+            "--realtime",
+            "--duration",
+            "6",
+            "--set",
+            "metrics.scale_m=2.0",
+            "--fleet",
+            "sim",
+            "--no-live",
+            "--out",
+            out.to_str().unwrap(),
+            "--ipc-root",
+            t.ipc_root().to_str().unwrap(),
+        ],
+        false,
+    );
+    let s = run(&t, "show", cmd, LONG).passed_show();
+    assert_eq!(s["fin_pct"], 0.0, "{s:#}");
+    let sim = &s["sim_fleet"];
+    assert_eq!(sim["drones"], 64, "{s:#}");
+    assert!(sim["reports"].as_u64().unwrap() > 64 * 250, "{s:#}");
+    assert!(sim["max_tracking_error_m"].as_f64().unwrap() < 1.0, "{s:#}");
+    let f = &s["realtime"]["fleet"];
+    assert!(f["reports"].as_u64().unwrap() > 64 * 250, "{f:#}");
+    assert_eq!(f["silent_drones"], serde_json::json!([]), "{f:#}");
+    assert!(
+        s["children"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|c| c["role"] == "sim-fleet" && c["code"] == 0),
+        "{s:#}"
+    );
+}

@@ -30,7 +30,22 @@ pub struct ShowArgs {
 
 /// Runs `generator show`: exit 1 when a check failed.
 pub fn run_show(a: ShowArgs) -> anyhow::Result<u8> {
-    let config = a.config.resolve()?;
+    // `--fleet sim`: a simulated fleet on free local ports, flown on its telemetry.
+    let sim_fleet = a.config.fleet.as_deref() == Some("sim");
+    let config = if sim_fleet {
+        let mut args = a.config.clone();
+        args.fleet = None;
+        let mut config = args.resolve()?;
+        let ports = config
+            .drones
+            .div_ceil(u32::from(config.fleet.drones_per_port.max(1)));
+        config.fleet.link = format!("udpout:127.0.0.1:{}", show::free_udp_ports(ports)?);
+        config.fleet.positions = genswarms_common::config::fleet::FleetPositions::Telemetry;
+        config.validate()?;
+        config
+    } else {
+        a.config.resolve()?
+    };
     // Check the field's inputs here, so bad input fails before any process starts.
     network::velocity_field(&config)?;
     let launch = show::Launch {
@@ -38,6 +53,7 @@ pub fn run_show(a: ShowArgs) -> anyhow::Result<u8> {
         run_id: a.run_id.clone(),
         live: a.live.resolve(&config),
         quiet: a.json,
+        sim_fleet,
     };
     let summary = show::run_show(&config, &a.out, &launch)?;
     if a.json {

@@ -150,6 +150,9 @@ pub struct Launch {
     pub live: Option<String>,
     /// Keep the children's stdout quiet and print no live line (`--json`, the tables).
     pub quiet: bool,
+    /// Start `navigator sim-fleet` on the config's fleet link beside the three processes
+    /// (`--fleet sim`); its report goes to `sim-fleet.json`.
+    pub sim_fleet: bool,
 }
 
 impl Launch {
@@ -161,6 +164,25 @@ impl Launch {
             ..Self::default()
         }
     }
+}
+
+/// The first of `n` consecutive UDP ports free on 127.0.0.1 now (for `--fleet sim`).
+pub fn free_udp_ports(n: u32) -> anyhow::Result<u16> {
+    for _ in 0..100 {
+        let first = std::net::UdpSocket::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port();
+        if u32::from(first) + n > 65_535 {
+            continue;
+        }
+        let all: Vec<_> = (0..n as u16)
+            .map(|k| std::net::UdpSocket::bind(("127.0.0.1", first + k)))
+            .collect();
+        if all.iter().all(Result::is_ok) {
+            return Ok(first);
+        }
+    }
+    anyhow::bail!("no {n} consecutive free UDP ports on 127.0.0.1 for the simulated fleet")
 }
 
 /// Runs a show: spawns the processes, supervises them, and sums the show up.
@@ -187,6 +209,7 @@ pub fn run_show(config: &ShowConfig, dir: &Path, launch: &Launch) -> anyhow::Res
         &paths.mcap,
         &paths.monitor_summary,
         &paths.navigator_summary,
+        &paths.dir.join("sim-fleet.json"),
     ] {
         let _ = std::fs::remove_file(stale);
     }
@@ -247,13 +270,35 @@ pub fn run_show(config: &ShowConfig, dir: &Path, launch: &Launch) -> anyhow::Res
     signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&interrupted))
         .context("installing the SIGTERM handler")?;
 
+    let mut children: Vec<Running> = Vec::new();
+    // The simulated fleet first, so its ports are bound before the first setpoint.
+    if launch.sim_fleet {
+        let report = paths.dir.join("sim-fleet.json");
+        let out = std::fs::File::create(&report)
+            .with_context(|| format!("creating {}", report.display()))?;
+        let mut cmd = Command::new(sibling_binary("navigator")?);
+        cmd.arg("sim-fleet")
+            .arg("--config")
+            .arg(&paths.config)
+            .arg("--loss")
+            .arg("0.01")
+            .stdout(out);
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting the simulated fleet ({cmd:?})"))?;
+        children.push(Running {
+            role: "sim-fleet",
+            child: Some(child),
+            status: None,
+            restart_at: None,
+        });
+    }
     let started = Instant::now();
     let mut roles = Vec::new();
     if config.ipc.require_monitor {
         roles.push("monitor");
     }
     roles.extend(["generator", "navigator"]);
-    let mut children: Vec<Running> = Vec::new();
     for role in roles {
         match spawn(role) {
             Ok(child) => children.push(Running {
@@ -330,10 +375,21 @@ pub fn run_show(config: &ShowConfig, dir: &Path, launch: &Launch) -> anyhow::Res
                 _ => {}
             }
         }
-        if children
-            .iter()
-            .all(|c| c.status.is_some() && (c.restart_at.is_none() || navigator_done))
-        {
+        // The simulated fleet flies until the navigator is done (it has sent its holds).
+        if navigator_done {
+            for c in children.iter_mut().filter(|c| c.role == "sim-fleet") {
+                if let Some(child) = c.child.as_ref()
+                    && c.restart_at.is_none()
+                {
+                    signal(child, libc::SIGTERM);
+                    c.restart_at = Some(Instant::now()); // asked once
+                }
+            }
+        }
+        if children.iter().all(|c| {
+            c.status.is_some()
+                && (c.restart_at.is_none() || navigator_done || c.role == "sim-fleet")
+        }) {
             break;
         }
         if interrupted.load(Ordering::Relaxed) && stopping.is_none() {

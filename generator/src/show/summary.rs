@@ -81,6 +81,10 @@ pub struct ShowSummary {
     /// What the live view served: its address and the messages handed to clients.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<serde_json::Value>,
+    /// What the simulated fleet did (`--fleet sim`): drones, setpoints, reports, the largest
+    /// tracking error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sim_fleet: Option<serde_json::Value>,
     /// The child processes.
     pub children: Vec<ChildOutcome>,
     /// The recording.
@@ -442,6 +446,7 @@ pub(super) fn summarise(
             .as_ref()
             .map(|m| m["live"].clone())
             .filter(|l| !l.is_null()),
+        sim_fleet: read_json(&paths.dir.join("sim-fleet.json")),
         children: children.to_vec(),
         mcap: paths.mcap.clone(),
         config: paths.config.clone(),
@@ -701,6 +706,16 @@ pub fn render(s: &ShowSummary) -> String {
             "  live view   ws://{}: {} messages handed to clients\n",
             live["addr"].as_str().unwrap_or("?"),
             live["messages_offered"]
+        ));
+    }
+    if let Some(f) = &s.sim_fleet {
+        out.push_str(&format!(
+            "  sim fleet   {} drones, {} setpoints taken, {} reports sent, largest tracking error \
+             {:.2} m\n",
+            f["drones"],
+            f["setpoints"],
+            f["reports"],
+            f["max_tracking_error_m"].as_f64().unwrap_or(0.0)
         ));
     }
     for c in &s.cues {
