@@ -9,4 +9,6 @@
 # huge allocation aborts the run and leaves its input in target/test-runs/fuzz-*/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-FUZZ_CASES="${1:-100000}" cargo test --release -p genswarms-tests --test fuzz -- --test-threads 2 --nocapture
+seed="${FUZZ_SEED:-$(od -An -N4 -tu4 /dev/urandom | tr -d ' ')}"
+echo "FUZZ_SEED=$seed (set it to run these cases again)" >&2
+FUZZ_SEED="$seed" FUZZ_CASES="${1:-100000}" cargo test --release -p genswarms-tests --test fuzz -- --test-threads 2 --nocapture

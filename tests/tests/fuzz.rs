@@ -10,7 +10,8 @@
 //! a hang (each case runs in a thread
 //! with a time budget of [`BUDGET`]).
 //!
-//! `FUZZ_CASES` sets the cases per surface (CI: 1000); `scripts/fuzz.sh` runs 10⁵ and more.
+//! `FUZZ_CASES` sets the cases per surface (CI: 1000, from a fixed seed); `scripts/fuzz.sh`
+//! runs 10⁵ and more from a new seed each time.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -19,7 +20,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Duration;
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence, TestRunner};
+use proptest::test_runner::{Config, FileFailurePersistence, RngAlgorithm, TestRng, TestRunner};
 
 /// The largest single allocation a case may ask for: 256 MiB, far above what any valid input
 /// of the seeds' size needs, far below what a header claiming 10⁹ points would.
@@ -85,6 +86,18 @@ fn cases() -> u32 {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1000)
+}
+
+/// The generator's seed: `FUZZ_SEED` (any number), else 0, so CI runs the same cases every
+/// time and a landing never depends on luck; `scripts/fuzz.sh` draws a new one each run.
+fn seed_bytes() -> [u8; 32] {
+    let seed: u64 = std::env::var("FUZZ_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    let mut b = [0u8; 32];
+    b[..8].copy_from_slice(&seed.to_le_bytes());
+    b
 }
 
 /// One edit of a seed file.
@@ -247,14 +260,17 @@ fn run_surface(
     for seed in seeds {
         // A failure's seed is kept in tests/tests/fuzz.proptest-regressions and run first
         // from then on.
-        let mut runner = TestRunner::new(Config {
-            cases: per_seed,
-            failure_persistence: Some(Box::new(FileFailurePersistence::SourceParallel(
-                "proptest-regressions",
-            ))),
-            source_file: Some(file!()),
-            ..Config::default()
-        });
+        let mut runner = TestRunner::new_with_rng(
+            Config {
+                cases: per_seed,
+                failure_persistence: Some(Box::new(FileFailurePersistence::SourceParallel(
+                    "proptest-regressions",
+                ))),
+                source_file: Some(file!()),
+                ..Config::default()
+            },
+            TestRng::from_seed(RngAlgorithm::ChaCha, &seed_bytes()),
+        );
         let result = runner.run(&input(seed), |bytes| contract(&path, &bytes, check));
         if let Err(e) = result {
             panic!("{name}: {e}");
