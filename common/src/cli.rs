@@ -366,7 +366,26 @@ pub fn is_bad_input<E: Classify + std::error::Error + Send + Sync + 'static>(
                 .downcast_ref::<SessionError>()
                 .is_some_and(Classify::is_bad_input)
             || cause.downcast_ref::<clap::Error>().is_some()
+            || cause
+                .downcast_ref::<std::io::Error>()
+                .is_some_and(names_a_bad_path)
     })
+}
+
+/// Whether an OS error says a path the user gave is wrong: missing, not theirs, a folder for
+/// a file or a file for a folder. Those are bad input (exit 2), like a bad setting; a full
+/// disk or a broken pipe is a failed run.
+fn names_a_bad_path(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind::*;
+    matches!(
+        e.kind(),
+        NotFound
+            | PermissionDenied
+            | IsADirectory
+            | NotADirectory
+            | InvalidFilename
+            | ReadOnlyFilesystem
+    )
 }
 
 /// The exit code for the outcome of a binary's `run`; `E` as for [`is_bad_input`].

@@ -184,6 +184,9 @@ fn bad(
     .into()
 }
 
+/// The most trajectory `navigator fly` holds in memory.
+const FLY_MEMORY_LIMIT: u128 = 8 << 30;
+
 fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
     for (field, v) in [
         ("--dt", a.dt),
@@ -241,6 +244,17 @@ fn run_fly(a: FlyArgs) -> anyhow::Result<u8> {
     };
     let params = OrcaParams::from_config(&orca, a.dt);
     let n = from.len();
+    // The trajectory is held in memory (steps + 1 frames of n points): refuse what would not
+    // fit, before allocating it (`--steps 4000000000` asked for 768 GB and aborted).
+    let bytes = (a.steps as u128 + 1) * n as u128 * 12;
+    if a.steps == 0 || bytes > FLY_MEMORY_LIMIT {
+        return Err(genswarms_common::Error::Config {
+            field: "--steps",
+            value: a.steps.to_string(),
+            expected: "1 or more, with (steps + 1) × drones × 12 bytes of trajectory within 8 GiB",
+        }
+        .into());
+    }
     let (traj, mut summary) = fly(&FlyOptions {
         from,
         to,

@@ -69,6 +69,84 @@ fn bad_flags_and_bad_target_files_exit_2() {
 }
 
 #[test]
+fn a_missing_or_forbidden_path_is_bad_input_in_every_command() {
+    // Found by trying as a hostile user would: these exited 1, a failed run, where a path the
+    // user named is bad input (2). Each names the path.
+    let t = TestRun::new("bad-paths");
+    let missing = t.path("missing");
+    let m = missing.to_str().unwrap();
+    let csv = format!("{m}.csv");
+    let mcap = format!("{m}.mcap");
+    let toml = format!("{m}.toml");
+    let traj = t.path("traj.npy").to_str().unwrap().to_string();
+    let out = t.path("out");
+    let out = out.to_str().unwrap();
+    let cases: Vec<(&str, Vec<&str>, &str)> = vec![
+        ("generator", vec!["show", "--config", &toml], &toml),
+        (
+            "generator",
+            vec!["show", "--drones", "8", "--target", &csv],
+            &csv,
+        ),
+        ("monitor", vec!["report", &mcap, "--out", out], &mcap),
+        ("monitor", vec!["latency", &mcap, "--out", out], &mcap),
+        ("monitor", vec!["export", &mcap, "--out", out], &mcap),
+        (
+            "navigator",
+            vec!["fly", "--from", &csv, "--to", &csv, "--out", &traj],
+            &csv,
+        ),
+        // An output folder inside /proc cannot be made.
+        (
+            "generator",
+            vec![
+                "dataset",
+                "--category",
+                "chair",
+                "--split",
+                "val",
+                "--count",
+                "1",
+                "--out",
+                "/proc/genswarms/x.npy",
+            ],
+            "/proc/genswarms",
+        ),
+    ];
+    for (binary, args, named) in cases {
+        let done = run(&t, binary, t.command(binary, &args, false), LONG);
+        done.assert_code(2);
+        done.assert_stderr_has(named);
+    }
+    // A flag that needs another is refused, not ignored; a flight too long to hold is
+    // refused before it is allocated.
+    let pts = t.write("pts.csv", "0,0,0\n5,0,0\n");
+    let pts = pts.to_str().unwrap();
+    for (binary, args, named) in [
+        ("monitor", vec!["report", &mcap, "--nna"], "--reference"),
+        (
+            "navigator",
+            vec![
+                "fly",
+                "--from",
+                pts,
+                "--to",
+                pts,
+                "--out",
+                &traj,
+                "--steps",
+                "4000000000",
+            ],
+            "--steps",
+        ),
+    ] {
+        let done = run(&t, binary, t.command(binary, &args, false), LONG);
+        done.assert_code(2);
+        done.assert_stderr_has(named);
+    }
+}
+
+#[test]
 fn a_generator_with_a_different_config_is_refused_by_both_sides() {
     let t = TestRun::new("hash-mismatch");
     let nav = Proc::spawn(

@@ -15,7 +15,7 @@ pub struct ReportArgs {
     #[arg(long, value_name = "FILE")]
     pub reference: Option<PathBuf>,
     /// Also compute 1-NNA (needs --reference)
-    #[arg(long)]
+    #[arg(long, requires = "reference")]
     pub nna: bool,
     /// Metric profile: paper (fixed show scale, X_T in TRAJ) or release (every frame
     /// re-normalised to a 200 m box, X_T dropped, κ 2 m); default: each recording's own
