@@ -175,6 +175,13 @@ pub struct PeerSession {
     /// The episode under way, once a navigator has started one (until then there is no
     /// navigator to lose).
     episode: Cell<Option<u64>>,
+    /// When this peer opened, whether any navigator has spoken since, and how long one may
+    /// take to (`ipc.startup_timeout_ms`): a peer started with no navigator fails, naming the
+    /// run id, instead of waiting forever.
+    opened: Instant,
+    heard_any: Cell<bool>,
+    startup: Duration,
+    run_id: String,
 }
 
 impl PeerSession {
@@ -185,6 +192,7 @@ impl PeerSession {
         let control = topics.open_control(node)?.subscriber()?;
         let peers = topics.open_peers(node)?.notifier()?;
         let hash = config.hash();
+        let config_startup_ms = config.ipc.startup_timeout_ms;
         Ok(Self {
             role,
             config,
@@ -193,12 +201,17 @@ impl PeerSession {
             peers,
             navigator: PeerWatch::new(ipc)?,
             episode: Cell::new(None),
+            opened: Instant::now(),
+            heard_any: Cell::new(false),
+            startup: Duration::from_millis(config_startup_ms),
+            run_id: ipc.run_id().to_string(),
         })
     }
 
     /// The navigator just spoke (a frame arrived): it is alive.
     pub fn heard_navigator(&self) {
         self.navigator.heard();
+        self.heard_any.set(true);
     }
 
     /// What a peer does on every [`READY_INTERVAL`] tick of its wait: it announces itself
@@ -207,6 +220,13 @@ impl PeerSession {
     pub fn on_ready_interval(&self, in_episode: bool) -> std::result::Result<(), SessionError> {
         if !in_episode {
             let _ = self.announce_ready();
+        }
+        if !self.heard_any.get() && self.opened.elapsed() > self.startup {
+            return Err(SessionError::PeerMissing {
+                role: Role::Navigator.name(),
+                waited: self.startup,
+                run_id: self.run_id.clone(),
+            });
         }
         let Some(episode) = self.episode.get() else {
             return Ok(());
@@ -278,7 +298,7 @@ impl PeerSession {
         self.control.clear_wakeups();
         let mut events = Vec::new();
         while let Some(sample) = self.control.receive()? {
-            self.navigator.heard();
+            self.heard_navigator();
             let h = *sample.user_header();
             match ControlKind::from_wire(h.kind) {
                 Some(ControlKind::Start) => {

@@ -202,6 +202,27 @@ fn processes_started_on_their_own_in_any_order_fly_the_show() {
 }
 
 #[test]
+fn a_generator_or_monitor_started_with_no_navigator_gives_up_naming_the_run() {
+    // They waited forever; now ipc.startup_timeout_ms bounds it, as for the navigator.
+    let t = TestRun::new("no-navigator");
+    let args = ["--drones", "8", "--set", "ipc.startup_timeout_ms=1500"];
+    let mcap = t.path("alone.mcap");
+    let mut mon_cmd = t.command("monitor", &args, true);
+    mon_cmd.arg("--out").arg(&mcap);
+    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    let mut gen_args = vec!["node"];
+    gen_args.extend(args);
+    let generator = Proc::spawn(&t, "generator", t.command("generator", &gen_args, true));
+    let started = Instant::now();
+    for done in [generator.wait(LONG), monitor.wait(LONG)] {
+        done.assert_code(1);
+        done.assert_stderr_has("no navigator answered within 1.5s");
+        done.assert_stderr_has(&t.run_id);
+    }
+    assert!(started.elapsed() < Duration::from_secs(20));
+}
+
+#[test]
 fn sigterm_stops_all_three_cleanly_and_finalises_the_recording() {
     let t = TestRun::new("sigterm");
     let out = t.path("out");
