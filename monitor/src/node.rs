@@ -22,7 +22,7 @@ use iceoryx2::prelude::*;
 use crate::record::Recorder;
 use crate::record::mcap_sink::CHANNELS;
 use crate::view::{ClientCue, LiveView};
-use crate::worker::{Item, OwnConfig, RunSummary, Worker};
+use crate::worker::{Begin, Item, OwnConfig, RunSummary, Worker};
 use crate::{Error, Result};
 use genswarms_common::cue::{CueReply, CueRequest};
 use genswarms_common::topic::{JsonPublisher, JsonSubscriber};
@@ -467,7 +467,7 @@ fn receive_loop(
                     } => {
                         in_episode = true;
                         dropped_at_start = intake.dropped;
-                        intake.send(Item::Start {
+                        intake.send(Item::Start(Begin {
                             episode,
                             seed,
                             config_hash: config.hash(),
@@ -476,7 +476,7 @@ fn receive_loop(
                             steps: config.steps,
                             kappa_m: config.metrics.kappa_m(),
                             field: genswarms_common::cue::describe(&config.field),
-                        });
+                        }));
                     }
                     ControlEvent::End { episode, ticks } => {
                         // Everything of the episode was queued before its end was announced.

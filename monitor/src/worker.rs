@@ -28,24 +28,7 @@ const RECENT_STATES: usize = 64;
 #[derive(Debug)]
 pub enum Item {
     /// An episode starts.
-    Start {
-        /// Episode id.
-        episode: u64,
-        /// Episode seed.
-        seed: u64,
-        /// Config hash.
-        config_hash: u64,
-        /// Config TOML text.
-        config_text: String,
-        /// Drones.
-        drones: u32,
-        /// Ticks K.
-        steps: u32,
-        /// κ in metres.
-        kappa_m: f32,
-        /// What the episode forms (`category chair`), for the summary.
-        field: String,
-    },
+    Start(Begin),
     /// A state frame (6·n values).
     State(FrameHeader, Vec<f32>),
     /// A field frame (3·n values).
@@ -74,7 +57,7 @@ impl Item {
             Item::State(_, v) | Item::Field(_, v) => {
                 std::mem::size_of::<FrameHeader>() + 4 * v.capacity()
             }
-            Item::Start { .. } | Item::End { .. } | Item::Usage(_) | Item::Cue(_) => 0,
+            Item::Start(_) | Item::End { .. } | Item::Usage(_) | Item::Cue(_) => 0,
         }
     }
 }
@@ -109,7 +92,7 @@ pub struct EpisodeSummary {
     /// Drones quarantined over the episode.
     pub quarantined: u64,
     /// The most drones silent at once in the episode (a show flown on telemetry).
-    #[serde(skip_serializing_if = "is_zero_u32")]
+    #[serde(skip_serializing_if = "is_zero")]
     pub max_silent: u32,
     /// ACC, JERK, DIR, DIST of the recorded frames (docs/method.md §8.5; per frame, metres).
     pub smoothness: SmoothnessMetrics,
@@ -123,8 +106,8 @@ pub struct EpisodeSummary {
     pub hold_frames: u64,
 }
 
-fn is_zero(v: &u64) -> bool {
-    *v == 0
+fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 /// Safety of one transition flight (its recorded frames, X_T not included).
@@ -163,10 +146,6 @@ pub struct RunSummary {
     /// The live view, if the show was served.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveSummary>,
-}
-
-fn is_zero_u32(v: &u32) -> bool {
-    *v == 0
 }
 
 /// What the live view served.
@@ -286,16 +265,25 @@ impl OwnConfig {
     }
 }
 
-/// An episode to open.
-struct Begin {
-    episode: u64,
-    seed: u64,
-    config_hash: u64,
-    config_text: String,
-    drones: u32,
-    steps: u32,
-    kappa_m: f32,
-    field: String,
+/// An episode to open: from its start message, or from its frames when the monitor joined late.
+#[derive(Debug)]
+pub struct Begin {
+    /// Episode id.
+    pub episode: u64,
+    /// Episode seed.
+    pub seed: u64,
+    /// Config hash.
+    pub config_hash: u64,
+    /// Config TOML text.
+    pub config_text: String,
+    /// Drones.
+    pub drones: u32,
+    /// Ticks K.
+    pub steps: u32,
+    /// κ in metres.
+    pub kappa_m: f32,
+    /// What the episode forms (`category chair`), for the summary.
+    pub field: String,
 }
 
 /// The ticks an episode that ends without its end message had: the frames recorded, as far
@@ -350,45 +338,24 @@ impl Worker {
     /// Handles one item; returns the frame buffer for reuse, if the item carried one.
     pub fn handle(&mut self, item: Item) -> Result<Option<Vec<f32>>, RecordError> {
         match item {
-            Item::Start {
-                episode,
-                seed,
-                config_hash,
-                config_text,
-                drones,
-                steps,
-                kappa_m,
-                field,
-            } => {
+            Item::Start(b) => {
                 if let Some(a) = self
                     .active
                     .as_mut()
-                    .filter(|a| a.summary.episode == episode)
+                    .filter(|a| a.summary.episode == b.episode)
                 {
                     // Joined from its frames before its start arrived, or a live cue changed
                     // the episode's field during the flight into it: its frames carry the new
                     // hash from here on.
-                    a.config_hash = config_hash;
-                    a.summary.field = field;
+                    a.config_hash = b.config_hash;
+                    a.summary.field = b.field;
                     return Ok(None);
                 }
                 if let Some(a) = self.active.as_ref() {
                     let open = a.summary.episode;
                     self.end(open, open_ticks(a), 0)?;
                 }
-                self.begin(
-                    Begin {
-                        episode,
-                        seed,
-                        config_hash,
-                        config_text,
-                        drones,
-                        steps,
-                        kappa_m,
-                        field,
-                    },
-                    false,
-                )?;
+                self.begin(b, false)?;
                 Ok(None)
             }
             Item::State(h, data) => self.state(h, data),

@@ -92,7 +92,8 @@ pub struct FleetLink {
     started_ns: u64,
     last_heartbeat_ns: Option<u64>,
     buffers: Vec<Vec<u8>>,
-    send_us: Vec<u32>,
+    /// Each tick's send time (µs), as the control loop's own figures are kept.
+    send_us: hdrhistogram::Histogram<u64>,
     /// The last frame streamed, for the hold on exit.
     last: Vec<f32>,
     /// Each drone's last position report.
@@ -138,7 +139,8 @@ impl FleetLink {
             started_ns: monotonic_ns(),
             last_heartbeat_ns: None,
             buffers: vec![Vec::with_capacity(DATAGRAM_BYTES); usize::from(ports)],
-            send_us: Vec::new(),
+            send_us: hdrhistogram::Histogram::new_with_bounds(1, 60_000_000, 3)
+                .expect("valid histogram bounds"),
             last: Vec::new(),
             reports: vec![None; drones],
             silent: vec![false; drones],
@@ -268,7 +270,7 @@ impl FleetLink {
         }
         self.setpoints(frame, POSITION_VELOCITY);
         let us = (monotonic_ns() - start) / 1000;
-        self.send_us.push(us.min(u64::from(u32::MAX)) as u32);
+        let _ = self.send_us.record(us.max(1));
         self.last.clear();
         self.last.extend_from_slice(frame);
     }
@@ -412,13 +414,12 @@ impl FleetLink {
     /// What the link sent.
     pub fn report(&self) -> FleetReport {
         let mut r = self.report.clone();
-        let mut us = self.send_us.clone();
-        us.sort_unstable();
-        let at = |q: f64| {
-            us.get(((us.len() as f64 * q).ceil() as usize).saturating_sub(1))
-                .map_or(0.0, |&v| f64::from(v))
-        };
-        r.send_us = [at(0.5), at(0.99), us.last().map_or(0.0, |&v| f64::from(v))];
+        let h = &self.send_us;
+        r.send_us = [
+            h.value_at_quantile(0.5) as f64,
+            h.value_at_quantile(0.99) as f64,
+            h.max() as f64,
+        ];
         r.silent_drones = (0..self.ever_silent.len())
             .filter(|&i| self.ever_silent[i])
             .collect();

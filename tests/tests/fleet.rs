@@ -3,7 +3,7 @@
 //! control rate, in local NED, equal to the recorded positions, with the specified type mask,
 //! frame and ids, and a hold where it is when the show ends.
 
-use std::net::UdpSocket;
+use genswarms_generator::show::free_udp_ports as free_ports;
 use std::process::Command;
 use std::time::Duration;
 
@@ -12,25 +12,6 @@ use genswarms_tests::{
 };
 
 const LONG: Duration = Duration::from_secs(180);
-
-/// `n` consecutive free UDP ports on 127.0.0.1 (the first of them).
-fn free_ports(n: u16) -> u16 {
-    loop {
-        let first = UdpSocket::bind("127.0.0.1:0")
-            .and_then(|s| s.local_addr())
-            .expect("a free port")
-            .port();
-        if first > 65_000 {
-            continue;
-        }
-        let all: Vec<_> = (0..n)
-            .map(|k| UdpSocket::bind(("127.0.0.1", first + k)))
-            .collect();
-        if all.iter().all(|s| s.is_ok()) {
-            return first;
-        }
-    }
-}
 
 #[test]
 fn every_drone_receives_its_setpoints_in_ned_as_recorded_and_a_hold_at_the_end() {
@@ -44,7 +25,7 @@ fn every_drone_receives_its_setpoints_in_ned_as_recorded_and_a_hold_at_the_end()
         "drones = 300\n[realtime]\nenabled = true\ncontrol_hz = 50.0\nformation_s = 5.0\n\
          priority = 50\nmax_accel = 1600.0\n[fleet]\norigin_m = [10.0, 0.0, 0.0]\n",
     );
-    let port = free_ports(2);
+    let port = free_ports(2).expect("two free ports");
     let out = t.path("received.json");
     let mut rx = Command::new(python());
     rx.arg(workspace().join("tests/python/mavlink_receiver.py"))
@@ -160,7 +141,7 @@ fn a_show_closes_its_loop_on_an_independent_simulated_fleet_that_loses_a_drone()
     let t = TestRun::new("fleet-telemetry");
     // 64 drones for 12 s at a scale of 4 m a unit: ORCA's speed limit is 6 · 4 / 12 = 2 m/s,
     // within the simulated drones' limits, so they can follow with their 0.3 s lag.
-    let port = free_ports(1);
+    let port = free_ports(1).expect("a free port");
     let cfg = t.write(
         "show.toml",
         &format!(

@@ -37,6 +37,8 @@ pub struct ShowPaths {
     pub monitor_summary: PathBuf,
     /// The navigator's summary.
     pub navigator_summary: PathBuf,
+    /// The simulated fleet's report (`--fleet sim`).
+    pub sim_fleet_report: PathBuf,
 }
 
 impl ShowPaths {
@@ -48,6 +50,7 @@ impl ShowPaths {
             mcap: dir.join("show.mcap"),
             monitor_summary: dir.join("monitor.json"),
             navigator_summary: dir.join("navigator.json"),
+            sim_fleet_report: dir.join("sim-fleet.json"),
         }
     }
 }
@@ -209,7 +212,7 @@ pub fn run_show(config: &ShowConfig, dir: &Path, launch: &Launch) -> anyhow::Res
         &paths.mcap,
         &paths.monitor_summary,
         &paths.navigator_summary,
-        &paths.dir.join("sim-fleet.json"),
+        &paths.sim_fleet_report,
     ] {
         let _ = std::fs::remove_file(stale);
     }
@@ -273,8 +276,8 @@ pub fn run_show(config: &ShowConfig, dir: &Path, launch: &Launch) -> anyhow::Res
     let mut children: Vec<Running> = Vec::new();
     // The simulated fleet first, so its ports are bound before the first setpoint.
     if launch.sim_fleet {
-        let report = paths.dir.join("sim-fleet.json");
-        let out = std::fs::File::create(&report)
+        let report = &paths.sim_fleet_report;
+        let out = std::fs::File::create(report)
             .with_context(|| format!("creating {}", report.display()))?;
         let mut cmd = Command::new(sibling_binary("navigator")?);
         cmd.arg("sim-fleet")

@@ -446,7 +446,7 @@ pub(super) fn summarise(
             .as_ref()
             .map(|m| m["live"].clone())
             .filter(|l| !l.is_null()),
-        sim_fleet: read_json(&paths.dir.join("sim-fleet.json")),
+        sim_fleet: read_json(&paths.sim_fleet_report),
         children: children.to_vec(),
         mcap: paths.mcap.clone(),
         config: paths.config.clone(),

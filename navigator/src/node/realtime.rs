@@ -42,7 +42,7 @@ use serde::Serialize;
 
 use super::clock::{Deadlines, sleep_until};
 use super::lockstep::{Wait, wait_for_field};
-use super::program::Program;
+use super::program::{Entry, Program};
 use super::sched::{self, Scheduling};
 use super::{Link, NavReport, TransitionReport};
 use crate::{Error, Result};
@@ -288,13 +288,7 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             _ => {}
         })?;
         if ready && program.current().cued {
-            let e = program.current();
-            link.session.announce_episode(
-                &e.config,
-                e.id,
-                episode_seed(config.seed, e.id),
-                true,
-            )?;
+            announce(link, config.seed, program.current())?;
         }
         if let Some(r) = refused {
             failure = Some(SessionError::Refused(r.name()).into());
@@ -503,12 +497,7 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
                 Phase::Transition => {
                     let e = program.cue_current(cued).clone();
                     log::info!("cue: episode {} flies the cue instead", e.id);
-                    link.session.announce_episode(
-                        &e.config,
-                        e.id,
-                        episode_seed(config.seed, e.id),
-                        true,
-                    )?;
+                    announce(link, config.seed, &e)?;
                     hash = e.hash;
                     field.header = None;
                 }
@@ -543,12 +532,7 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             let next = next_entry.id;
             // The episode ends after its hold: its hold frames are its own.
             link.session.announce_end(episode, final_tick + 1)?;
-            link.session.announce_episode(
-                &next_entry.config,
-                next,
-                episode_seed(config.seed, next),
-                next_entry.cued,
-            )?;
+            announce(link, config.seed, &next_entry)?;
             let goal = transition::pair_goal(
                 &swarm.frame()[..3 * m],
                 initial_positions(&next_entry.config, next)?,
@@ -612,6 +596,13 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         }
         None => Ok(report),
     }
+}
+
+/// Announces the program's episode `e` (its own config and hash, marked when it flies a cue).
+fn announce(link: &Link<'_>, show_seed: u64, e: &Entry) -> Result<()> {
+    link.session
+        .announce_episode(&e.config, e.id, episode_seed(show_seed, e.id), e.cued)?;
+    Ok(())
 }
 
 /// The field of the newest accepted cue that arrived (older ones are superseded by it;
