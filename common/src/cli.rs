@@ -416,10 +416,13 @@ pub fn quiet_broken_pipe() {
     }
 }
 
-/// Starts logging: `RUST_LOG` if set, else `info` for our crates and `warn` for the rest.
+/// Starts logging: `RUST_LOG` if set, else `info` for our crates (the libraries, `genswarms_*`,
+/// and the three binaries, whose own modules log as `generator::…`, `navigator::…`,
+/// `monitor::…`) and `warn` for the rest.
 pub fn init_process() {
     let _ = env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or("warn,genswarms=info"),
+        env_logger::Env::default()
+            .default_filter_or("warn,genswarms=info,generator=info,navigator=info,monitor=info"),
     )
     .format_timestamp_millis()
     .try_init();

@@ -41,6 +41,7 @@ pub mod nearest;
 pub mod planes;
 pub mod points;
 pub mod progress;
+pub mod refusals;
 pub mod report;
 pub mod session;
 pub mod stats;

@@ -12,7 +12,7 @@
 //! is on a WaitSet with a deadline and returns on SIGINT/SIGTERM, and every wait for a known
 //! peer also ends as soon as that peer's process is found gone ([`crate::liveness`]).
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
@@ -23,6 +23,7 @@ use crate::error::{Error, Result};
 use crate::ipc::{IpcNode, IpcSettings, stop_requested};
 use crate::liveness::{LOOK_AFTER, Lost, PeerWatch};
 use crate::msg::{ControlHeader, ControlKind, PeerEvent, Role};
+use crate::refusals::{Refusal, Refusals};
 use crate::topic::{ControlPublisher, ControlSubscriber, PeerNotifier, Topics, drain_peer_events};
 
 /// How often a waiting peer repeats its Ready announcement.
@@ -97,9 +98,6 @@ pub enum SessionError {
         /// What this process was waiting for, for the message.
         during: String,
     },
-    /// The episode start message was malformed.
-    #[error("malformed episode start: {0}")]
-    BadStart(String),
     /// SIGINT or SIGTERM arrived while waiting.
     #[error("interrupted by a signal")]
     Interrupted,
@@ -182,6 +180,7 @@ pub struct PeerSession {
     heard_any: Cell<bool>,
     startup: Duration,
     run_id: String,
+    refusals: RefCell<Refusals>,
 }
 
 impl PeerSession {
@@ -205,6 +204,7 @@ impl PeerSession {
             heard_any: Cell::new(false),
             startup: Duration::from_millis(config_startup_ms),
             run_id: ipc.run_id().to_string(),
+            refusals: RefCell::default(),
         })
     }
 
@@ -293,56 +293,84 @@ impl PeerSession {
     }
 
     /// Drains the control topic. A start whose config hash differs from ours is refused (the
-    /// navigator is told) and returned as [`SessionError::HashMismatch`].
+    /// navigator is told) and returned as [`SessionError::HashMismatch`]. A message no
+    /// navigator sends (an unknown kind; a start that is not UTF-8, not a config, or not the
+    /// config its hash names) is refused and counted ([`refusals`](Self::refusals)), and does
+    /// not count as hearing from the navigator.
     pub fn poll(&self) -> std::result::Result<Vec<ControlEvent>, SessionError> {
         self.control.clear_wakeups();
         let mut events = Vec::new();
         while let Some(sample) = self.control.receive()? {
-            self.heard_navigator();
             let h = *sample.user_header();
-            match ControlKind::from_wire(h.kind) {
-                Some(ControlKind::Start) => {
-                    let text = std::str::from_utf8(sample.payload())
-                        .map_err(|_| SessionError::BadStart("config is not UTF-8".into()))?
-                        .to_string();
-                    let config = ShowConfig::from_toml(&text, std::path::Path::new("<episode>"))
-                        .map_err(|e| SessionError::BadStart(e.to_string()))?;
-                    if config.hash() != h.config_hash {
-                        return Err(SessionError::BadStart(
-                            "the config text does not match the hash sent with it".into(),
-                        ));
+            let event = match ControlKind::from_wire(h.kind) {
+                Some(ControlKind::Start) => match parse_start(&h, sample.payload()) {
+                    Ok((config, text)) => {
+                        // A live cue's episode is the show with another field.
+                        let cue_of_ours = h.cued == 1 && self.config.same_show(&config);
+                        if h.config_hash != self.hash && !cue_of_ours {
+                            let _ = self.peers.send(PeerEvent::Refuse(self.role));
+                            return Err(SessionError::HashMismatch {
+                                role: self.role.name(),
+                                ours: self.hash,
+                                theirs: h.config_hash,
+                                difference: first_difference(&self.config, &config),
+                            });
+                        }
+                        self.peers.send(PeerEvent::Accept(self.role))?;
+                        self.episode.set(Some(h.episode));
+                        ControlEvent::Start {
+                            episode: h.episode,
+                            seed: h.seed,
+                            config: Box::new(config),
+                            config_text: text,
+                            cued: cue_of_ours,
+                        }
                     }
-                    // A live cue's episode is the show with another field.
-                    let cue_of_ours = h.cued == 1 && self.config.same_show(&config);
-                    if h.config_hash != self.hash && !cue_of_ours {
-                        let _ = self.peers.send(PeerEvent::Refuse(self.role));
-                        return Err(SessionError::HashMismatch {
-                            role: self.role.name(),
-                            ours: self.hash,
-                            theirs: h.config_hash,
-                            difference: first_difference(&self.config, &config),
-                        });
+                    Err(why) => {
+                        self.refuse(|| format!("a start of episode {}: {why}", h.episode));
+                        continue;
                     }
-                    self.peers.send(PeerEvent::Accept(self.role))?;
-                    self.episode.set(Some(h.episode));
-                    events.push(ControlEvent::Start {
-                        episode: h.episode,
-                        seed: h.seed,
-                        config: Box::new(config),
-                        config_text: text,
-                        cued: cue_of_ours,
-                    });
-                }
-                Some(ControlKind::End) => events.push(ControlEvent::End {
+                },
+                Some(ControlKind::End) => ControlEvent::End {
                     episode: h.episode,
                     ticks: h.steps,
-                }),
-                Some(ControlKind::Shutdown) => events.push(ControlEvent::Shutdown),
-                None => log::warn!("ignoring control message of unknown kind {}", h.kind),
-            }
+                },
+                Some(ControlKind::Shutdown) => ControlEvent::Shutdown,
+                None => {
+                    self.refuse(|| format!("a message of unknown kind {}", h.kind));
+                    continue;
+                }
+            };
+            self.heard_navigator();
+            events.push(event);
         }
         Ok(events)
     }
+
+    fn refuse(&self, detail: impl FnOnce() -> String) {
+        self.refusals
+            .borrow_mut()
+            .refuse(Refusal::BadControl, "a control message", detail);
+    }
+
+    /// The control messages refused so far, by kind.
+    pub fn refusals(&self) -> Refusals {
+        self.refusals.borrow().clone()
+    }
+}
+
+/// The config a start carries, checked against the hash sent with it.
+fn parse_start(
+    h: &ControlHeader,
+    payload: &[u8],
+) -> std::result::Result<(ShowConfig, String), String> {
+    let text = std::str::from_utf8(payload).map_err(|_| "its config is not UTF-8".to_string())?;
+    let config = ShowConfig::from_toml(text, std::path::Path::new("<episode>"))
+        .map_err(|e| format!("its config is invalid: {e}"))?;
+    if config.hash() != h.config_hash {
+        return Err("its config text does not match the hash sent with it".into());
+    }
+    Ok((config, text.to_string()))
 }
 
 /// The navigator's side of the handshake.

@@ -71,6 +71,17 @@ impl FrameTopic {
         }
     }
 
+    /// Publishers the topic admits. One navigator publishes states; a field may come from a
+    /// restarted generator while the killed one's port is still registered, so two. A port
+    /// beyond these is refused by iceoryx2, so no other process can publish states while the
+    /// navigator runs (docs/architecture.md, "Hostile peers").
+    pub fn max_publishers(self) -> usize {
+        match self {
+            FrameTopic::State => 1,
+            FrameTopic::Field => 2,
+        }
+    }
+
     /// f32 values per drone in a frame of this topic.
     pub fn planes(self) -> usize {
         match self {
@@ -138,7 +149,7 @@ impl Topics {
             .subscriber_max_buffer_size(qos.subscriber_buffer as usize)
             .subscriber_max_borrowed_samples(2)
             .max_subscribers(MAX_FRAME_SUBSCRIBERS)
-            .max_publishers(2)
+            .max_publishers(topic.max_publishers())
             .open_or_create()
             .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
         let event = open_event(node, &full)?;
@@ -160,7 +171,9 @@ impl Topics {
             .history_size(0)
             .subscriber_max_buffer_size(8)
             .max_subscribers(8)
-            .max_publishers(2)
+            // The navigator alone: no other process can start, end or shut down an episode
+            // while it runs.
+            .max_publishers(1)
             .open_or_create()
             .map_err(|e| Error::ipc(format!("open service {full}"), e))?;
         let event = open_event(node, &full)?;
@@ -271,6 +284,11 @@ impl FrameService {
 }
 
 impl FramePublisher {
+    /// The `seq` the next frame will carry: every frame published so far has a smaller one.
+    pub fn next_seq(&self) -> u64 {
+        self.seq
+    }
+
     /// Sends one frame: `header` (its `seq` and `n` are filled in here) and `data`, which must
     /// hold exactly `planes · n` values. Returns the sequence number used.
     pub fn publish(&mut self, mut header: FrameHeader, data: &[f32]) -> Result<u64> {
@@ -320,25 +338,35 @@ impl FrameSubscriber {
     /// The next queued frame, if any. A frame whose payload disagrees with its header is
     /// rejected with [`Error::Frame`] (and dropped).
     pub fn receive(&self) -> Result<Option<FrameSample>> {
-        let sample = self
-            .subscriber
-            .receive()
-            .map_err(|e| Error::ipc(format!("receive {} frame", self.topic.name()), e))?;
-        let Some(sample) = sample else {
+        let Some(sample) = self.receive_unchecked()? else {
             return Ok(None);
         };
+        self.check(&sample)?;
+        Ok(Some(sample))
+    }
+
+    /// The next queued frame, if any, as it arrived: a receiver that needs its header before
+    /// [`check`](Self::check)ing it (the monitor counts every publisher's sequence numbers).
+    pub fn receive_unchecked(&self) -> Result<Option<FrameSample>> {
+        self.subscriber
+            .receive()
+            .map_err(|e| Error::ipc(format!("receive {} frame", self.topic.name()), e))
+    }
+
+    /// [`Error::Frame`] unless `sample`'s payload holds exactly `planes · n` values.
+    pub fn check(&self, sample: &FrameSample) -> Result<()> {
         let n = sample.user_header().n as usize;
         let len = sample.payload().len();
-        if len != n * self.topic.planes() {
+        let expected = n.saturating_mul(self.topic.planes());
+        if len != expected {
             return Err(Error::Frame {
                 topic: self.topic.name(),
                 message: format!(
-                    "header says n = {n} but the payload holds {len} values (expected {})",
-                    n * self.topic.planes()
+                    "header says n = {n} but the payload holds {len} values (expected {expected})"
                 ),
             });
         }
-        Ok(Some(sample))
+        Ok(())
     }
 }
 

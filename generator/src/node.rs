@@ -15,6 +15,7 @@ use genswarms_common::episode::episode_seed;
 use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
 use genswarms_common::msg::{FrameHeader, Role, Stage, flags};
 use genswarms_common::planes::{Planes, PlanesMut};
+use genswarms_common::refusals::{Refusal, Refusals};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
 use genswarms_common::topic::{FramePublisher, FrameSample, FrameTopic, Topics};
 use genswarms_common::topic::{JsonPublisher, JsonSubscriber};
@@ -32,8 +33,10 @@ pub struct NodeReport {
     pub episodes: u64,
     /// Field frames published.
     pub fields: u64,
-    /// State frames ignored (another config, no episode, a malformed payload).
-    pub ignored: u64,
+    /// Frames and messages refused off the shared memory, by kind (docs/architecture.md,
+    /// "Hostile peers"): states of another show or size, malformed ones, bad control
+    /// messages, bad cues.
+    pub refused: Refusals,
     /// Realtime: states skipped for a newer one that arrived before their field was begun.
     pub superseded: u64,
     /// Episodes joined from their frames (a restarted generator), not from their start.
@@ -83,13 +86,15 @@ impl Generator<'_> {
             .is_some_and(|e| e.id == h.episode && h.config_hash == e.hash);
         if !known {
             if h.config_hash != self.hash {
-                log::warn!(
-                    "ignoring state of episode {} (hash {:016x}, ours {:016x})",
-                    h.episode,
-                    h.config_hash,
-                    self.hash
-                );
-                self.report.ignored += 1;
+                let ours = self.hash;
+                self.report
+                    .refused
+                    .refuse(Refusal::WrongConfig, "a state", || {
+                        format!(
+                            "episode {}, config {:016x} (ours {ours:016x})",
+                            h.episode, h.config_hash
+                        )
+                    });
                 return None;
             }
             log::info!(
@@ -118,7 +123,16 @@ impl Generator<'_> {
         if h.has(flags::TRANSITION) || h.has(flags::FINAL_HOLD) || h.has(flags::FINAL) {
             return Ok(()); // a flight, a hold and the final state need no field
         }
-        if self.episode_of(&h).is_none() {
+        let Some(ep) = self.episode_of(&h) else {
+            return Ok(());
+        };
+        let drones = ep.config.drones;
+        if h.n != drones {
+            self.report
+                .refused
+                .refuse(Refusal::WrongSize, "a state", || {
+                    format!("{} drones, the swarm has {drones}", h.n)
+                });
             return Ok(());
         }
         let n = h.n as usize;
@@ -186,7 +200,9 @@ impl Generator<'_> {
                 Ok(Some(r)) => r,
                 Ok(None) => return,
                 Err(e) => {
-                    log::warn!("ignoring a cue: {e}");
+                    self.report
+                        .refused
+                        .refuse(Refusal::BadCue, "a cue", || e.to_string());
                     continue;
                 }
             };
@@ -346,8 +362,11 @@ pub fn run(
                     Ok(Some(sample)) => sample,
                     Ok(None) => break,
                     Err(CommonError::Frame { topic, message }) => {
-                        log::warn!("dropping malformed {topic} frame: {message}");
-                        g.report.ignored += 1;
+                        g.report.refused.refuse(
+                            Refusal::Malformed,
+                            &format!("a {topic} frame"),
+                            || message,
+                        );
                         continue;
                     }
                     Err(e) => {
@@ -357,7 +376,7 @@ pub fn run(
                 };
                 let seq = sample.user_header().seq;
                 if let Some(last) = last_seq
-                    && seq > last + 1
+                    && seq > last.saturating_add(1)
                     && newest_only
                 {
                     g.report.superseded += seq - last - 1; // overwritten in shared memory
@@ -394,6 +413,7 @@ pub fn run(
         CallbackProgression::Continue
     });
     usage.finish(g.report.superseded);
+    g.report.refused.merge(&session.refusals());
     session.bye();
     if let Some(e) = failure {
         return Err(e);

@@ -14,9 +14,11 @@ use genswarms_common::Error as CommonError;
 use genswarms_common::config::ShowConfig;
 use genswarms_common::ipc::{IpcSettings, attach_polled, due, process_until_stopped};
 use genswarms_common::msg::{Role, Stage};
+use genswarms_common::refusals::{Refusal, Refusals};
 use genswarms_common::session::{ControlEvent, PeerSession, READY_INTERVAL, Stop};
 use genswarms_common::topic::{FrameSubscriber, FrameTopic, Topics, UsageSubscriber};
 use genswarms_common::usage::role_of;
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::prelude::*;
 
 use crate::record::Recorder;
@@ -67,8 +69,12 @@ struct Intake {
     tx: Sender<Item>,
     queued: Arc<Queued>,
     free: Receiver<Vec<f32>>,
-    last_seq: [Option<u64>; 2],
+    /// The last `seq` of each publisher, by topic slot: gaps in one publisher's numbers are
+    /// frames lost; two publishers (a restarted generator, or a stranger) number apart.
+    last_seq: std::collections::HashMap<(usize, UniquePublisherId), u64>,
     dropped: u64,
+    /// Frames refused before recording (docs/architecture.md, "Hostile peers").
+    refused: Refusals,
     /// The processes that sent their end-of-process usage report.
     ended: std::collections::HashSet<Role>,
 }
@@ -121,25 +127,24 @@ impl Intake {
         let slot = (topic == FrameTopic::Field) as usize;
         let mut arrived = 0;
         loop {
-            let sample = match sub.receive() {
-                Ok(Some(s)) => s,
-                Ok(None) => return Ok(arrived),
-                Err(CommonError::Frame { topic, message }) => {
-                    log::warn!("dropping malformed {topic} frame: {message}");
-                    self.dropped += 1;
-                    continue;
-                }
-                Err(e) => return Err(e.into()),
+            let Some(sample) = sub.receive_unchecked()? else {
+                return Ok(arrived);
             };
-            arrived += 1;
             let mut h = *sample.user_header();
             h.stamp(Stage::MonitorReceived);
-            if let Some(last) = self.last_seq[slot]
-                && h.seq > last + 1
+            let publisher = (slot, sample.header().publisher_id());
+            if let Some(&last) = self.last_seq.get(&publisher)
+                && h.seq > last.saturating_add(1)
             {
                 self.dropped += h.seq - last - 1;
             }
-            self.last_seq[slot] = Some(h.seq);
+            self.last_seq.insert(publisher, h.seq);
+            if let Err(CommonError::Frame { topic, message }) = sub.check(&sample) {
+                self.refused
+                    .refuse(Refusal::Malformed, &format!("a {topic} frame"), || message);
+                continue;
+            }
+            arrived += 1;
             let mut data = self.buffer(sample.payload().len());
             data.extend_from_slice(sample.payload());
             drop(sample);
@@ -241,8 +246,9 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         tx,
         queued,
         free: free_rx,
-        last_seq: [None, None],
+        last_seq: Default::default(),
         dropped: 0,
+        refused: Refusals::default(),
         ended: Default::default(),
     };
     let cues = topics.open_cues(&node)?;
@@ -259,11 +265,14 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
     }
     side.forward_cues(&mut intake);
     session.bye();
+    let mut refused = std::mem::take(&mut intake.refused);
+    refused.merge(&session.refusals());
     drop(intake); // closes the channel: the worker finishes the file
     let mut summary = handle
         .join()
         .map_err(|_| Error::WorkerPanicked)?
         .map_err(Error::Record)?;
+    summary.refused = refused;
     drop(side);
     if let Some(view) = view {
         summary.live = Some(crate::worker::LiveSummary {

@@ -146,6 +146,10 @@ pub struct RunSummary {
     /// The live view, if the show was served.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveSummary>,
+    /// Frames and control messages refused off the shared memory, by kind
+    /// (docs/architecture.md, "Hostile peers").
+    #[serde(skip_serializing_if = "genswarms_common::refusals::Refusals::is_empty")]
+    pub refused: genswarms_common::refusals::Refusals,
 }
 
 /// What the live view served.

@@ -300,10 +300,11 @@ fn run(args: Args) -> anyhow::Result<u8> {
         std::fs::write(path, &json).with_context(|| format!("writing {}", path.display()))?;
     }
     log::info!(
-        "navigator done: {} episodes, {} ticks in {:.2} s",
+        "navigator done: {} episodes, {} ticks in {:.2} s, refused: {}",
         report.episodes,
         report.ticks,
-        report.wall_s
+        report.wall_s,
+        report.refused.line()
     );
     Ok(if report.interrupted {
         EXIT_FAILED

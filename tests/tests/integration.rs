@@ -10,12 +10,14 @@
 //! - `latency`: `monitor latency` on synthetic stamps and on shows with a stalled generator;
 //! - `realtime`: realtime shows: the clock, a killed or stalled generator, a killed monitor;
 //! - `live`: the live view watched by an independent Foxglove client, and live cues;
-//! - `fleet`: the MAVLink fleet link heard by an independent pymavlink receiver.
+//! - `fleet`: the MAVLink fleet link heard by an independent pymavlink receiver;
+//! - `hostile`: a hostile peer on a run's shared memory, refused by kind.
 
 mod data;
 mod eval;
 mod faults;
 mod fleet;
+mod hostile;
 mod latency;
 mod live;
 mod model;

@@ -80,11 +80,11 @@ pub fn run_node(a: NodeArgs) -> anyhow::Result<u8> {
     let source = network::velocity_field(&config)?;
     let (report, _stop) = node::run(&ipc, &config, source)?;
     log::info!(
-        "generator done: {} episodes, {} fields, {} frames ignored, {} states found by \
-         polling, not by their wake-up",
+        "generator done: {} episodes, {} fields, refused: {}, {} states found by polling, not \
+         by their wake-up",
         report.episodes,
         report.fields,
-        report.ignored,
+        report.refused.line(),
         report.lost_wakeups
     );
     Ok(EXIT_OK)

@@ -11,6 +11,7 @@ use genswarms_common::ipc::{POLL_QUIET_LISTENER, stop_requested};
 use genswarms_common::liveness::LOOK_AFTER;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, Stage, flags};
 use genswarms_common::planes::Planes;
+use genswarms_common::refusals::Refusal;
 use genswarms_common::session::{NavigatorSession, SessionError};
 use genswarms_common::topic::{FrameSubscriber, drain_peer_events};
 use genswarms_common::{Error as CommonError, clock};
@@ -177,12 +178,6 @@ pub(super) fn run(link: &mut Link<'_>) -> Result<NavReport> {
                     next.stamps[Stage::AvoidanceDone as usize] = step.avoided_at;
                     next.stamps[Stage::Integrated as usize] = step.integrated_at;
                     next.quarantined = step.quarantined;
-                    if step.quarantined > 0 {
-                        log::warn!(
-                            "tick {k}: {} drones had non-finite field values; they hold position",
-                            step.quarantined
-                        );
-                    }
                     waits.push(received.saturating_sub(published));
                     steps_ns.push(step.integrated_at.saturating_sub(received));
                 },
@@ -196,6 +191,13 @@ pub(super) fn run(link: &mut Link<'_>) -> Result<NavReport> {
                     report.interrupted = true;
                     break 'episodes;
                 }
+            }
+            if next.quarantined > 0 && report.quarantined == 0 {
+                log::warn!(
+                    "tick {k}: {} drones had non-finite or absurd field values; they hold \
+                     position (later ones are counted in the summary, not logged)",
+                    next.quarantined
+                );
             }
             report.quarantined += next.quarantined as u64;
             header = next;
@@ -320,6 +322,23 @@ fn publish_hold(
     Ok(config.transition.hold)
 }
 
+/// Why a field of `(episode, hash, drones)` would be refused for what it says it is, whatever
+/// state it answers: another show, another episode, another swarm size.
+pub(super) fn refusal_of(
+    h: &FrameHeader,
+    (episode, hash, drones): (u64, u64, u32),
+) -> Option<Refusal> {
+    if h.config_hash != hash {
+        Some(Refusal::WrongConfig)
+    } else if h.episode != episode {
+        Some(Refusal::WrongEpisode)
+    } else if h.n != drones {
+        Some(Refusal::WrongSize)
+    } else {
+        None
+    }
+}
+
 /// Waits for the field computed from the state `(episode, seq, hash)` (its `source_seq` is the
 /// state's `seq`) and hands it to `on_field`. Stale frames are dropped; a missed deadline is counted (the drones hold position meanwhile) until
 /// `ipc.peer_timeout_ms` has passed in total since the wait began or since the generator last
@@ -348,36 +367,42 @@ pub(super) fn wait_for_field(
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(CommonError::Frame { topic, message }) => {
-                    log::warn!("dropping malformed {topic} frame: {message}");
+                    report
+                        .refused
+                        .refuse(Refusal::Malformed, &format!("a {topic} frame"), || message);
                     continue;
                 }
                 Err(e) => return Err(e.into()),
             };
             let h = *sample.user_header();
-            if h.episode == episode && h.source_seq == state_seq && h.config_hash == hash {
-                let n = h.n as usize;
-                let field = Planes::new(sample.payload(), n).expect("length checked on receive");
-                if n != config.drones as usize {
-                    log::warn!(
-                        "dropping field of {n} drones (the swarm has {})",
-                        config.drones
-                    );
-                    continue;
-                }
-                on_field(&h, field);
-                return Ok(Wait::Field);
+            let refusal = refusal_of(&h, (episode, hash, config.drones));
+            if let Some(kind) = refusal.or((h.source_seq != state_seq).then_some(Refusal::Stale)) {
+                report.refused.refuse(kind, "a field", || {
+                    format!(
+                        "episode {}, config {:016x}, {} drones, for state {} (awaited: episode \
+                         {episode}, config {hash:016x}, {} drones, state {state_seq})",
+                        h.episode, h.config_hash, h.n, h.source_seq, config.drones
+                    )
+                });
+                continue;
             }
-            log::debug!(
-                "dropping stale field (episode {}, tick {})",
-                h.episode,
-                h.tick
-            );
+            let field =
+                Planes::new(sample.payload(), h.n as usize).expect("length checked on receive");
+            on_field(&h, field);
+            return Ok(Wait::Field);
         }
         let mut left = false;
         let mut working = false;
         drain_peer_events(session.listener(), |e| match e {
             PeerEvent::Bye(Role::Generator) => left = true,
             PeerEvent::Working(Role::Generator) => working = true,
+            PeerEvent::Unknown(id) => {
+                report
+                    .refused
+                    .refuse(Refusal::UnknownEvent, "a peer event", || {
+                        format!("id {id} is no event of this version")
+                    })
+            }
             _ => {}
         })?;
         if left {

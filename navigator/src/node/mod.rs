@@ -15,6 +15,7 @@ mod program;
 pub mod realtime;
 mod sched;
 
+use genswarms_common::refusals::Refusals;
 use std::time::Duration;
 
 use genswarms_common::config::ShowConfig;
@@ -51,8 +52,11 @@ pub struct NavReport {
     pub ticks: u64,
     /// Field deadlines missed (the navigator held position meanwhile).
     pub held: u64,
-    /// Drones quarantined over the run (non-finite field values).
+    /// Drones quarantined over the run (non-finite or absurd field values, `intake`).
     pub quarantined: u64,
+    /// Fields refused off the shared memory, by kind (docs/architecture.md, "Hostile peers").
+    #[serde(skip_serializing_if = "Refusals::is_empty")]
+    pub refused: Refusals,
     /// Avoidance stage used.
     pub avoidance: String,
     /// Degenerate-input guards the avoidance stage applied (ORCA: zero normals, clamped

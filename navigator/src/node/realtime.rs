@@ -31,6 +31,7 @@ use genswarms_common::episode::{episode_seed, initial_positions};
 use genswarms_common::ipc::termination_requested;
 use genswarms_common::msg::{FrameHeader, PeerEvent, Role, Stage, flags};
 use genswarms_common::planes::Planes;
+use genswarms_common::refusals::{Refusal, Refusals};
 use genswarms_common::session::SessionError;
 use genswarms_common::topic::{JsonSubscriber, drain_peer_events};
 use genswarms_common::{Error as CommonError, config::ShowConfig};
@@ -285,6 +286,13 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             PeerEvent::Refuse(r) => refused = Some(r),
             PeerEvent::Bye(Role::Generator) => left = true,
             PeerEvent::Ready(Role::Generator) => ready = true,
+            PeerEvent::Unknown(id) => {
+                report
+                    .refused
+                    .refuse(Refusal::UnknownEvent, "a peer event", || {
+                        format!("id {id} is no event of this version")
+                    })
+            }
             _ => {}
         })?;
         if ready && program.current().cued {
@@ -300,7 +308,13 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
         }
 
         // Intake: the newest field of this episode, if a newer one has arrived.
-        let newer = take_newest(link, &mut field, (episode, hash), &mut rtr)?;
+        let newer = take_newest(
+            link,
+            &mut field,
+            (episode, hash),
+            &mut rtr,
+            &mut report.refused,
+        )?;
         if newer && generator_lost {
             log::info!("fields are back: the formation goes on");
             generator_lost = false;
@@ -388,10 +402,13 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
             header.stamps[Stage::AvoidanceDone as usize] = avoided;
             header.stamps[Stage::Integrated as usize] = integrated;
             header.quarantined = quarantined;
-            report.quarantined += u64::from(quarantined);
-            if quarantined > 0 {
-                log::warn!("tick {k}: {quarantined} drones had non-finite field values");
+            if quarantined > 0 && report.quarantined == 0 {
+                log::warn!(
+                    "tick {k}: {quarantined} drones had non-finite or absurd field values; they \
+                     hold position (later ones are counted in the summary, not logged)"
+                );
             }
+            report.quarantined += u64::from(quarantined);
         }
         header.stamps[Stage::TickDeadline as usize] = due;
         header.stamps[Stage::TickWoke as usize] = woke;
@@ -629,23 +646,41 @@ fn take_newest(
     field: &mut Field,
     (episode, hash): (u64, u64),
     rtr: &mut RealtimeReport,
+    refused: &mut Refusals,
 ) -> Result<bool> {
-    let m = field.data.len() / 3;
+    let drones = link.config.drones;
     let mut took = false;
     loop {
         let sample = match link.fields.receive() {
             Ok(Some(s)) => s,
             Ok(None) => return Ok(took),
             Err(CommonError::Frame { topic, message }) => {
-                log::warn!("dropping malformed {topic} frame: {message}");
+                refused.refuse(Refusal::Malformed, &format!("a {topic} frame"), || message);
                 rtr.fields_dropped += 1;
                 continue;
             }
             Err(e) => return Err(e.into()),
         };
         let h = *sample.user_header();
-        let newer = field.header.is_none_or(|f| h.source_seq > f.source_seq);
-        if h.episode != episode || h.config_hash != hash || h.n as usize != m || !newer {
+        // A field names a state this navigator published: one from the future (a forged
+        // number) would otherwise count as newer than every genuine field after it.
+        let published = h.source_seq < link.states.next_seq();
+        let newer = published && field.header.is_none_or(|f| h.source_seq > f.source_seq);
+        let refusal = super::lockstep::refusal_of(&h, (episode, hash, drones));
+        if let Some(kind) = refusal.or((!newer).then_some(Refusal::Stale)) {
+            refused.refuse(kind, "a field", || {
+                format!(
+                    "episode {}, config {:016x}, {} drones, for state {} (in use: episode \
+                     {episode}, config {hash:016x}, {drones} drones, a field for state {})",
+                    h.episode,
+                    h.config_hash,
+                    h.n,
+                    h.source_seq,
+                    field
+                        .header
+                        .map_or("none".to_string(), |f| f.source_seq.to_string())
+                )
+            });
             rtr.fields_dropped += 1;
             continue;
         }
