@@ -401,7 +401,25 @@ pub fn exit_code<E: Classify + std::error::Error + Send + Sync + 'static>(
 
 /// Prints an error chain the way every binary does (`error: a: b: c`).
 pub fn report(program: &str, err: &anyhow::Error) {
-    eprintln!("{program}: error: {err:#}");
+    eprintln!("{program}: error: {}", error_chain(err));
+}
+
+/// `err` and its causes, joined by `: `, leaving out a cause the text so far already says
+/// (an error whose message includes its source's, as `thiserror`'s `{source}` does, would print
+/// it twice).
+pub fn error_chain(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain() {
+        let said = cause.to_string();
+        if text.contains(&said) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&said);
+    }
+    text
 }
 
 /// For the commands that print a result and run nothing else (`monitor latency`, `generator
@@ -432,6 +450,17 @@ pub fn init_process() {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cause_the_message_already_says_is_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");
+        let inner = anyhow::Error::new(io).context("reading a.csv: No such file or directory");
+        let err = inner.context("loading the target");
+        assert_eq!(
+            error_chain(&err),
+            "loading the target: reading a.csv: No such file or directory"
+        );
+    }
 
     #[test]
     fn overrides_apply_and_validation_names_the_field() {

@@ -5,6 +5,27 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+/// The largest coordinate a point file may hold (metres, or model units): a thousand
+/// kilometres, far beyond any show volume. Beyond it an f32 position cannot resolve a drone's
+/// step (its spacing is 6 cm at 10⁶, 9·10¹² at 10²⁰), so drones there would freeze unseen.
+pub const MAX_COORDINATE: f32 = 1.0e6;
+
+/// The first point with a component that is not finite or beyond [`MAX_COORDINATE`], with why.
+fn first_unusable(pts: &[[f32; 3]]) -> Option<String> {
+    pts.iter().enumerate().find_map(|(i, p)| {
+        if p.iter().any(|v| !v.is_finite()) {
+            Some(format!("point {i} is not finite: {p:?}"))
+        } else if p.iter().any(|v| v.abs() > MAX_COORDINATE) {
+            Some(format!(
+                "point {i} is {p:?}, beyond ±1e6 (a thousand kilometres: no show volume is that \
+                 large, and f32 positions there cannot resolve a drone's step)"
+            ))
+        } else {
+            None
+        }
+    })
+}
+
 fn points_err(path: &Path, message: impl Into<String>) -> Error {
     Error::Points {
         path: path.to_path_buf(),
@@ -12,8 +33,8 @@ fn points_err(path: &Path, message: impl Into<String>) -> Error {
     }
 }
 
-/// Reads an N×3 point file (.npy or .csv, by extension). Rejects empty files, wrong shapes and
-/// non-finite values with a message naming the file.
+/// Reads an N×3 point file (.npy or .csv, by extension). Rejects empty files, wrong shapes,
+/// non-finite values and coordinates beyond [`MAX_COORDINATE`] with a message naming the file.
 pub fn read_points(path: &Path) -> Result<Vec<[f32; 3]>> {
     let ext = path
         .extension()
@@ -32,11 +53,8 @@ pub fn read_points(path: &Path) -> Result<Vec<[f32; 3]>> {
     if pts.is_empty() {
         return Err(points_err(path, "holds no points"));
     }
-    if let Some(i) = pts.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-        return Err(points_err(
-            path,
-            format!("point {i} is not finite: {:?}", pts[i]),
-        ));
+    if let Some(why) = first_unusable(&pts) {
+        return Err(points_err(path, why));
     }
     Ok(pts)
 }
@@ -65,8 +83,8 @@ pub fn read_clouds(path: &Path) -> Result<Vec<Vec<[f32; 3]>>> {
     if n == 0 || flat.is_empty() {
         return Err(points_err(path, "holds no points"));
     }
-    if let Some(i) = flat.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-        return Err(points_err(path, format!("point {i} is not finite")));
+    if let Some(why) = first_unusable(&flat) {
+        return Err(points_err(path, why));
     }
     Ok(flat.chunks(n).map(<[_]>::to_vec).collect())
 }

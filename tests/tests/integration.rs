@@ -4,6 +4,7 @@
 //!   independent MCAP readers;
 //! - `faults`: bad input, config mismatches, signals and killed processes;
 //! - `data`: the dataset and import commands, read back with numpy;
+//! - `degenerate`: the smallest swarms and shows, drones at one point, meaningless settings;
 //! - `model`: the bundled Gen-Swarms and diffusion models driving shows;
 //! - `eval`: `generator tables`, the paper's tables through the pipeline, and its resumption;
 //! - `transition`: transition mode's flights between episodes, recorded bit for bit;
@@ -14,6 +15,7 @@
 //! - `hostile`: a hostile peer on a run's shared memory, refused by kind.
 
 mod data;
+mod degenerate;
 mod eval;
 mod faults;
 mod fleet;

@@ -102,6 +102,13 @@ fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
     };
     let grey = RGBColor(150, 150, 150);
     let chart = |area, caption: &str, top: f64, y: &str| {
+        // A bound that is not finite (no pair to measure with one drone: an infinite closest
+        // distance) made plotters' key points loop for ever.
+        let top = if top.is_finite() && top > 0.0 {
+            top
+        } else {
+            1.0
+        };
         let mut c = ChartBuilder::on(area)
             .caption(caption, ("sans-serif", 17))
             .margin(12)
@@ -121,13 +128,19 @@ fn panels(path: &Path, f: &Figure<'_>) -> DrawResult {
         }
         Ok::<_, Box<dyn std::error::Error>>(c)
     };
-    let fmax = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, f64::max);
+    let fmax =
+        |v: &mut dyn Iterator<Item = f64>| v.filter(|x| x.is_finite()).fold(0.0f64, f64::max);
 
     // Closest pair against κ and the warning distance.
     let top = fmax(&mut p.min_distance_m.iter().copied()).max(l.warn_distance_m) * 1.15;
     let mut c = chart(&areas[0], "closest pair", top, "distance (m)")?;
     let at_frames = |v: &[f64]| -> Vec<(f64, f64)> {
-        p.time_s.iter().copied().zip(v.iter().copied()).collect()
+        p.time_s
+            .iter()
+            .copied()
+            .zip(v.iter().copied())
+            .filter(|(_, y)| y.is_finite())
+            .collect()
     };
     series(&mut c, at_frames(&p.min_distance_m), "closest pair", blue)?;
     limit_line(&mut c, t_end, kappa_m, &format!("κ = {kappa_m:.2} m"), red)?;

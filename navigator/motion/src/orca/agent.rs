@@ -3,8 +3,11 @@
 //!
 //! The only intended deviations from RVO2-3D are the guards for degenerate input, each counted:
 //! - a zero-length w (two agents at the same position with the same velocity, or a cone-side
-//!   construction that degenerates) would divide by zero: an arbitrary but reciprocal unit
-//!   normal (+x for the lower agent id, −x for the higher) is used instead;
+//!   construction that degenerates) would divide by zero: a reciprocal unit normal is used
+//!   instead, pointing away from the other agent, or, for two agents at one point, along the
+//!   difference of directions fixed per agent id ([`spread_direction`]), so that a crowd at one
+//!   point spreads out (with one fixed ±x for every pair, as before, the constraints of a
+//!   middle agent contradicted each other and half of four coincident drones stayed fused);
 //! - a cone discriminant b² − ac that rounding makes negative is clamped to 0 (the C++ takes a
 //!   square root of it and produces NaN);
 //! - a non-finite preferred velocity is replaced by zero (the navigator's intake already does
@@ -50,19 +53,51 @@ impl Guards {
     }
 }
 
+/// A unit direction fixed per agent id, different for different ids: the R2 low-discrepancy
+/// sequence mapped onto the sphere, so any crowd of ids points every way.
+pub fn spread_direction(id: u32) -> V3 {
+    let k = f64::from(id);
+    let u = (0.5 + k * 0.754_877_666_246_692_8).fract();
+    let v = (0.5 + k * 0.569_840_290_998_053_2).fract();
+    let z = 2.0 * u - 1.0;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let theta = std::f64::consts::TAU * v;
+    [(r * theta.cos()) as f32, (r * theta.sin()) as f32, z as f32]
+}
+
 #[inline]
-fn unit_or_fallback(w: V3, len: f32, me: u32, other: u32, guards: &mut Guards) -> V3 {
-    if len > 0.0 && len.is_finite() {
+fn unit(w: V3, len: f32) -> Option<V3> {
+    (len > 0.0 && len.is_finite()).then(|| {
         let inv = 1.0 / len;
         [w[0] * inv, w[1] * inv, w[2] * inv]
-    } else {
-        guards.zero_normal += 1;
-        if me < other {
-            [1.0, 0.0, 0.0]
-        } else {
-            [-1.0, 0.0, 0.0]
-        }
+    })
+}
+
+/// `w` made unit, or, when it has no length, a normal that `other` computes negated: away from
+/// the other agent (`relative_position` points to it), or for two at one point along
+/// `spread_direction(me) − spread_direction(other)`.
+#[inline]
+fn unit_or_fallback(
+    w: V3,
+    len: f32,
+    relative_position: V3,
+    (me, other): (u32, u32),
+    guards: &mut Guards,
+) -> V3 {
+    if let Some(n) = unit(w, len) {
+        return n;
     }
+    guards.zero_normal += 1;
+    let away = scale(-1.0, relative_position);
+    if let Some(n) = unit(away, abs(away)) {
+        return n;
+    }
+    let apart = sub(spread_direction(me), spread_direction(other));
+    unit(apart, abs(apart)).unwrap_or(if me < other {
+        [1.0, 0.0, 0.0]
+    } else {
+        [-1.0, 0.0, 0.0]
+    })
 }
 
 /// Computes agent `me`'s new velocity from its neighbours (nearest first). A neighbour's
@@ -107,7 +142,7 @@ pub fn new_velocity(
             if dot_product < 0.0 && dot_product * dot_product > combined_radius_sq * w_len_sq {
                 // Project on the cut-off sphere.
                 let w_len = w_len_sq.sqrt();
-                normal = unit_or_fallback(w, w_len, me, j, guards);
+                normal = unit_or_fallback(w, w_len, relative_position, (me, j), guards);
                 u = scale(combined_radius * inv_time_horizon - w_len, normal);
             } else {
                 // Project on the cone.
@@ -124,7 +159,7 @@ pub fn new_velocity(
                 let t = (b + disc.sqrt()) / a;
                 let ww = sub(relative_velocity, scale(t, relative_position));
                 let ww_len = abs(ww);
-                normal = unit_or_fallback(ww, ww_len, me, j, guards);
+                normal = unit_or_fallback(ww, ww_len, relative_position, (me, j), guards);
                 u = scale(combined_radius * t - ww_len, normal);
             }
         } else {
@@ -132,7 +167,7 @@ pub fn new_velocity(
             let inv_time_step = 1.0 / params.time_step;
             let w = sub(relative_velocity, scale(inv_time_step, relative_position));
             let w_len = abs(w);
-            normal = unit_or_fallback(w, w_len, me, j, guards);
+            normal = unit_or_fallback(w, w_len, relative_position, (me, j), guards);
             u = scale(combined_radius * inv_time_step - w_len, normal);
         }
         planes.push(Plane {

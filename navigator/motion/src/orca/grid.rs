@@ -59,12 +59,13 @@ impl Grid {
                 hi[k] = hi[k].max(p[k]);
             }
         }
-        let ext = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+        // In f64: two drones at ±3·10³⁸ span more than an f32 holds.
+        let ext: [f64; 3] = std::array::from_fn(|k| hi[k] as f64 - lo[k] as f64);
         // Crowding: the agent-weighted mean count of a neighbour-distance cell, Σc²/N.
         let crowd = {
-            let volume: f64 = ext.iter().map(|&e| e.max(neighbor_dist) as f64).product();
+            let volume: f64 = ext.iter().map(|&e| e.max(neighbor_dist as f64)).product();
             let h0 = neighbor_dist.max((volume / (MAX_CELLS_PER_AGENT * n) as f64).cbrt() as f32);
-            let d0: [usize; 3] = std::array::from_fn(|k| (ext[k] / h0) as usize + 1);
+            let (d0, h0) = cells_of(ext, h0, MAX_CELLS_PER_AGENT * n.max(64));
             self.cell_start.clear();
             self.cell_start.resize(d0[0] * d0[1] * d0[2], 0);
             for p in positions {
@@ -86,15 +87,11 @@ impl Grid {
         } else {
             (crowd / 3.0).cbrt().round().clamp(1.0, 4.0) as usize
         };
-        let mut h = neighbor_dist / split as f32;
-        let mut dims: [usize; 3];
-        loop {
-            dims = std::array::from_fn(|k| (ext[k] / h) as usize + 1);
-            if dims[0] * dims[1] * dims[2] <= MAX_CELLS_PER_AGENT * n.max(64) {
-                break;
-            }
-            h *= 1.5;
-        }
+        let (dims, h) = cells_of(
+            ext,
+            neighbor_dist / split as f32,
+            MAX_CELLS_PER_AGENT * n.max(64),
+        );
         self.h = h;
         self.inv_h = 1.0 / h;
         self.lo = lo;
@@ -277,6 +274,20 @@ impl Grid {
 /// are finite and non-negative, so their bits order as the floats do (3–7% of a whole step
 /// faster than comparing the pair).
 #[inline]
+/// The grid's cells along each axis for extents `ext` and a cell side of at least `h`, and that
+/// side: `h` grows by half until the cells number at most `cap`. Counted in f64, so a swarm
+/// spread over 10²⁰ m gets a coarse grid instead of an overflowing cell count (before, it
+/// panicked: `ext / h as usize` saturated and the + 1 wrapped).
+fn cells_of(ext: [f64; 3], mut h: f32, cap: usize) -> ([usize; 3], f32) {
+    loop {
+        let along: [f64; 3] = std::array::from_fn(|k| (ext[k] / h as f64).floor() + 1.0);
+        if along.iter().product::<f64>() <= cap as f64 {
+            return (std::array::from_fn(|k| along[k] as usize), h);
+        }
+        h *= 1.5;
+    }
+}
+
 fn key(dist_sq: f32, slot: u32) -> u64 {
     (u64::from(dist_sq.to_bits()) << 32) | u64::from(slot)
 }
@@ -433,6 +444,39 @@ mod tests {
                 grid.avx512 = simd;
                 assert_eq!(a, c, "n {n}, agent {id}: scalar and AVX-512 gathers");
             }
+        }
+    }
+
+    #[test]
+    fn a_swarm_spread_to_the_ends_of_f32_gets_a_coarse_grid_and_still_finds_its_pairs() {
+        // Two close pairs at ±10²⁰ and one lone drone at f32's end: the extent overflowed the
+        // cell count (a panic in debug builds, a wrapped index in release).
+        for far in [1e20f32, 1e30, f32::MAX] {
+            let pts: Vec<V3> = vec![
+                [far, 0.0, 0.0],
+                [far, 0.5, 0.0],
+                [-far, 0.0, 0.0],
+                [-far, 0.0, 0.5],
+                [0.0, 0.0, far],
+            ];
+            let mut grid = Grid::default();
+            grid.build(&pts, 5.0);
+            let (mut found, mut candidates) = (Vec::new(), Vec::new());
+            let mut pairs = Vec::new();
+            for slot in 0..pts.len() {
+                let p = grid.positions()[slot];
+                grid.neighbors_of_slot(slot as u32, p, 25.0, 10, &mut found, &mut candidates);
+                let id = grid.ids()[slot];
+                for &(_, s) in &found {
+                    pairs.push((
+                        id.min(grid.ids()[s as usize]),
+                        id.max(grid.ids()[s as usize]),
+                    ));
+                }
+            }
+            pairs.sort();
+            pairs.dedup();
+            assert_eq!(pairs, vec![(0, 1), (2, 3)], "at {far}");
         }
     }
 }
