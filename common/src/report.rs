@@ -23,6 +23,11 @@ pub struct RunReport {
     pub episodes: usize,
     /// Whether the recording ended early.
     pub truncated: bool,
+    /// Episodes the recording holds without their end (cut mid-flight: a killed monitor, a
+    /// show stopped): left out of the metrics, whose FIN would be measured on a mid-flight
+    /// frame, unless no episode ended at all.
+    #[serde(default)]
+    pub cut_episodes: Vec<u64>,
     /// Collisions over the trajectory (%), per episode → stats.
     pub traj: Stat,
     /// Collisions at the final frame (%).

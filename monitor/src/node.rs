@@ -191,7 +191,8 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         Some(addr) => Some(Arc::new(LiveView::start(addr, &CHANNELS, client_cues_tx)?)),
         None => None,
     };
-    let mut recorder = Recorder::create(&opts.mcap, frame_period_ns)?;
+    let mut recorder = Recorder::create(&opts.mcap, frame_period_ns)?
+        .with_span(std::time::Duration::from_millis(config.record.span_ms));
     if let Some(view) = &view {
         recorder.attach_live(Arc::clone(view));
     }

@@ -104,6 +104,10 @@ pub struct EpisodeSummary {
     /// count in none of the figures above.
     #[serde(skip_serializing_if = "is_zero")]
     pub hold_frames: u64,
+    /// The episode was cut before its end (a stop or a lost navigator): its frames up to the
+    /// cut are recorded and counted above, and it has no final frame.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub cut: bool,
 }
 
 fn is_zero<T: Default + PartialEq>(v: &T) -> bool {
@@ -379,7 +383,7 @@ impl Worker {
                 });
                 let frame = self.frames_written.saturating_sub(1);
                 self.recorder.cue(frame, &event)?;
-                self.recorder.flush()?;
+                self.recorder.commit()?;
                 self.run.cues.push(event);
                 Ok(None)
             }
@@ -570,12 +574,9 @@ impl Worker {
         } else {
             self.trajectory_frame(&h, &m, frame, data)?
         };
-        // Each tick's clouds close a chunk and its metrics another, both flushed: a killed
-        // monitor loses at most the tick in progress, and a reader of the metrics alone
-        // (`monitor latency`) skips the clouds' chunks by the file's index.
-        self.recorder.flush()?;
+        // Clouds and metrics go into chunks of their own, written out every few seconds
+        // (`record::mcap_sink`'s spans).
         self.recorder.metrics(frame, &m)?;
-        self.recorder.flush()?;
         let now = monotonic_ns();
         self.last_write_ns = now - write_start;
         if let Some(window) = self.latency.frame(&timing, now) {
@@ -583,8 +584,8 @@ impl Worker {
             let own =
                 ProcessUsage::measure(Role::Monitor, self.started, self.run.dropped_frames, false);
             self.usage(ProcessRecord::of(&own))?;
-            self.recorder.flush()?;
         }
+        self.recorder.commit()?;
         Ok(released)
     }
 
@@ -703,12 +704,7 @@ impl Worker {
             );
         }
         ep.summary.dropped_frames = dropped;
-        ep.summary.smoothness = ep.smooth.metrics();
-        ep.summary.traj_pct = if ep.summary.ticks_recorded > 0 {
-            ep.collision_sum / ep.summary.ticks_recorded as f64
-        } else {
-            0.0
-        };
+        Self::close(&mut ep);
         let event = serde_json::json!({
             "episode": ep.summary.episode,
             "event": "end",
@@ -717,14 +713,30 @@ impl Worker {
         });
         let last = self.frames_written.saturating_sub(1);
         self.recorder.episode(last, &event)?;
-        self.recorder.flush()?;
         self.run.dropped_frames += dropped;
         self.run.episodes.push(ep.summary);
         Ok(())
     }
 
-    /// Finalises the recording and returns the run summary.
+    /// The figures of `ep` that are known once its frames are in.
+    fn close(ep: &mut Active) {
+        ep.summary.smoothness = ep.smooth.metrics();
+        ep.summary.traj_pct = if ep.summary.ticks_recorded > 0 {
+            ep.collision_sum / ep.summary.ticks_recorded as f64
+        } else {
+            0.0
+        };
+    }
+
+    /// Finalises the recording and returns the run summary. An episode still under way (the
+    /// run was stopped, or its navigator lost) is listed as cut, with the frames it recorded:
+    /// the summary said nothing of them, as if none had been recorded.
     pub fn finish(mut self) -> Result<RunSummary, RecordError> {
+        if let Some(mut ep) = self.active.take() {
+            Self::close(&mut ep);
+            ep.summary.cut = true;
+            self.run.episodes.push(ep.summary);
+        }
         let own = ProcessUsage::measure(Role::Monitor, self.started, self.run.dropped_frames, true);
         self.usage(ProcessRecord::of(&own))?;
         self.recorder.finish()?;

@@ -306,7 +306,13 @@ fn run(args: Args) -> anyhow::Result<u8> {
         report.wall_s,
         report.refused.line()
     );
-    Ok(if report.interrupted {
+    if report.recording_incomplete {
+        log::error!(
+            "the monitor this show requires (ipc.require_monitor) was lost or did not confirm \
+             the end of an episode: the show flew on, but its recording is incomplete"
+        );
+    }
+    Ok(if report.interrupted || report.recording_incomplete {
         EXIT_FAILED
     } else {
         EXIT_OK

@@ -315,6 +315,17 @@ pub struct RecordedFrame {
     pub times: (u64, u64),
 }
 
+/// Frames a recording holds whole so far (it may be still being written, or cut): its file's
+/// size says nothing of it, as a chunk is written out while it is built.
+pub fn frames_recorded_so_far(path: &Path) -> usize {
+    let mut n = 0;
+    let read = genswarms_monitor::report::reader::read_episodes(path, |_, ep| {
+        n += ep.frames.len() + ep.transition.len();
+        Ok::<_, genswarms_monitor::report::reader::ReadError>(())
+    });
+    if read.is_ok() { n } else { 0 }
+}
+
 /// Reads every `/swarm/points` message of a recording (with the `mcap` crate), in order.
 /// `episode` and `tick` come from the matching `/swarm/metrics` messages.
 pub fn recorded_frames(path: &Path) -> Vec<RecordedFrame> {
@@ -447,6 +458,15 @@ pub fn interrupt_show(show: Proc, mcap: &Path) -> serde_json::Value {
     let (report, ok) = python_check(mcap, false);
     assert!(ok, "the interrupted recording is finalised: {report:#}");
     assert_eq!(report["complete"], true);
+    // The summary counts the frames of the episode cut by the stop (it said 0 recorded).
+    let recorded = summary["ticks_recorded"].as_u64().unwrap_or(0);
+    let ticks: u64 = report["ticks"].as_object().map_or(0, |eps| {
+        eps.values()
+            .map(|t| t.as_array().map_or(0, |a| a.len() as u64))
+            .sum()
+    });
+    assert_eq!(recorded, ticks, "{summary:#}");
+    assert!(recorded > 0, "{summary:#}");
     report
 }
 

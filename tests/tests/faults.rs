@@ -247,7 +247,15 @@ fn sigterm_stops_all_three_cleanly_and_finalises_the_recording() {
 fn a_killed_monitor_leaves_a_recording_readable_up_to_its_last_chunk() {
     let t = TestRun::new("kill-monitor");
     let mcap = t.path("killed.mcap");
-    let args = ["--drones", "64", "--steps", "20000"];
+    // Spans of 50 ms, so the kill lands after some were written (the default holds 4 s).
+    let args = [
+        "--drones",
+        "64",
+        "--steps",
+        "100000",
+        "--set",
+        "record.span_ms=50",
+    ];
     let mut mon_cmd = t.command("monitor", &args, true);
     mon_cmd.arg("--out").arg(&mcap);
     let monitor = Proc::spawn(&t, "monitor", mon_cmd);
@@ -255,20 +263,36 @@ fn a_killed_monitor_leaves_a_recording_readable_up_to_its_last_chunk() {
     let mut gen_args = vec!["node"];
     gen_args.extend(args);
     let generator = Proc::spawn(&t, "generator", t.command("generator", &gen_args, true));
-    wait_until("the recording to grow", LONG, || {
-        std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 100_000)
+    wait_until("frames in the recording", LONG, || {
+        genswarms_tests::frames_recorded_so_far(&mcap) > 0
     });
     monitor.signal(libc::SIGKILL);
     let m = monitor.wait(LONG);
     assert_eq!(m.code(), None, "killed by a signal");
-    // The show goes on without its monitor.
-    nav.wait(LONG).assert_code(0);
+    // The show goes on without its monitor, but the navigator, which requires it, does not
+    // call the run a success (it exited 0); the generator did all its part.
+    let nav = nav.wait(LONG);
+    nav.assert_code(1);
+    nav.assert_stderr_has("its recording is incomplete");
     generator.wait(LONG).assert_code(0);
     let (report, ok) = python_check(&mcap, true);
     assert!(ok, "{report:#}");
     assert_eq!(report["complete"], false, "no footer was written");
     let points = report["messages"]["/swarm/points"].as_u64().unwrap();
     assert!(points > 0, "{report:#}");
+    // `monitor report` on the cut recording: the episode has no end, so it is said to be cut,
+    // not reported as a whole episode with a FIN measured mid-flight.
+    let mut cmd = t.command("monitor", &["report", "--json", "--out"], false);
+    cmd.arg(t.path("report")).arg(&mcap);
+    let done = genswarms_tests::run(&t, "report", cmd, LONG);
+    done.assert_code(0);
+    done.assert_stderr_has("without their end (cut");
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(t.path("report/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(rows[0]["cut_episodes"], serde_json::json!([0]), "{rows:#}");
+    let md = std::fs::read_to_string(t.path("report/report.md")).unwrap();
+    assert!(md.contains("cut mid-flight"), "{md}");
 }
 
 #[test]

@@ -10,7 +10,7 @@
 //! a hang (each case runs in a thread
 //! with a time budget of [`BUDGET`]).
 //!
-//! `FUZZ_CASES` sets the cases per surface (CI: 1000, from a fixed seed); `scripts/fuzz.sh`
+//! `FUZZ_CASES` sets the cases per surface (CI: 3000, from a fixed seed); `scripts/fuzz.sh`
 //! runs 10⁵ and more from a new seed each time.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -85,7 +85,7 @@ fn cases() -> u32 {
     std::env::var("FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1000)
+        .unwrap_or(3000)
 }
 
 /// The generator's seed: `FUZZ_SEED` (any number), else 0, so CI runs the same cases every
@@ -263,8 +263,10 @@ fn run_surface(
         let mut runner = TestRunner::new_with_rng(
             Config {
                 cases: per_seed,
-                failure_persistence: Some(Box::new(FileFailurePersistence::SourceParallel(
-                    "proptest-regressions",
+                // Relative to the package (cargo runs tests there): SourceParallel looks for a
+                // lib.rs or main.rs above this file, finds none, and kept nothing.
+                failure_persistence: Some(Box::new(FileFailurePersistence::Direct(
+                    "tests/fuzz.proptest-regressions",
                 ))),
                 source_file: Some(file!()),
                 ..Config::default()
@@ -357,7 +359,76 @@ fn check_recording(path: &Path) -> Result<(), String> {
     }
 }
 
+fn check_latency(path: &Path) -> Result<(), String> {
+    let opts = genswarms_monitor::latency::report::LatencyOptions {
+        recordings: vec![path.to_path_buf()],
+        out: path.with_extension("latency"),
+        figures: false,
+        progress: false,
+    };
+    match genswarms_monitor::latency::report::run(&opts) {
+        Ok(_) => Ok(()),
+        Err(e) => names_file(path, e.to_string()),
+    }
+}
+
+/// A model folder whose `model.toml` or `model.safetensors` is the case (the other one valid):
+/// an error must name one of the two.
+fn check_model_dir(path: &Path) -> Result<(), String> {
+    let dir = path.parent().expect("in a folder");
+    let device = genswarms_generator::model::cpu();
+    match genswarms_generator::model::weights::load_dir(dir, &device) {
+        Ok(_) => Ok(()),
+        Err(e) => {
+            let said = e.to_string();
+            if said.contains("model.toml") || said.contains("model.safetensors") {
+                Ok(())
+            } else {
+                Err(format!("the error names neither model file: {said}"))
+            }
+        }
+    }
+}
+
+/// A PointFlow folder (`<root>/<synset>/<split>/*.npy`) whose one shape is the case.
+fn check_pointflow(path: &Path) -> Result<(), String> {
+    use genswarms_generator::data::{Category, ScaleMode, Split, shapenet};
+    let root = path.ancestors().nth(3).expect("root/synset/split/file");
+    let shapes = shapenet::load_pointflow(
+        root,
+        Category::Airplane,
+        Split::Train,
+        shapenet::Subset::First,
+        ScaleMode::ShapeUnit,
+    );
+    match shapes {
+        Ok(s) if s.iter().flatten().flatten().any(|v| !v.is_finite()) => {
+            Err("a non-finite point, but Ok".into())
+        }
+        Ok(_) => Ok(()),
+        Err(e) => names_file(path, e.to_string()),
+    }
+}
+
 // ---- seeds ----
+
+/// A tiny model folder (a few kB of weights), so that each case builds its network quickly.
+fn tiny_model(dir: &Path) {
+    use genswarms_generator::model::{GenSwarms, ModelConfig, Objective, cpu, weights};
+    let config = ModelConfig {
+        objective: Objective::Cfm,
+        latent_dim: 4,
+        velocity_widths: vec![8, 8],
+        residual: true,
+        encoder_widths: vec![8],
+        head_widths: vec![8],
+        flow_layers: 2,
+        flow_hidden: 8,
+        categories: vec![genswarms_generator::data::Category::Airplane],
+    };
+    let model = GenSwarms::new(&config, &cpu());
+    weights::save_dir(dir, &config, &model, false).expect("a tiny model folder");
+}
 
 fn cube() -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
     let v = (0..8)
@@ -533,5 +604,40 @@ fn recordings() {
     );
     genswarms_tests::run(&t, "show", t.show_command(&cfg), Duration::from_secs(120)).assert_code(0);
     let seed = std::fs::read(t.path("out/show.mcap")).unwrap();
-    run_surface("mcap", "show.mcap", vec![seed], check_recording);
+    run_surface("mcap", "show.mcap", vec![seed.clone()], check_recording);
+    // `monitor latency` reads a finished recording by its summary's index (memory-mapped),
+    // a damaged one record by record.
+    run_surface("mcap-latency", "show.mcap", vec![seed], check_latency);
+}
+
+#[test]
+fn pointflow_folders() {
+    use genswarms_generator::data::{Category, Split};
+    let leaf = format!("{}/{}", Category::Airplane.synset(), Split::Train.name());
+    std::fs::create_dir_all(scratch("pointflow").join(&leaf)).unwrap();
+    let seed = npy_seed(&scratch("pointflow-seed"), &[2048, 3]);
+    run_surface(
+        "pointflow",
+        &format!("{leaf}/shape.npy"),
+        vec![seed],
+        check_pointflow,
+    );
+}
+
+#[test]
+fn model_folders() {
+    let good = scratch("model-seed");
+    tiny_model(&good);
+    let weights = std::fs::read(good.join("model.safetensors")).unwrap();
+    let config = std::fs::read(good.join("model.toml")).unwrap();
+    // Each surface's folder holds the other file, valid.
+    std::fs::write(scratch("model-weights").join("model.toml"), &config).unwrap();
+    run_surface(
+        "model-weights",
+        "model.safetensors",
+        vec![weights.clone()],
+        check_model_dir,
+    );
+    std::fs::write(scratch("model-config").join("model.safetensors"), &weights).unwrap();
+    run_surface("model-config", "model.toml", vec![config], check_model_dir);
 }

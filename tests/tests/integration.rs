@@ -10,6 +10,7 @@
 //! - `transition`: transition mode's flights between episodes, recorded bit for bit;
 //! - `latency`: `monitor latency` on synthetic stamps and on shows with a stalled generator;
 //! - `realtime`: realtime shows: the clock, a killed or stalled generator, a killed monitor;
+//! - `soak`: CI's 60-second run of `scripts/soak.sh`;
 //! - `live`: the live view watched by an independent Foxglove client, and live cues;
 //! - `fleet`: the MAVLink fleet link heard by an independent pymavlink receiver;
 //! - `hostile`: a hostile peer on a run's shared memory, refused by kind.
@@ -25,4 +26,5 @@ mod live;
 mod model;
 mod pipeline;
 mod realtime;
+mod soak;
 mod transition;

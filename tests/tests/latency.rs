@@ -289,7 +289,7 @@ fn a_stalled_generator_shows_in_its_own_stages_and_sense_to_act_in_lockstep() {
     // than the monitor's work on a frame, so its queue, not the show, would set the pace).
     let cfg = t.write(
         "show.toml",
-        "drones = 2048\nsteps = 300\n[field]\nsource = \"category\"\ncategory = \"airplane\"\n",
+        "drones = 2048\nsteps = 300\n[field]\nsource = \"category\"\ncategory = \"airplane\"\n[record]\nspan_ms = 50\n",
     );
     let show = Proc::spawn(&t, "show", t.show_command(&cfg));
     stall_generator(&t, &show, 8_000_000);
@@ -322,7 +322,7 @@ fn a_stalled_generator_shows_in_the_field_age_in_realtime() {
     let t = TestRun::new("lat-stall-realtime");
     let cfg = t.write(
         "show.toml",
-        "drones = 256\n[realtime]\nenabled = true\ncontrol_hz = 50.0\nformation_s = 5.0\npriority = 50\n",
+        "drones = 256\n[realtime]\nenabled = true\ncontrol_hz = 50.0\nformation_s = 5.0\npriority = 50\n[record]\nspan_ms = 50\n",
     );
     let show = Proc::spawn(&t, "show", t.show_command(&cfg));
     stall_generator(&t, &show, 2_500_000);

@@ -22,7 +22,17 @@ fn show() -> &'static Show {
         let ipc_root = t.ipc_root();
         let mut cmd = t.command(
             "generator",
-            &["show", "--drones", "2048", "--steps", "100", "--json"],
+            // Spans of 50 ms: a cut recording (below) keeps part of the episode.
+            &[
+                "show",
+                "--drones",
+                "2048",
+                "--steps",
+                "100",
+                "--json",
+                "--set",
+                "record.span_ms=50",
+            ],
             false,
         );
         cmd.arg("--out").arg(&out).arg("--ipc-root").arg(&ipc_root);

@@ -154,7 +154,7 @@ fn a_stalled_generator_hovers_the_swarm_without_a_missed_deadline() {
         .lock()
         .unwrap_or_else(|e| e.into_inner());
     let t = TestRun::new("rt-stop-gen");
-    let cfg = config(&t, 6.0, "");
+    let cfg = config(&t, 6.0, "[record]\nspan_ms = 50\n");
     let show = Proc::spawn(&t, "show", t.show_command(&cfg));
     let mcap = t.path("out/show.mcap");
     wait_until("two seconds of show", LONG, || {
@@ -186,7 +186,8 @@ fn a_killed_monitor_leaves_the_show_flying_and_its_recording_partial() {
         .lock()
         .unwrap_or_else(|e| e.into_inner());
     let t = TestRun::new("rt-kill-mon");
-    let cfg = config(&t, 5.0, "");
+    // Spans of 50 ms: the file's growth follows the show (the default holds 4 s).
+    let cfg = config(&t, 5.0, "[record]\nspan_ms = 50\n");
     let show = Proc::spawn(&t, "show", t.show_command(&cfg));
     let mcap = t.path("out/show.mcap");
     wait_until("two seconds of show", LONG, || {
@@ -215,7 +216,8 @@ fn a_killed_monitor_leaves_the_show_flying_and_its_recording_partial() {
             .as_array()
             .unwrap()
             .iter()
-            .any(|c| c["role"] == "navigator" && c["code"] == 0)
+            .any(|c| c["role"] == "navigator" && c["code"] == 1),
+        "the navigator flew to the end and says the recording is incomplete: {s:#}"
     );
     let (report, ok) = python_check(&mcap, true);
     assert!(ok, "{report:#}");

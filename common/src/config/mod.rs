@@ -35,6 +35,7 @@ pub mod navigator;
 pub mod orca;
 pub mod overrides;
 pub mod realtime;
+pub mod record;
 pub mod sample;
 pub mod transition;
 
@@ -56,6 +57,7 @@ pub use metrics::MetricsConfig;
 pub use navigator::{Avoidance, NavigatorConfig};
 pub use orca::{NeighborIndexKind, OrcaConfig};
 pub use realtime::RealtimeConfig;
+pub use record::RecordConfig;
 pub use sample::{Grid, SampleConfig};
 pub use transition::TransitionConfig;
 
@@ -147,6 +149,9 @@ pub struct ShowConfig {
     /// The drones' MAVLink link.
     #[serde(skip_serializing_if = "FleetConfig::is_default")]
     pub fleet: FleetConfig,
+    /// How the monitor writes its recording.
+    #[serde(skip_serializing_if = "RecordConfig::is_default")]
+    pub record: RecordConfig,
 }
 
 impl Default for ShowConfig {
@@ -169,6 +174,7 @@ impl Default for ShowConfig {
             ipc: IpcConfig::default(),
             realtime: RealtimeConfig::default(),
             fleet: FleetConfig::default(),
+            record: RecordConfig::default(),
         }
     }
 }
@@ -328,6 +334,7 @@ impl ShowConfig {
         self.ipc.validate()?;
         self.realtime.validate()?;
         self.fleet.validate(self.drones)?;
+        self.record.validate()?;
         if self.fleet.enabled() && !self.realtime.enabled {
             return Err(bad(
                 "fleet.link",

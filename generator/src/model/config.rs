@@ -36,6 +36,11 @@ pub struct ModelConfig {
     pub categories: Vec<Category>,
 }
 
+/// The widest layer and the longest list of layers a `model.toml` may name.
+pub const MAX_WIDTH: usize = 65_536;
+/// See [`MAX_WIDTH`].
+pub const MAX_LAYERS: usize = 256;
+
 /// Width of the time embedding (docs/method.md §2.2).
 pub const TIME_DIM: usize = 8;
 
@@ -110,6 +115,25 @@ impl ModelConfig {
         widths.windows(2).map(|w| w[0] * w[1]).sum()
     }
 
+    /// A lower bound of the model's weights: the products of consecutive widths of its
+    /// networks and a hidden × hidden layer per flow layer. A weights file holds at least two
+    /// bytes a weight (f16), so a `model.toml` whose floor exceeds half its file's size cannot
+    /// describe it, and is refused before a network of that size is allocated.
+    pub fn parameter_floor(&self) -> u64 {
+        let chain = |w: &[usize]| -> u64 {
+            w.windows(2)
+                .map(|p| p[0] as u64 * p[1] as u64)
+                .fold(0u64, u64::saturating_add)
+        };
+        let velocity = self.velocity_macs_per_point() as u64;
+        let flow = (self.flow_layers as u64)
+            .saturating_mul(self.flow_hidden as u64 * self.flow_hidden as u64);
+        velocity
+            .saturating_add(chain(&self.encoder_widths))
+            .saturating_add(chain(&self.head_widths))
+            .saturating_add(flow)
+    }
+
     /// Checks the values, naming the first bad one.
     pub fn validate(&self) -> Result<(), String> {
         if self.latent_dim < 2 || !self.latent_dim.is_multiple_of(2) {
@@ -131,6 +155,32 @@ impl ModelConfig {
         }
         if self.flow_layers == 0 || self.flow_hidden == 0 {
             return Err("model.flow_layers and model.flow_hidden must be positive".into());
+        }
+        // Bounds far above any model this architecture trains, so a typo (10⁸ flow layers)
+        // is refused naming its key instead of building a network that fills the memory.
+        for (name, v, max) in [
+            ("latent_dim", self.latent_dim, MAX_WIDTH),
+            ("flow_hidden", self.flow_hidden, MAX_WIDTH),
+            ("flow_layers", self.flow_layers, MAX_LAYERS),
+            ("categories", self.categories.len(), MAX_LAYERS),
+        ] {
+            if v > max {
+                return Err(format!("model.{name} = {v}: at most {max}"));
+            }
+        }
+        for (name, widths) in [
+            ("velocity_widths", &self.velocity_widths),
+            ("encoder_widths", &self.encoder_widths),
+            ("head_widths", &self.head_widths),
+        ] {
+            if widths.len() > MAX_LAYERS || widths.iter().any(|&w| w > MAX_WIDTH) {
+                return Err(format!(
+                    "model.{name}: at most {MAX_LAYERS} layers of at most {MAX_WIDTH} each, got \
+                     {} layers up to {}",
+                    widths.len(),
+                    widths.iter().max().unwrap_or(&0)
+                ));
+            }
         }
         if self.categories.is_empty() {
             return Err("model.categories must name at least one category".into());

@@ -259,6 +259,10 @@ pub(super) fn gather(path: &Path, bar: &indicatif::ProgressBar) -> Result<Gather
     if let Some(g) = gather_indexed(path, bar)? {
         return Ok(g);
     }
+    log::debug!(
+        "{}: no whole summary and index (cut short or damaged): read record by record",
+        path.display()
+    );
     let mut g = Gatherer::new(path);
     let mut channels: HashMap<u16, String> = HashMap::new();
     let offset = bar.position();
@@ -299,11 +303,48 @@ fn gather_indexed(
     // SAFETY: the file is only read; a recording being written is not (it has no summary yet,
     // and a truncated map would fail the summary's read, falling back to the linear pass).
     let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| read_err(&e))?;
+    // A damaged summary, or a chunk its index places outside the file or claims too large,
+    // is read by the linear pass, which says where the damage is.
+    if !crate::report::record_check::summary_fits(&map) {
+        return Ok(None);
+    }
     let Ok(Some(summary)) = mcap::Summary::read(&map) else {
         return Ok(None);
     };
+    let limit = crate::report::reader::RECORD_LIMIT as u64;
+    // The index's entry, and the chunk record it points at (whose own header `mcap` reads
+    // when it decompresses it: a damaged one claimed 4 GB).
+    let sane = |c: &mcap::records::ChunkIndex| {
+        let Some(end) = c
+            .chunk_start_offset
+            .checked_add(c.chunk_length)
+            .filter(|&end| end <= map.len() as u64)
+        else {
+            return false;
+        };
+        let body = map[c.chunk_start_offset as usize..end as usize]
+            .get(9..)
+            .unwrap_or_default();
+        let claimed = body
+            .get(16..24)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
+        c.uncompressed_size <= limit
+            && claimed.is_some_and(|u| u <= limit)
+            && crate::report::record_check::record_at(
+                &map,
+                c.chunk_start_offset,
+                c.chunk_length,
+                0x06,
+            )
+    };
+    if !summary.chunk_indexes.iter().all(sane) {
+        return Ok(None);
+    }
     let mut g = Gatherer::new(path);
     for index in &summary.metadata_indexes {
+        if !crate::report::record_check::record_at(&map, index.offset, index.length, 0x0C) {
+            return Ok(None);
+        }
         if index.name == "genswarms" {
             let m = mcap::read::metadata(&map, index).map_err(|e| read_err(&e))?;
             g.metadata(m.metadata)?;
@@ -323,12 +364,15 @@ fn gather_indexed(
         if chunk.message_index_offsets.keys().all(|c| bulk.contains(c)) {
             continue;
         }
-        let messages = summary
-            .stream_chunk(&map, chunk)
-            .map_err(|e| read_err(&e))?;
-        for m in messages {
-            let m = m.map_err(|e| read_err(&e))?;
-            g.message(&m.channel.topic, m.log_time, &m.data);
+        let start = chunk.chunk_start_offset as usize;
+        let bytes = &map[start..start + chunk.chunk_length as usize];
+        let whole = crate::report::reader::chunk_messages(bytes, |channel, log_time, data| {
+            if let Some(c) = summary.channels.get(&channel) {
+                g.message(&c.topic, log_time, data);
+            }
+        });
+        if !whole {
+            return Ok(None); // the linear pass says where the damage is
         }
     }
     // Messages stream in file order, chunk by chunk; within the recorder's chunks that is the

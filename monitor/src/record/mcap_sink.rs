@@ -13,9 +13,17 @@
 //! | `/swarm/cue`      | `genswarms.CueEvent`    | every live cue and its answer (accepted or refused, why) |
 //!
 //! Message log times follow the show's timeline, one frame period per tick, so Foxglove plays
-//! a show at its intended pace; publish times are the wall-clock times of recording. The
-//! writer closes a zstd chunk after every tick and flushes it, so a killed monitor leaves a
-//! file readable up to its last tick; [`Recorder::finish`] writes the summary and footer.
+//! a show at its intended pace; publish times are the wall-clock times of recording.
+//!
+//! Chunks: the clouds (and events) of up to `record.span_ms` ([`CHUNK_INTERVAL`] by default) of
+//! recording go into one zstd
+//! chunk, and that span's metrics, latency and process messages into the next, so a reader of
+//! the metrics alone (`monitor latency`) skips the clouds by the file's index. Both are flushed
+//! to disk together: a killed monitor leaves a file readable up to its last flushed span, at
+//! most [`CHUNK_INTERVAL`] old. Not a chunk per tick, as before: the writer keeps every chunk's
+//! index entry in memory for the summary (about 350 bytes each), so two chunks a tick grew the
+//! monitor by 115 MB an hour at 50 Hz; two every four seconds grow it by 0.6 MB.
+//! [`Recorder::finish`] writes the summary and footer.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -259,6 +267,13 @@ fn colour(i: usize, m: usize, colliding: bool) -> [u8; 4] {
 pub struct Recorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
+    /// The metrics, latency and process messages of the open span, for their own chunk.
+    side: Vec<(MessageHeader, Vec<u8>)>,
+    /// Bytes of the open span (both chunks), and when it opened.
+    span_bytes: usize,
+    span_opened: std::time::Instant,
+    /// The longest span ([`CHUNK_INTERVAL`] unless set by [`with_span`](Self::with_span)).
+    span: std::time::Duration,
     channels: [u16; TOPICS],
     sequence: u32,
     frame_period_ns: u64,
@@ -276,6 +291,13 @@ impl std::fmt::Debug for Recorder {
             .finish()
     }
 }
+
+/// The longest a span of recording stays in memory before it is written out as its two
+/// chunks (see the module docs): the default of `record.span_ms`.
+pub const CHUNK_INTERVAL: std::time::Duration = std::time::Duration::from_secs(4);
+/// The most bytes of messages a span holds before it is written out, whatever its age: a
+/// decompressed chunk stays well inside a reader's record limit at any swarm size.
+pub const CHUNK_BYTES: usize = 16 << 20;
 
 /// An MCAP writer on a new file at `path` (truncating it), with the options every genswarms
 /// recording uses: zstd chunks, no profile, the library named.
@@ -327,6 +349,10 @@ impl Recorder {
         Ok(Self {
             path: path.to_path_buf(),
             writer,
+            side: Vec::new(),
+            span_bytes: 0,
+            span_opened: std::time::Instant::now(),
+            span: CHUNK_INTERVAL,
             channels,
             sequence: 0,
             frame_period_ns,
@@ -365,9 +391,29 @@ impl Recorder {
             publish_time: clock::unix_ns(),
         };
         self.sequence = self.sequence.wrapping_add(1);
+        self.span_bytes += data.len();
+        if matches!(topic, Topic::Metrics | Topic::Latency | Topic::Process) {
+            self.side.push((header, data.to_vec()));
+            return Ok(());
+        }
         self.writer
             .write_to_known_channel(&header, data)
             .map_err(|e| self.err(e))
+    }
+
+    /// Writes spans of at most `span` (`record.span_ms`) instead of [`CHUNK_INTERVAL`].
+    pub fn with_span(mut self, span: std::time::Duration) -> Self {
+        self.span = span;
+        self
+    }
+
+    /// Ends a tick: the open span is written out ([`flush`](Self::flush)) once it is as old as
+    /// the longest span, or holds [`CHUNK_BYTES`].
+    pub fn commit(&mut self) -> Result<(), RecordError> {
+        if self.span_opened.elapsed() >= self.span || self.span_bytes >= CHUNK_BYTES {
+            self.flush()?;
+        }
+        Ok(())
     }
 
     fn write_json(
@@ -491,9 +537,12 @@ impl Recorder {
         self.write_json(Topic::Cue, frame, event)
     }
 
-    /// Writes an episode event.
+    /// Writes an episode event, after everything recorded before it (a reader files the
+    /// episode's frames before it reads its end), and flushes it.
     pub fn episode(&mut self, frame: u64, event: &serde_json::Value) -> Result<(), RecordError> {
-        self.write_json(Topic::Episode, frame, event)
+        self.flush()?;
+        self.write_json(Topic::Episode, frame, event)?;
+        self.flush()
     }
 
     /// Writes an MCAP metadata record.
@@ -509,13 +558,29 @@ impl Recorder {
         self.writer.write_metadata(&record).map_err(|e| self.err(e))
     }
 
-    /// Closes the current chunk and flushes it to disk.
+    /// Writes the open span out: closes the clouds' chunk, writes the span's metrics, latency
+    /// and process messages into a chunk of their own, and flushes both to disk.
     pub fn flush(&mut self) -> Result<(), RecordError> {
-        self.writer.flush().map_err(|e| self.err(e))
+        self.writer.flush().map_err(|e| self.err(e))?;
+        if !self.side.is_empty() {
+            let side = std::mem::take(&mut self.side);
+            for (header, data) in &side {
+                self.writer
+                    .write_to_known_channel(header, data)
+                    .map_err(|e| self.err(e))?;
+            }
+            self.side = side;
+            self.side.clear();
+            self.writer.flush().map_err(|e| self.err(e))?;
+        }
+        self.span_bytes = 0;
+        self.span_opened = std::time::Instant::now();
+        Ok(())
     }
 
     /// Finalises the file (summary, footer) and closes it.
     pub fn finish(mut self) -> Result<PathBuf, RecordError> {
+        self.flush()?;
         self.writer.finish().map_err(|e| self.err(e))?;
         Ok(self.path)
     }

@@ -84,6 +84,7 @@ pub fn transition_figure(
         ticks: (0..frames.len() as u64).collect(),
         frames,
         transition: Vec::new(),
+        ended: true,
     };
     let title = format!(
         "{name}, transition into episode {} ({} steps)",

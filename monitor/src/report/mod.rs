@@ -151,6 +151,7 @@ pub fn profile_frames(
                 ticks,
                 frames,
                 transition: Vec::new(),
+                ended: ep.ended,
             };
             (Cow::Owned(frames), 2.0)
         }
@@ -250,6 +251,7 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
         let mut run: Option<(ShowConfig, Profile, f32)> = None;
         let mut kappa_m = 0.0;
         let mut metrics = Vec::new();
+        let mut ended: Vec<bool> = Vec::new();
         let mut finals: Vec<Cloud> = Vec::new();
         let mut figs = Vec::new();
         let mut last_frame: Option<Vec<[f32; 3]>> = None;
@@ -285,6 +287,7 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             let (frames, k) = profile_frames(&ep, *profile, *show_kappa);
             kappa_m = k;
             let m = episode_metrics(&frames, k);
+            ended.push(ep.ended);
             if options.figures && metrics.is_empty() {
                 figs = figures::run_figures(&options.out, &name, &ep, &m, *show_kappa as f64)?;
             }
@@ -311,6 +314,34 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             Ok::<_, ReportError>(())
         })?;
         let (config, profile, _) = run.expect("read_episodes hands over at least one episode");
+        // An episode cut mid-flight has no final frame: its FIN would be a mid-flight frame's.
+        let cut_episodes: Vec<u64> = metrics
+            .iter()
+            .zip(&ended)
+            .filter(|(_, e)| !**e)
+            .map(|(m, _)| m.episode)
+            .collect();
+        if !cut_episodes.is_empty() {
+            let whole = ended.iter().filter(|e| **e).count();
+            log::warn!(
+                "{}: the recording holds episode(s) {cut_episodes:?} without their end (cut \
+                 mid-flight){}",
+                path.display(),
+                if whole > 0 {
+                    format!("; the metrics are of the {whole} that ended")
+                } else {
+                    "; no episode ended, so the metrics are of the cut ones and FIN is measured on \
+                     their last recorded frame, not a final one"
+                        .to_string()
+                }
+            );
+            if whole > 0 {
+                let mut keep = ended.iter();
+                metrics.retain(|_| *keep.next().expect("one per episode"));
+                let mut keep = ended.iter();
+                finals.retain(|_| *keep.next().expect("one per episode"));
+            }
+        }
         let stat = |f: &dyn Fn(&EpisodeMetrics) -> f64| {
             Stat::of(&metrics.iter().map(f).collect::<Vec<_>>())
         };
@@ -335,6 +366,7 @@ pub fn report(paths: &[PathBuf], options: &ReportOptions) -> Result<Vec<RunRepor
             path: path.clone(),
             episodes: metrics.len(),
             truncated: info.truncated,
+            cut_episodes,
             traj: stat(&|m| m.traj),
             fin: stat(&|m| m.fin),
             init: stat(&|m| m.init),
@@ -388,7 +420,11 @@ pub fn markdown(rows: &[RunReport]) -> String {
             r.name,
             r.method,
             r.episodes,
-            if r.truncated { " (truncated)" } else { "" },
+            match (r.truncated, r.cut_episodes.is_empty()) {
+                (_, false) => format!(" ({} cut mid-flight)", r.cut_episodes.len()),
+                (true, true) => " (truncated)".to_string(),
+                (false, true) => String::new(),
+            },
             opt(r.cov, 2),
             opt(r.mmd, 2),
             r.traj.mean,

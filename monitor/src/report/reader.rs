@@ -19,6 +19,9 @@ pub struct EpisodeFrames {
     /// Transition mode's flight into the episode, step by step, before tick 0 (docs/method.md
     /// §5.5); empty without one.
     pub transition: Vec<Vec<[f32; 3]>>,
+    /// Whether the recording holds the episode's end (its `/swarm/episode` end event): an
+    /// episode without one was cut mid-flight, and its last frame is no final frame.
+    pub ended: bool,
 }
 
 /// Where a recorded frame belongs.
@@ -104,6 +107,22 @@ impl Decoder<'_> {
         let points = match topic.as_str() {
             "/swarm/points" => true,
             "/swarm/metrics" => false,
+            "/swarm/episode" => {
+                // Written after the episode's last frame, before the next episode's first.
+                let doc: serde_json::Value = serde_json::from_slice(data).map_err(|e| {
+                    err(
+                        self.path,
+                        format!("a /swarm/episode message is not JSON ({e})"),
+                    )
+                })?;
+                if doc["event"] == "end"
+                    && let Some(ep) = self.current.as_mut()
+                    && doc["episode"].as_u64() == Some(ep.episode)
+                {
+                    ep.ended = true;
+                }
+                return Ok(());
+            }
             _ => return Ok(()),
         };
         let doc: serde_json::Value = serde_json::from_slice(data)
@@ -198,6 +217,46 @@ pub struct RecordingInfo {
 /// writes, a tick of 100 000 drones' clouds, is about 5 MB, so anything over this is damage, and
 /// is never allocated.
 pub const RECORD_LIMIT: usize = 256 << 20;
+
+/// Hands over the messages of one chunk record (`bytes`: opcode and length included), in
+/// order, as `(channel id, log time, data)`, read as [`stream_records`] reads a file: no
+/// record over [`RECORD_LIMIT`] and every field checked, so a damaged chunk is never allocated
+/// by what it claims (`mcap`'s own chunk reader has no limit). `false` when it is damaged.
+pub fn chunk_messages(bytes: &[u8], mut on_message: impl FnMut(u16, u64, &[u8])) -> bool {
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_record_length_limit(RECORD_LIMIT),
+    );
+    let mut at = 0;
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(bytes.len() - at);
+                reader.insert(need)[..n].copy_from_slice(&bytes[at..at + n]);
+                reader.notify_read(n);
+                at += n;
+            }
+            Ok(LinearReadEvent::Record { opcode, data }) => {
+                if !super::record_check::fits(opcode, data) {
+                    return false;
+                }
+                if opcode == 0x05 {
+                    match mcap::parse_record(opcode, data) {
+                        Ok(mcap::records::Record::Message { header, data }) => {
+                            on_message(header.channel_id, header.log_time, &data)
+                        }
+                        _ => return false,
+                    }
+                }
+            }
+            Err(_) => return false,
+        }
+    }
+    true
+}
 
 /// Reads the records of `path` in file order, streaming, and hands each one (a chunk's
 /// messages opened) to `on_record`, and the bytes read so far to `on_read`. The file is read

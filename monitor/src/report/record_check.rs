@@ -59,6 +59,68 @@ fn len32(data: &mut &[u8]) -> Option<usize> {
     take(data, 4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
 }
 
+/// Whether the summary section of the MCAP file `file` (between the footer's `summary_start`
+/// and the footer) is whole: every record's length within the section and every record's
+/// fields within the record. `mcap::Summary::read` trusts them all, so a damaged summary asked
+/// for what its lengths claimed (tests/tests/fuzz.rs, the latency reader's surface). A file
+/// with no summary passes (the reader finds none).
+pub fn summary_fits(file: &[u8]) -> bool {
+    const MAGIC: usize = 8;
+    const FOOTER: usize = 1 + 8 + 20;
+    let Some(footer_at) = file.len().checked_sub(MAGIC + FOOTER) else {
+        return true; // too short for a footer: the reader finds no summary
+    };
+    let footer = &file[footer_at..footer_at + FOOTER];
+    if footer[0] != 0x02 {
+        return true;
+    }
+    let start = u64::from_le_bytes(footer[9..17].try_into().expect("8 bytes"));
+    if start == 0 {
+        return true;
+    }
+    let Ok(mut at) = usize::try_from(start) else {
+        return false;
+    };
+    if at > footer_at {
+        return false;
+    }
+    while at < footer_at {
+        let Some(head) = file.get(at..at + 9) else {
+            return false;
+        };
+        let len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+        let Some(end) = usize::try_from(len)
+            .ok()
+            .and_then(|l| (at + 9).checked_add(l))
+            .filter(|&e| e <= footer_at)
+        else {
+            return false;
+        };
+        if !fits(head[0], &file[at + 9..end]) {
+            return false;
+        }
+        at = end;
+    }
+    true
+}
+
+/// Whether the `length` bytes at `offset` of `file` are one whole record of `opcode` whose
+/// fields fit (what a summary's index points at: `mcap` reads it trusting its lengths).
+pub fn record_at(file: &[u8], offset: u64, length: u64, opcode: u8) -> bool {
+    let Some(record) = usize::try_from(offset)
+        .ok()
+        .zip(usize::try_from(length).ok())
+        .and_then(|(at, len)| file.get(at..at.checked_add(len)?))
+    else {
+        return false;
+    };
+    let Some(head) = record.get(..9) else {
+        return false;
+    };
+    let body_len = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+    head[0] == opcode && body_len == length.saturating_sub(9) && fits(opcode, &record[9..])
+}
+
 /// Whether every length-prefixed field of the record `(opcode, data)` fits in it.
 pub fn fits(opcode: u8, mut data: &[u8]) -> bool {
     let Some(fields) = layout(opcode) else {

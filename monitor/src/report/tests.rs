@@ -6,6 +6,7 @@ fn episode(frames: Vec<Vec<[f32; 3]>>) -> EpisodeFrames {
         ticks: (0..frames.len() as u64).collect(),
         frames,
         transition: Vec::new(),
+        ended: true,
     }
 }
 

@@ -212,9 +212,8 @@ pub(super) fn run(link: &mut Link<'_>) -> Result<NavReport> {
                 report.interrupted = true;
                 break 'episodes;
             }
-            other => {
-                other?;
-            }
+            Ok(confirmed) => report.recording_incomplete |= !confirmed,
+            Err(e) => return Err(e.into()),
         }
         report.episodes += 1;
     }

@@ -73,6 +73,9 @@ pub struct NavReport {
     pub max_setup_ms: f64,
     /// Whether the run was stopped by a signal before it completed.
     pub interrupted: bool,
+    /// A required monitor (`ipc.require_monitor`) was lost, or did not confirm an episode's
+    /// end: the show flew on, but its recording is incomplete, and the navigator exits 1.
+    pub recording_incomplete: bool,
     /// Hold frames published (transition mode's copies of each episode's final frame), which
     /// `ticks` does not count.
     pub hold_frames: u64,

@@ -599,11 +599,12 @@ pub(crate) fn run(link: &mut Link<'_>) -> Result<NavReport> {
     report.realtime = Some(rtr);
     // The last episode's recording must be complete before the publishers go.
     if !interrupted && failure.is_none() {
-        let _ = link.session.end_episode(
+        let confirmed = link.session.end_episode(
             episode,
             final_tick + 1,
             Duration::from_millis(config.ipc.peer_timeout_ms),
         );
+        report.recording_incomplete |= matches!(confirmed, Ok(false));
     }
     link.session.shutdown()?;
     match failure {
