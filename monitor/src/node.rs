@@ -261,6 +261,10 @@ pub fn run(ipc: &IpcSettings, config: &ShowConfig, opts: &MonitorOptions) -> Res
         view: view.clone(),
     };
     let loop_result = receive_loop(&session, (&states, &fields), &side, config, &mut intake);
+    if let Err(e) = &loop_result {
+        // Said now: finishing the recording (the frames still queued) takes a while.
+        log::warn!("{e}; finishing the recording with what arrived");
+    }
     if matches!(loop_result, Ok(Stop::Shutdown)) {
         final_usage(&side.usage, &mut intake);
     }

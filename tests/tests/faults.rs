@@ -333,8 +333,10 @@ fn a_killed_generator_makes_the_navigator_fail_at_once_with_a_clear_message() {
         "{}",
         n.stderr
     );
+    // README: noticed in under a second (0.43 s by hand on this VM); 3 s of slack for a loaded
+    // CI machine, far below the 120 s timeout that would otherwise end it.
     assert!(
-        noticed < Duration::from_secs(20),
+        noticed < Duration::from_secs(3),
         "noticed after {noticed:?}"
     );
 }
