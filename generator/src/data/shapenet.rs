@@ -81,6 +81,16 @@ pub fn load_pointflow(
         .collect()
 }
 
+/// The most a DPM dataset may expand from the file's bytes (its points compress that well at
+/// best).
+#[cfg(feature = "hdf5")]
+const MAX_HDF5_RATIO: u64 = 64;
+
+#[cfg(feature = "hdf5")]
+fn per_shape(shape: &[usize]) -> usize {
+    (shape[1] * 3).max(1)
+}
+
 /// Loads `f[<synset>][<split>]` (float32 [n, ≥2048, 3]) of DPM's `shapenet.hdf5`, in file
 /// order, keeping the first 2048 points of each shape.
 #[cfg(feature = "hdf5")]
@@ -106,9 +116,31 @@ pub fn load_dpm_hdf5(
             format!("dataset {name} has shape {shape:?}: expected [n, ≥{POINTS}, 3]"),
         ));
     }
+    // A damaged header can claim any shape, and libhdf5 fills what was never written: the
+    // claim is held to what the file could hold at a generous compression ratio.
+    let claimed = shape.iter().fold(4u64, |b, &d| b.saturating_mul(d as u64));
+    let file_len = std::fs::metadata(path).map_or(0, |m| m.len());
+    if claimed > file_len.saturating_mul(MAX_HDF5_RATIO) {
+        return Err(err(
+            path,
+            format!(
+                "dataset {name} claims {claimed} bytes of points ({shape:?}) in a file of \
+                 {file_len}: damaged"
+            ),
+        ));
+    }
     let raw: Vec<f32> = ds
         .read_raw()
         .map_err(|e| err(path, format!("dataset {name} is not float32 data: {e}")))?;
+    if let Some(i) = raw.iter().position(|v| !v.is_finite()) {
+        return Err(err(
+            path,
+            format!(
+                "dataset {name} holds a value that is not finite (shape {})",
+                i / per_shape(&shape)
+            ),
+        ));
+    }
     let per = shape[1] * 3;
     Ok(raw
         .chunks_exact(per)
@@ -207,6 +239,29 @@ mod tests {
                 .to_string()
                 .contains(Category::Car.synset())
         );
+    }
+
+    #[cfg(feature = "hdf5")]
+    #[test]
+    fn a_dataset_claiming_more_points_than_its_file_holds_is_refused_unread() {
+        // libhdf5 allocates a dataset's space when it is written: one declared with 10⁶ shapes
+        // and never written takes a few kB, and reading it would allocate 24 GB of fill.
+        let dir = std::env::temp_dir().join(format!("gs-hdf5-claim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("claims.hdf5");
+        {
+            let file = hdf5::File::create(&path).unwrap();
+            let group = file.create_group(Category::Airplane.synset()).unwrap();
+            group
+                .new_dataset::<f32>()
+                .shape([1_000_000, POINTS, 3])
+                .create(Split::Test.name())
+                .unwrap();
+        }
+        let e = load_dpm_hdf5(&path, Category::Airplane, Split::Test, ScaleMode::ShapeUnit)
+            .expect_err("refused");
+        assert!(e.to_string().contains("damaged"), "{e}");
+        let _ = std::fs::remove_dir_all(dir);
     }
 
     #[cfg(feature = "hdf5")]
