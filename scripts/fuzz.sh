@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # A deeper look than CI's: the fuzz harness (tests/tests/fuzz.rs) with CASES generated inputs
-# per file surface (show config, point files, meshes, recordings), optimised.
+# per file surface (show config, point files, meshes, recordings for report/export and for
+# latency, model folders, PointFlow folders), optimised.
 #
-#   bash scripts/fuzz.sh [CASES]     # default 100000 per surface, about 10 minutes on 2 cores
+#   bash scripts/fuzz.sh [CASES]     # default 100000 per surface, about 5 minutes on 2 cores
 #
 # A failure prints the smallest input found and keeps its seed in
 # tests/tests/fuzz.proptest-regressions (commit it: it runs first from then on); a refused

@@ -121,6 +121,14 @@ impl TestRun {
         cmd
     }
 
+    /// `monitor --config <config> --out <mcap> --summary <summary>` on this run, started on its
+    /// own (not by a launcher).
+    pub fn monitor_command(&self, config: &str, mcap: &Path, summary: &Path) -> Command {
+        let mut cmd = self.command("monitor", &["--config", config], true);
+        cmd.arg("--out").arg(mcap).arg("--summary").arg(summary);
+        cmd
+    }
+
     /// Writes a file into the run's folder and returns its path.
     pub fn write(&self, name: &str, contents: &str) -> PathBuf {
         let p = self.path(name);

@@ -416,13 +416,7 @@ fn a_killed_navigator_stops_its_peers_and_the_recording_is_finalised() {
         "drones = 64\nsteps = 10\nepisodes = 100000\n[ipc]\nstartup_timeout_ms = 120000\n",
     );
     let cfg = cfg.to_str().expect("UTF-8 test path");
-    let mut mon_cmd = t.command("monitor", &["--config", cfg], true);
-    mon_cmd
-        .arg("--out")
-        .arg(&mcap)
-        .arg("--summary")
-        .arg(&summary);
-    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    let monitor = Proc::spawn(&t, "monitor", t.monitor_command(cfg, &mcap, &summary));
     let generator = Proc::spawn(
         &t,
         "generator",

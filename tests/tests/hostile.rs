@@ -31,13 +31,7 @@ fn an_impostor_generator_s_hostile_fields_are_refused_by_kind_and_its_poison_nev
         &format!("drones = 64\nsteps = {steps}\n[ipc]\nstartup_timeout_ms = 60000\n"),
     );
     let cfg = cfg.to_str().expect("UTF-8 test path");
-    let mut mon_cmd = t.command("monitor", &["--config", cfg], true);
-    mon_cmd
-        .arg("--out")
-        .arg(&mcap)
-        .arg("--summary")
-        .arg(&mon_summary);
-    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    let monitor = Proc::spawn(&t, "monitor", t.monitor_command(cfg, &mcap, &mon_summary));
     let hostile = Proc::spawn(
         &t,
         "hostile-peer",
@@ -140,13 +134,7 @@ fn control_messages_and_cues_no_navigator_sends_are_refused_and_the_show_still_f
         "drones = 32\nsteps = 10\n[ipc]\nstartup_timeout_ms = 60000\n",
     );
     let cfg = cfg.to_str().expect("UTF-8 test path");
-    let mut mon_cmd = t.command("monitor", &["--config", cfg], true);
-    mon_cmd
-        .arg("--out")
-        .arg(&mcap)
-        .arg("--summary")
-        .arg(&mon_summary);
-    let monitor = Proc::spawn(&t, "monitor", mon_cmd);
+    let monitor = Proc::spawn(&t, "monitor", t.monitor_command(cfg, &mcap, &mon_summary));
     let generator = Proc::spawn(
         &t,
         "generator",
