@@ -354,7 +354,9 @@ fn a_show_stopped_and_continued_flies_on_and_reports_the_late_fields() {
     let out = t.path("out");
     let cfg = t.write(
         "show.toml",
-        "drones = 64\nsteps = 30000\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 60000\n",
+        // Spans of 50 ms: the file's growth follows the show (the default holds 4 s, and a
+        // show this fast could end before its first span is written).
+        "drones = 64\nsteps = 30000\n[ipc]\nfield_deadline_ms = 100\npeer_timeout_ms = 60000\n[record]\nspan_ms = 50\n",
     );
     let mut cmd = t.show_command(&cfg);
     cmd.process_group(0);
