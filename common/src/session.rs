@@ -133,34 +133,6 @@ pub enum ControlEvent {
     Shutdown,
 }
 
-fn first_difference(a: &ShowConfig, b: &ShowConfig) -> String {
-    let (ja, jb) = (
-        serde_json::to_value(a).unwrap_or_default(),
-        serde_json::to_value(b).unwrap_or_default(),
-    );
-    fn walk(prefix: &str, a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
-        match (a, b) {
-            (serde_json::Value::Object(ma), serde_json::Value::Object(mb)) => {
-                for (k, va) in ma {
-                    let path = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    let vb = mb.get(k).unwrap_or(&serde_json::Value::Null);
-                    if let Some(d) = walk(&path, va, vb) {
-                        return Some(d);
-                    }
-                }
-                None
-            }
-            _ if a != b => Some(format!("{prefix}: navigator {b}, here {a}")),
-            _ => None,
-        }
-    }
-    walk("", &ja, &jb).unwrap_or_else(|| "unknown".into())
-}
-
 /// A generator's or monitor's side of the handshake.
 #[derive(Debug)]
 pub struct PeerSession {
@@ -313,7 +285,10 @@ impl PeerSession {
                                 role: self.role.name(),
                                 ours: self.hash,
                                 theirs: h.config_hash,
-                                difference: first_difference(&self.config, &config),
+                                difference: crate::config::diff::first_difference(
+                                    &self.config,
+                                    &config,
+                                ),
                             });
                         }
                         self.peers.send(PeerEvent::Accept(self.role))?;

@@ -26,6 +26,7 @@
 //! airplane spans about ±3.3); the show is in metres, `metres = model units × metrics.scale_m`.
 //! Flow time runs from t = 1 (noise) to t = 0 (data) over the K ticks of an episode.
 
+pub mod diff;
 pub mod field;
 pub mod fleet;
 pub mod generator;

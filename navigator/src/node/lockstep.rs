@@ -321,23 +321,6 @@ fn publish_hold(
     Ok(config.transition.hold)
 }
 
-/// Why a field of `(episode, hash, drones)` would be refused for what it says it is, whatever
-/// state it answers: another show, another episode, another swarm size.
-pub(super) fn refusal_of(
-    h: &FrameHeader,
-    (episode, hash, drones): (u64, u64, u32),
-) -> Option<Refusal> {
-    if h.config_hash != hash {
-        Some(Refusal::WrongConfig)
-    } else if h.episode != episode {
-        Some(Refusal::WrongEpisode)
-    } else if h.n != drones {
-        Some(Refusal::WrongSize)
-    } else {
-        None
-    }
-}
-
 /// Waits for the field computed from the state `(episode, seq, hash)` (its `source_seq` is the
 /// state's `seq`) and hands it to `on_field`. Stale frames are dropped; a missed deadline is counted (the drones hold position meanwhile) until
 /// `ipc.peer_timeout_ms` has passed in total since the wait began or since the generator last
@@ -374,7 +357,7 @@ pub(super) fn wait_for_field(
                 Err(e) => return Err(e.into()),
             };
             let h = *sample.user_header();
-            let refusal = refusal_of(&h, (episode, hash, config.drones));
+            let refusal = super::refusal_of(&h, (episode, hash, config.drones));
             if let Some(kind) = refusal.or((h.source_seq != state_seq).then_some(Refusal::Stale)) {
                 report.refused.refuse(kind, "a field", || {
                     format!(

@@ -15,12 +15,12 @@ mod program;
 pub mod realtime;
 mod sched;
 
-use genswarms_common::refusals::Refusals;
+use genswarms_common::refusals::{Refusal, Refusals};
 use std::time::Duration;
 
 use genswarms_common::config::ShowConfig;
 use genswarms_common::ipc::{IpcNode, IpcSettings};
-use genswarms_common::msg::Role;
+use genswarms_common::msg::{FrameHeader, Role};
 use genswarms_common::session::{NavigatorSession, SessionError};
 use genswarms_common::topic::{FramePublisher, FrameSubscriber, FrameTopic, Topics};
 use genswarms_common::usage::UsageReporter;
@@ -98,6 +98,20 @@ pub struct TransitionReport {
     pub end: TransitionEnd,
     /// Wall time of the flight, publication included (ms).
     pub wall_ms: f64,
+}
+
+/// Why a field of `(episode, hash, drones)` would be refused for what it says it is, whatever
+/// state it answers: another show, another episode, another swarm size.
+fn refusal_of(h: &FrameHeader, (episode, hash, drones): (u64, u64, u32)) -> Option<Refusal> {
+    if h.config_hash != hash {
+        Some(Refusal::WrongConfig)
+    } else if h.episode != episode {
+        Some(Refusal::WrongEpisode)
+    } else if h.n != drones {
+        Some(Refusal::WrongSize)
+    } else {
+        None
+    }
 }
 
 /// The median of nanosecond durations, in µs.

@@ -667,7 +667,7 @@ fn take_newest(
         // number) would otherwise count as newer than every genuine field after it.
         let published = h.source_seq < link.states.next_seq();
         let newer = published && field.header.is_none_or(|f| h.source_seq > f.source_seq);
-        let refusal = super::lockstep::refusal_of(&h, (episode, hash, drones));
+        let refusal = super::refusal_of(&h, (episode, hash, drones));
         if let Some(kind) = refusal.or((!newer).then_some(Refusal::Stale)) {
             refused.refuse(kind, "a field", || {
                 format!(
